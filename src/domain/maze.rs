@@ -1,0 +1,305 @@
+//! Maze navigation (SPEC §2.2): grid maps compiled to tables.
+//!
+//! `#` is a wall, `.` a free cell, `G` the goal. States are the free cells in reading order
+//! (the goal included, though no step starts there); actions are North, East, South, West;
+//! moving into a wall or off the grid stays put. Each step costs −0.01, reaching the goal
+//! gives +1 and ends the episode. Episodes start in a uniformly drawn free non-goal cell.
+
+use super::{Criterion, Domain, Outcome};
+use crate::Error;
+
+pub const ACTIONS: [&str; 4] = ["North", "East", "South", "West"];
+
+/// The project's standard map: 43 free cells, largest distance 24, 9 cells with more than one
+/// optimal action.
+pub const STANDARD: &str = "\
+##########
+#.#.##...#
+#....#...#
+#.##.#...#
+#..#....##
+#...#....#
+#..#.###.#
+##....#G.#
+###.#..###
+##########
+";
+
+/// The standard map with four cells walled up: 39 free cells, largest distance 24, one
+/// optimal action in every cell.
+pub const SIMPLIFIED: &str = "\
+##########
+#.#.###..#
+#....#.#.#
+#.##.#...#
+#..#..#.##
+##..#....#
+#..#.###.#
+##....#G.#
+###.#..###
+##########
+";
+
+pub fn standard() -> Result<Domain, Error> {
+    compile("maze", STANDARD)
+}
+
+pub fn simplified() -> Result<Domain, Error> {
+    compile("maze-simplified", SIMPLIFIED)
+}
+
+/// Parses a user's map; `source_name` (usually the file's path) names it in errors.
+pub fn parse(source_name: &str, text: &str) -> Result<Domain, Error> {
+    compile(source_name, text)
+}
+
+/// A parsed grid: `cells[row][col]`, `true` where free.
+struct Grid {
+    free: Vec<Vec<bool>>,
+    goal: (usize, usize),
+}
+
+fn map_error(
+    source_name: &str,
+    place: Option<(usize, usize)>,
+    message: impl Into<String>,
+) -> Error {
+    Error::Map {
+        source_name: source_name.to_string(),
+        at: place
+            .map(|(row, col)| format!(", line {}, column {}", row + 1, col + 1))
+            .unwrap_or_default(),
+        message: message.into(),
+    }
+}
+
+fn read_grid(source_name: &str, text: &str) -> Result<Grid, Error> {
+    let lines: Vec<&str> = text.lines().map(|l| l.trim_end_matches('\r')).collect();
+    let used = lines
+        .iter()
+        .rposition(|l| !l.is_empty())
+        .map_or(0, |last| last + 1);
+    if used == 0 {
+        return Err(map_error(
+            source_name,
+            None,
+            "the map is empty; draw it with `#`, `.` and one `G`",
+        ));
+    }
+    let width = lines[0].chars().count();
+    let mut free = Vec::with_capacity(used);
+    let mut goal = None;
+    for (row, line) in lines[..used].iter().enumerate() {
+        let mut cells = Vec::with_capacity(width);
+        for (col, ch) in line.chars().enumerate() {
+            match ch {
+                '#' => cells.push(false),
+                '.' => cells.push(true),
+                'G' => {
+                    if let Some((r, c)) = goal {
+                        return Err(map_error(
+                            source_name,
+                            Some((row, col)),
+                            format!("a second goal `G` (the first is at line {}, column {}); keep exactly one", r + 1, c + 1),
+                        ));
+                    }
+                    goal = Some((row, col));
+                    cells.push(true);
+                }
+                other => {
+                    return Err(map_error(
+                        source_name,
+                        Some((row, col)),
+                        format!("unknown character {other:?}; use `#` for a wall, `.` for a free cell, `G` for the goal"),
+                    ))
+                }
+            }
+        }
+        if cells.len() != width {
+            return Err(map_error(
+                source_name,
+                Some((row, cells.len().min(width))),
+                format!("this row has {} cells but the first has {width}; every row must be as long as the first", cells.len()),
+            ));
+        }
+        free.push(cells);
+    }
+    let goal =
+        goal.ok_or_else(|| map_error(source_name, None, "no goal: mark one free cell with `G`"))?;
+    Ok(Grid { free, goal })
+}
+
+fn compile(source_name: &str, text: &str) -> Result<Domain, Error> {
+    let grid = read_grid(source_name, text)?;
+    let rows = grid.free.len();
+    let cols = grid.free[0].len();
+    let mut index = vec![vec![u32::MAX; cols]; rows];
+    let mut cells = Vec::new();
+    for (r, row) in grid.free.iter().enumerate() {
+        for (c, &is_free) in row.iter().enumerate() {
+            if is_free {
+                index[r][c] = cells.len() as u32;
+                cells.push((r, c));
+            }
+        }
+    }
+    let goal = index[grid.goal.0][grid.goal.1];
+    let n_states = cells.len();
+    let mut next = Vec::with_capacity(n_states * 4);
+    let mut reward = Vec::with_capacity(n_states * 4);
+    let mut outcome = Vec::with_capacity(n_states * 4);
+    for &(r, c) in &cells {
+        for (dr, dc) in [(-1i64, 0i64), (0, 1), (1, 0), (0, -1)] {
+            let (nr, nc) = (r as i64 + dr, c as i64 + dc);
+            let inside = nr >= 0 && nc >= 0 && (nr as usize) < rows && (nc as usize) < cols;
+            let to = if inside && grid.free[nr as usize][nc as usize] {
+                index[nr as usize][nc as usize]
+            } else {
+                index[r][c]
+            };
+            next.push(to);
+            if to == goal {
+                reward.push(1.0);
+                outcome.push(Outcome::Goal);
+            } else {
+                reward.push(-0.01);
+                outcome.push(Outcome::Continue);
+            }
+        }
+    }
+    let starts: Vec<u32> = (0..n_states as u32).filter(|&s| s != goal).collect();
+    if starts.is_empty() {
+        return Err(map_error(
+            source_name,
+            None,
+            "the goal is the only free cell; add free cells `.`",
+        ));
+    }
+    let domain = Domain::from_tables(
+        source_name.to_string(),
+        &ACTIONS,
+        next,
+        reward,
+        outcome,
+        starts,
+        Outcome::Goal,
+        |horizon| {
+            vec![Criterion {
+                name: "horizon".to_string(),
+                outcome: Outcome::Goal,
+                max_steps: horizon,
+            }]
+        },
+        format!("maze/v1\n{}", text.trim_end()),
+    );
+    if let Some(s) = domain
+        .starts
+        .iter()
+        .find(|&&s| domain.distance[s as usize] == u32::MAX)
+    {
+        return Err(map_error(
+            source_name,
+            Some(cells[*s as usize]),
+            "this free cell cannot reach the goal; wall it up with `#` or open a path",
+        ));
+    }
+    Ok(domain)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn several_optimal(domain: &Domain) -> usize {
+        domain
+            .starts
+            .iter()
+            .filter(|&&s| domain.optimal_actions(s).len() > 1)
+            .count()
+    }
+
+    #[test]
+    fn standard_map_matches_the_spec() {
+        let maze = standard().unwrap();
+        assert_eq!(maze.n_states, 43);
+        assert_eq!(maze.horizon(), 24);
+        assert_eq!(several_optimal(&maze), 9);
+        assert_eq!(maze.criteria[0].max_steps, 24);
+    }
+
+    #[test]
+    fn simplified_map_has_one_optimal_action_everywhere() {
+        let maze = simplified().unwrap();
+        assert_eq!(maze.n_states, 39);
+        assert_eq!(maze.horizon(), 24);
+        assert_eq!(several_optimal(&maze), 0);
+    }
+
+    #[test]
+    fn teacher_walks_to_the_goal_by_the_shortest_path() {
+        for maze in [standard().unwrap(), simplified().unwrap()] {
+            for &start in &maze.starts {
+                let (mut s, mut steps) = (start, 0);
+                loop {
+                    let sa = s as usize * 4 + maze.teacher[s as usize] as usize;
+                    steps += 1;
+                    if maze.outcome[sa] == Outcome::Goal {
+                        break;
+                    }
+                    s = maze.next[sa];
+                }
+                assert_eq!(steps, maze.distance[start as usize]);
+            }
+        }
+    }
+
+    #[test]
+    fn teacher_takes_the_first_optimal_action_in_order() {
+        let maze = standard().unwrap();
+        for &s in &maze.starts {
+            assert_eq!(maze.teacher[s as usize], maze.optimal_actions(s)[0]);
+        }
+    }
+
+    #[test]
+    fn walls_and_borders_stop_moves() {
+        let maze = parse("t", "G.\n").unwrap();
+        // State 1 is the free cell right of the goal; North, East and South bump.
+        assert_eq!(&maze.next[4..8], &[1, 1, 1, 0]);
+        assert_eq!(maze.outcome[7], Outcome::Goal);
+        assert_eq!(maze.reward[4], -0.01);
+    }
+
+    fn message(text: &str) -> String {
+        parse("m.txt", text).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn bad_maps_are_refused_with_their_place() {
+        let m = message("###\n#.#\n###\n");
+        assert!(m.contains("no goal"), "{m}");
+        let m = message("#G#\n#.G\n");
+        assert!(
+            m.contains("line 2, column 3") && m.contains("second goal"),
+            "{m}"
+        );
+        let m = message("#G.#\n#..\n");
+        assert!(
+            m.contains("line 2") && m.contains("as long as the first"),
+            "{m}"
+        );
+        let m = message("#G.#\n#.x#\n");
+        assert!(
+            m.contains("line 2, column 3") && m.contains("unknown character"),
+            "{m}"
+        );
+        let m = message("#G#.\n####\n");
+        assert!(
+            m.contains("line 1, column 4") && m.contains("cannot reach the goal"),
+            "{m}"
+        );
+        let m = message("\n\n");
+        assert!(m.contains("empty"), "{m}");
+        assert!(m.starts_with("map m.txt"), "{m}");
+    }
+}

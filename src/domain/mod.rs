@@ -1,0 +1,244 @@
+//! Domains compiled to dense tables (SPEC §2).
+//!
+//! A [`Domain`] is a deterministic tabular MDP: `next[s·A + a]`, `reward[s·A + a]` and
+//! `outcome[s·A + a]` (whether the step ends the episode, and how), a list of start states
+//! drawn uniformly, and the teacher's preferred action `teacher[s]`, found by breadth-first
+//! search over the tables (SPEC §2.3). The engines see nothing else, so a new domain is only
+//! new tables: see [`sorting`] and [`maze`].
+//!
+//! ```
+//! let maze = tics::domain::maze::standard().unwrap();
+//! assert_eq!(maze.n_actions, 4);
+//! assert_eq!(maze.horizon(), 24);
+//! ```
+
+pub mod maze;
+pub mod sorting;
+
+use std::collections::VecDeque;
+
+/// The most actions a domain may have (the engines keep one lane vector per action).
+pub const MAX_ACTIONS: usize = 16;
+
+/// How a step, or an episode, ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum Outcome {
+    /// The episode goes on.
+    Continue = 0,
+    /// Sorting: the object was placed on its right zone.
+    Success = 1,
+    /// Sorting: the object was placed on the wrong zone.
+    Failure = 2,
+    /// Maze: the goal was reached.
+    Goal = 3,
+    /// The episode reached `max_steps` (never in a table; only an episode's outcome).
+    Cut = 4,
+}
+
+impl Outcome {
+    pub fn name(self) -> &'static str {
+        match self {
+            Outcome::Continue => "continue",
+            Outcome::Success => "success",
+            Outcome::Failure => "failure",
+            Outcome::Goal => "goal",
+            Outcome::Cut => "cut",
+        }
+    }
+
+    pub fn is_terminal(self) -> bool {
+        !matches!(self, Outcome::Continue)
+    }
+}
+
+/// A convergence criterion (SPEC §5): an episode meets it when it ends with `outcome` in at
+/// most `max_steps` steps.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Criterion {
+    pub name: String,
+    pub outcome: Outcome,
+    pub max_steps: u32,
+}
+
+impl Criterion {
+    pub fn is_met(&self, outcome: Outcome, steps: u32) -> bool {
+        outcome == self.outcome && steps <= self.max_steps
+    }
+}
+
+/// A domain's tables. Indices are `u32` states and `u8` actions; `s·A + a` indexes the
+/// per-pair tables.
+#[derive(Clone, Debug)]
+pub struct Domain {
+    /// `sorting`, `maze`, `maze-simplified` or the map file's name.
+    pub name: String,
+    pub n_states: usize,
+    pub n_actions: usize,
+    pub action_names: &'static [&'static str],
+    pub next: Vec<u32>,
+    pub reward: Vec<f32>,
+    pub outcome: Vec<Outcome>,
+    /// Start states, drawn uniformly at each episode's start.
+    pub starts: Vec<u32>,
+    /// The outcome the teacher steers towards (`Success` or `Goal`).
+    pub target: Outcome,
+    /// Fewest steps from each state to `target`; `u32::MAX` where it cannot be reached.
+    pub distance: Vec<u32>,
+    /// The teacher's preferred action `π_T*(s)`: the first action on a shortest path.
+    pub teacher: Vec<u8>,
+    pub criteria: Vec<Criterion>,
+    /// What makes these tables these tables (the map's text, or the domain's version); it
+    /// enters every session's random stream.
+    source: String,
+}
+
+impl Domain {
+    /// Builds a domain from its transition tables and computes the teacher's policy.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn from_tables(
+        name: String,
+        action_names: &'static [&'static str],
+        next: Vec<u32>,
+        reward: Vec<f32>,
+        outcome: Vec<Outcome>,
+        starts: Vec<u32>,
+        target: Outcome,
+        criteria: impl FnOnce(u32) -> Vec<Criterion>,
+        source: String,
+    ) -> Domain {
+        let n_actions = action_names.len();
+        assert!(
+            (2..=MAX_ACTIONS).contains(&n_actions),
+            "a domain has 2 to {MAX_ACTIONS} actions"
+        );
+        let n_states = next.len() / n_actions;
+        debug_assert_eq!(next.len(), n_states * n_actions);
+        let distance = distances(n_states, n_actions, &next, &outcome, target);
+        let teacher = (0..n_states)
+            .map(|s| {
+                let best = (0..n_actions)
+                    .map(|a| step_cost(&distance, &next, &outcome, target, s * n_actions + a))
+                    .min()
+                    .unwrap_or(u32::MAX);
+                (0..n_actions)
+                    .position(|a| {
+                        step_cost(&distance, &next, &outcome, target, s * n_actions + a) == best
+                    })
+                    .unwrap_or(0) as u8
+            })
+            .collect();
+        let horizon = starts
+            .iter()
+            .map(|&s| distance[s as usize])
+            .filter(|&d| d != u32::MAX)
+            .max()
+            .unwrap_or(0);
+        Domain {
+            name,
+            n_states,
+            n_actions,
+            action_names,
+            next,
+            reward,
+            outcome,
+            starts,
+            target,
+            distance,
+            teacher,
+            criteria: criteria(horizon),
+            source,
+        }
+    }
+
+    /// The largest distance to the target over the start states.
+    pub fn horizon(&self) -> u32 {
+        self.starts
+            .iter()
+            .map(|&s| self.distance[s as usize])
+            .filter(|&d| d != u32::MAX)
+            .max()
+            .unwrap_or(0)
+    }
+
+    /// The actions that start a shortest path to the target from `state`.
+    pub fn optimal_actions(&self, state: u32) -> Vec<u8> {
+        let s = state as usize;
+        let cost = |a: usize| {
+            step_cost(
+                &self.distance,
+                &self.next,
+                &self.outcome,
+                self.target,
+                s * self.n_actions + a,
+            )
+        };
+        let best = (0..self.n_actions).map(cost).min().unwrap_or(u32::MAX);
+        if best == u32::MAX {
+            return Vec::new();
+        }
+        (0..self.n_actions)
+            .filter(|&a| cost(a) == best)
+            .map(|a| a as u8)
+            .collect()
+    }
+
+    /// A short text that identifies the tables, for random streams and provenance.
+    pub fn fingerprint(&self) -> &str {
+        &self.source
+    }
+}
+
+/// Steps to the target when taking the pair `sa` and then following a shortest path.
+fn step_cost(
+    distance: &[u32],
+    next: &[u32],
+    outcome: &[Outcome],
+    target: Outcome,
+    sa: usize,
+) -> u32 {
+    match outcome[sa] {
+        o if o == target => 1,
+        Outcome::Continue => distance[next[sa] as usize].saturating_add(1),
+        _ => u32::MAX,
+    }
+}
+
+/// Breadth-first search backwards from the pairs that reach `target`.
+fn distances(
+    n_states: usize,
+    n_actions: usize,
+    next: &[u32],
+    outcome: &[Outcome],
+    target: Outcome,
+) -> Vec<u32> {
+    let mut predecessors = vec![Vec::new(); n_states];
+    let mut distance = vec![u32::MAX; n_states];
+    let mut queue = VecDeque::new();
+    for s in 0..n_states {
+        for a in 0..n_actions {
+            let sa = s * n_actions + a;
+            match outcome[sa] {
+                o if o == target => {
+                    if distance[s] == u32::MAX {
+                        distance[s] = 1;
+                        queue.push_back(s);
+                    }
+                }
+                Outcome::Continue if next[sa] as usize != s => {
+                    predecessors[next[sa] as usize].push(s);
+                }
+                _ => {}
+            }
+        }
+    }
+    while let Some(s) = queue.pop_front() {
+        for &p in &predecessors[s] {
+            if distance[p] == u32::MAX {
+                distance[p] = distance[s] + 1;
+                queue.push_back(p);
+            }
+        }
+    }
+    distance
+}

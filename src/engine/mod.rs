@@ -1,0 +1,478 @@
+//! The engines that step training sessions (SPEC §1, §4, §6).
+//!
+//! Both engines run the same step, in the same order, with the same random draws:
+//!
+//! 1. **observe** ([`Session::observe`]) — models with an interpretation: the teacher looks at
+//!    what the contingency model shows for `s_t` and may instruct; the contingency model
+//!    records the perceived signal; `i*(s_t)` is read. A pending RU update from step `t−1`
+//!    is resolved now that `i*(s_t)` is known.
+//! 2. **decide** (arithmetic, over lanes) — the confidences `κ` of the task and instruction
+//!    policies, the Shaping Component's choice, the greedy candidates.
+//! 3. **act** ([`Session::act`]) — ε-greedy draw among the candidates.
+//! 4. **outcome** ([`Session::outcome`]) — the domain's tables, then the teacher's feedback.
+//! 5. **learn** (arithmetic, over lanes) — TD error, critic, actor change, PU.
+//! 6. **finish** ([`Session::finish_step`]) — RU, episode and session bookkeeping.
+//!
+//! Random draws, in a session's own [`Stream`]: at the session's start the teacher's
+//! permutation and subsets; at each episode's start the start state (when there is more than
+//! one); per step an erroneous-instruction draw (when `e_i > 0` and the teacher instructs),
+//! the action draw (when ε > 0 or the greedy choice is tied) and an erroneous-feedback draw
+//! (when `e_f > 0` and feedback is given).
+//!
+//! [`reference`] runs the phases for one session at a time with `f32`; [`batch`] runs them
+//! for [`WIDTH`](crate::lane::WIDTH) sessions in lockstep with SIMD vectors, refilling a
+//! finished lane with the next pending session. Either spreads its work over `threads`
+//! workers that take sessions from one queue; results are put back in session order, and
+//! curve histograms add up exactly, so thread count and order of work never change a bit.
+
+pub mod batch;
+pub mod reference;
+
+use std::sync::atomic::{AtomicU32, Ordering};
+
+use crate::config::{Config, Decision, Interpretation};
+use crate::contingency::{perceive, NO_SIGNAL};
+use crate::domain::{Domain, Outcome};
+use crate::instruction::{self, Pending};
+use crate::metrics::{
+    summarize, CriterionSummary, CurveAccumulator, EpisodeRecord, SessionRecorder, SessionResult,
+};
+use crate::rng::{below, Stream};
+use crate::shaping::{choose_action, epsilon_at};
+use crate::task_model::Params;
+use crate::teacher::{Rates, Teacher};
+use crate::Error;
+
+/// Which engine steps the sessions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EngineKind {
+    /// One session at a time, scalar: the readable oracle.
+    Reference,
+    /// Sessions in SIMD lockstep: the fast path.
+    Batch,
+}
+
+/// How to run an experiment (none of it changes the results).
+pub struct RunOptions<'a> {
+    pub engine: EngineKind,
+    /// Worker threads; 0 means one per core.
+    pub threads: usize,
+    /// Called from the workers with the session-steps of each finished session.
+    pub progress: Option<&'a (dyn Fn(u64) + Sync)>,
+}
+
+impl RunOptions<'_> {
+    pub fn new(engine: EngineKind) -> Self {
+        RunOptions {
+            engine,
+            threads: 0,
+            progress: None,
+        }
+    }
+}
+
+/// An experiment's results: every session's measures and the learning curves.
+#[derive(Clone, Debug)]
+pub struct Experiment {
+    /// Indexed by session.
+    pub sessions: Vec<SessionResult>,
+    pub curves: CurveAccumulator,
+    /// Steps simulated, over all sessions.
+    pub session_steps: u64,
+    /// Lane-steps issued; `session_steps / lane_steps` is the lane utilisation.
+    pub lane_steps: u64,
+}
+
+impl Experiment {
+    pub fn summary(&self, domain: &Domain) -> Vec<CriterionSummary> {
+        summarize(&domain.criteria, &self.sessions)
+    }
+
+    pub fn lane_utilisation(&self) -> f64 {
+        if self.lane_steps == 0 {
+            1.0
+        } else {
+            self.session_steps as f64 / self.lane_steps as f64
+        }
+    }
+}
+
+/// Runs every session of `config` on `domain`.
+pub fn run(config: &Config, domain: &Domain, options: &RunOptions) -> Result<Experiment, Error> {
+    config.validate()?;
+    let plan = Plan::new(config, domain);
+    let threads = if options.threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        options.threads
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| Error::param("threads", e.to_string()))?;
+    let queue = Queue::new(config.sessions);
+    let outputs: Vec<WorkerOutput> = pool.broadcast(|_| match options.engine {
+        EngineKind::Reference => reference::work(&plan, &queue, options.progress),
+        EngineKind::Batch => batch::work(&plan, &queue, options.progress),
+    });
+    let mut curves = CurveAccumulator::new(config.episodes, config.max_steps);
+    let mut sessions = Vec::with_capacity(config.sessions as usize);
+    let mut lane_steps = 0;
+    for output in outputs {
+        curves.merge(&output.curves);
+        sessions.extend(output.sessions);
+        lane_steps += output.lane_steps;
+    }
+    sessions.sort_unstable_by_key(|s| s.session);
+    let session_steps = sessions.iter().map(|s| s.steps_total).sum();
+    Ok(Experiment {
+        sessions,
+        curves,
+        session_steps,
+        lane_steps,
+    })
+}
+
+/// The sessions still to run, handed out in index order to whichever worker asks.
+pub(crate) struct Queue {
+    next: AtomicU32,
+    end: u32,
+}
+
+impl Queue {
+    pub(crate) fn new(sessions: u32) -> Self {
+        Queue {
+            next: AtomicU32::new(0),
+            end: sessions,
+        }
+    }
+
+    pub(crate) fn take(&self) -> Option<u32> {
+        let index = self.next.fetch_add(1, Ordering::Relaxed);
+        (index < self.end).then_some(index)
+    }
+}
+
+/// What one worker hands back.
+pub(crate) struct WorkerOutput {
+    pub sessions: Vec<SessionResult>,
+    pub curves: CurveAccumulator,
+    pub lane_steps: u64,
+}
+
+/// A configuration compiled for stepping: everything the step reads, in the types it uses.
+#[derive(Clone, Debug)]
+pub struct Plan<'a> {
+    pub domain: &'a Domain,
+    pub params: Params,
+    pub rl: bool,
+    pub fb: bool,
+    pub interpretation: Option<Interpretation>,
+    pub im_only: bool,
+    pub rates: Rates,
+    pub epsilon: f64,
+    pub epsilon_decay: f64,
+    pub episodes: u32,
+    pub max_steps: u32,
+    pub stable_episodes: u32,
+    pub stream_key: u64,
+}
+
+impl<'a> Plan<'a> {
+    pub fn new(config: &Config, domain: &'a Domain) -> Self {
+        let interpretation = config.model.interpretation;
+        Plan {
+            domain,
+            params: Params {
+                gamma: config.gamma as f32,
+                alpha: config.alpha as f32,
+                beta: config.beta as f32,
+            },
+            rl: config.model.rl,
+            fb: config.model.fb,
+            interpretation,
+            im_only: config.decision == Decision::ImOnly,
+            rates: Rates {
+                instructs: interpretation.is_some(),
+                evaluates: config.model.fb,
+                instruction_rate: config.instruction_rate,
+                instruction_error: config.instruction_error,
+                feedback_rate: config.feedback_rate,
+                feedback_error: config.feedback_error,
+            },
+            epsilon: config.epsilon,
+            epsilon_decay: config.epsilon_decay,
+            episodes: config.episodes,
+            max_steps: config.max_steps,
+            stable_episodes: config.stable_episodes,
+            stream_key: config.stream_key(domain),
+        }
+    }
+}
+
+/// What the environment and the teacher made of an action.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepOutcome {
+    pub action: u8,
+    pub next: u32,
+    pub reward: f32,
+    pub outcome: Outcome,
+    /// The feedback, `0` when none was given.
+    pub feedback: f32,
+    pub feedback_given: bool,
+}
+
+/// Where a session stands after a step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Progress {
+    Running,
+    /// The step ended an episode; the session goes on.
+    EpisodeEnded(EpisodeRecord),
+    /// The step ended the session's last episode.
+    Finished(EpisodeRecord),
+}
+
+/// One session: its tables, its teacher, its stream and its place in the session.
+///
+/// Tables are row-major: `v[s]`, `p[s·A + a]`, `counts[s·A + i]`, `shown[s]` (`i*(s)`),
+/// `v_signal[i]`, `p_signal[i·A + a]`. A `Session` is allocated once per lane and reset for
+/// each session it runs.
+#[derive(Clone, Debug)]
+pub struct Session {
+    pub index: u32,
+    stream: Stream,
+    teacher: Teacher,
+    pub v: Vec<f32>,
+    pub p: Vec<f32>,
+    counts: Vec<u32>,
+    pub shown: Vec<u8>,
+    pub v_signal: Vec<f32>,
+    pub p_signal: Vec<f32>,
+    pending: Option<Pending>,
+    /// The current state `s_t`.
+    pub state: u32,
+    episode: u32,
+    episode_steps: u32,
+    session_steps: u64,
+    episode_feedback: u32,
+    episode_instructions: u32,
+    episode_reward: f64,
+    recorder: SessionRecorder,
+}
+
+impl Session {
+    pub fn new(plan: &Plan) -> Session {
+        let d = plan.domain;
+        let signalled = plan.interpretation.is_some();
+        let table = |n: usize, used: bool| vec![0.0f32; if used { n } else { 0 }];
+        Session {
+            index: 0,
+            stream: Stream::for_session(plan.stream_key, 0),
+            teacher: Teacher::new(d, plan.rates),
+            v: table(d.n_states, plan.rl),
+            p: table(d.n_states * d.n_actions, true),
+            counts: vec![
+                0;
+                if signalled {
+                    d.n_states * d.n_actions
+                } else {
+                    0
+                }
+            ],
+            shown: vec![NO_SIGNAL; d.n_states],
+            v_signal: table(d.n_actions, plan.interpretation == Some(Interpretation::Ru)),
+            p_signal: table(d.n_actions * d.n_actions, signalled),
+            pending: None,
+            state: 0,
+            episode: 0,
+            episode_steps: 0,
+            session_steps: 0,
+            episode_feedback: 0,
+            episode_instructions: 0,
+            episode_reward: 0.0,
+            recorder: SessionRecorder::new(d.criteria.len()),
+        }
+    }
+
+    /// Starts session `index` from scratch: zero tables, its own stream, a new teacher draw.
+    pub fn begin(&mut self, plan: &Plan, index: u32) {
+        self.index = index;
+        self.stream = Stream::for_session(plan.stream_key, index);
+        self.teacher.begin_session(&mut self.stream);
+        self.v.fill(0.0);
+        self.p.fill(0.0);
+        self.counts.fill(0);
+        self.shown.fill(NO_SIGNAL);
+        self.v_signal.fill(0.0);
+        self.p_signal.fill(0.0);
+        self.episode = 0;
+        self.session_steps = 0;
+        self.recorder = SessionRecorder::new(plan.domain.criteria.len());
+        self.begin_episode(plan);
+    }
+
+    fn begin_episode(&mut self, plan: &Plan) {
+        let starts = &plan.domain.starts;
+        let pick = if starts.len() > 1 {
+            below(self.stream.next(), starts.len() as u32) as usize
+        } else {
+            0
+        };
+        self.state = starts[pick];
+        self.pending = None;
+        self.episode_steps = 0;
+        self.episode_feedback = 0;
+        self.episode_instructions = 0;
+        self.episode_reward = 0.0;
+    }
+
+    /// Phase 1: the teacher and the contingency model; returns `i*(s_t)`, or
+    /// [`NO_SIGNAL`].
+    #[inline(always)]
+    pub fn observe(&mut self, plan: &Plan) -> u8 {
+        if plan.interpretation.is_none() {
+            return NO_SIGNAL;
+        }
+        let a = plan.domain.n_actions;
+        let s = self.state as usize;
+        let preferred = plan.domain.teacher[s];
+        if let Some(signal) =
+            self.teacher
+                .instruct(self.state, preferred, self.shown[s], &mut self.stream)
+        {
+            perceive(
+                &mut self.counts[s * a..(s + 1) * a],
+                &mut self.shown[s],
+                signal,
+            );
+            self.episode_instructions += 1;
+        }
+        let shown = self.shown[s];
+        if let Some(step) = self.pending.take() {
+            if shown != NO_SIGNAL {
+                instruction::ru(
+                    &mut self.v_signal,
+                    &mut self.p_signal,
+                    a,
+                    step,
+                    Some(shown),
+                    plan.params,
+                );
+            }
+        }
+        shown
+    }
+
+    /// Phase 3: the ε-greedy action among the greedy candidates `ties`.
+    #[inline(always)]
+    pub fn act(&mut self, plan: &Plan, ties: u32) -> u8 {
+        let epsilon = epsilon_at(plan.epsilon, plan.epsilon_decay, self.session_steps);
+        choose_action(
+            ties,
+            plan.domain.n_actions as u32,
+            epsilon,
+            &mut self.stream,
+        )
+    }
+
+    /// Phase 4: the domain's response to `action` and the teacher's feedback.
+    #[inline(always)]
+    pub fn outcome(&mut self, plan: &Plan, action: u8) -> StepOutcome {
+        let d = plan.domain;
+        let s = self.state as usize;
+        let sa = s * d.n_actions + action as usize;
+        let feedback = self
+            .teacher
+            .feedback(self.state, action, d.teacher[s], &mut self.stream);
+        StepOutcome {
+            action,
+            next: d.next[sa],
+            reward: d.reward[sa],
+            outcome: d.outcome[sa],
+            feedback: feedback.unwrap_or(0.0),
+            feedback_given: feedback.is_some(),
+        }
+    }
+
+    /// Phase 6: RU's update for this step, the step's bookkeeping, and the episode's and
+    /// session's ends. `shown` is `i*(s_t)` of phase 1.
+    #[inline(always)]
+    pub fn finish_step(
+        &mut self,
+        plan: &Plan,
+        shown: u8,
+        step: &StepOutcome,
+        curves: &mut CurveAccumulator,
+    ) -> Progress {
+        let terminal = step.outcome.is_terminal();
+        if plan.interpretation == Some(Interpretation::Ru) && shown != NO_SIGNAL {
+            let rl_reward = if plan.rl { step.reward } else { 0.0 };
+            let pending = Pending {
+                signal: shown,
+                action: step.action,
+                reward: rl_reward + step.feedback,
+            };
+            if terminal {
+                instruction::ru(
+                    &mut self.v_signal,
+                    &mut self.p_signal,
+                    plan.domain.n_actions,
+                    pending,
+                    None,
+                    plan.params,
+                );
+            } else {
+                self.pending = Some(pending);
+            }
+        }
+        self.episode_steps += 1;
+        self.session_steps += 1;
+        self.episode_reward += f64::from(step.reward);
+        self.episode_feedback += u32::from(step.feedback_given);
+        self.state = step.next;
+        if !terminal && self.episode_steps < plan.max_steps {
+            return Progress::Running;
+        }
+        if let Some(pending) = self.pending.take() {
+            // A cut episode: the successor's signal is read as the model shows it.
+            let shown = self.shown[self.state as usize];
+            if shown != NO_SIGNAL {
+                instruction::ru(
+                    &mut self.v_signal,
+                    &mut self.p_signal,
+                    plan.domain.n_actions,
+                    pending,
+                    Some(shown),
+                    plan.params,
+                );
+            }
+        }
+        let record = EpisodeRecord {
+            steps: self.episode_steps,
+            outcome: if terminal { step.outcome } else { Outcome::Cut },
+            reward: self.episode_reward,
+            feedback: self.episode_feedback,
+            instructions: self.episode_instructions,
+        };
+        self.recorder
+            .push(&record, &plan.domain.criteria, plan.stable_episodes);
+        curves.push(self.episode, &record);
+        self.episode += 1;
+        if self.episode == plan.episodes {
+            return Progress::Finished(record);
+        }
+        self.begin_episode(plan);
+        Progress::EpisodeEnded(record)
+    }
+
+    /// The finished session's results.
+    pub fn result(&self) -> SessionResult {
+        self.recorder.finish(self.index)
+    }
+
+    /// Steps taken in this session so far.
+    pub fn steps(&self) -> u64 {
+        self.session_steps
+    }
+}

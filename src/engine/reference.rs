@@ -1,0 +1,112 @@
+//! The reference engine: one session at a time, in plain `f32` — the readable oracle the
+//! batch engine is tested against, session for session and bit for bit.
+
+use super::{Plan, Progress, Queue, Session, WorkerOutput};
+use crate::config::{Config, Interpretation};
+use crate::contingency::NO_SIGNAL;
+use crate::domain::Domain;
+use crate::instruction::pu;
+use crate::metrics::{CurveAccumulator, EpisodeRecord};
+use crate::shaping::{candidates, confidence, greedy_value, instruction_model_acts};
+use crate::task_model::{actor_change, critic, td_error};
+use crate::Error;
+
+/// One step of one session (SPEC §4, phases as in [`crate::engine`]).
+pub fn step(plan: &Plan, session: &mut Session, curves: &mut CurveAccumulator) -> Progress {
+    let n = plan.domain.n_actions;
+    let s = session.state as usize;
+
+    let shown = session.observe(plan);
+
+    let task = &session.p[s * n..(s + 1) * n];
+    let prefs = if shown == NO_SIGNAL {
+        task
+    } else {
+        let signal = &session.p_signal[shown as usize * n..][..n];
+        let (kappa_task, kappa_im) = if plan.im_only {
+            (0.0, 0.0)
+        } else {
+            (confidence(task), confidence(signal))
+        };
+        if instruction_model_acts(plan.im_only, true, kappa_task, kappa_im) {
+            signal
+        } else {
+            task
+        }
+    };
+    let mut ties = [0u32; 1];
+    candidates(prefs, greedy_value(prefs), &mut ties);
+
+    let action = session.act(plan, ties[0]);
+    let out = session.outcome(plan, action);
+
+    let delta = if plan.rl {
+        let continues = if out.outcome.is_terminal() { 0.0 } else { 1.0 };
+        let delta = td_error(
+            out.reward,
+            session.v[out.next as usize],
+            session.v[s],
+            continues,
+            plan.params.gamma,
+        );
+        session.v[s] = critic(session.v[s], delta, plan.params.alpha);
+        delta
+    } else {
+        0.0
+    };
+    let change = actor_change(delta, out.feedback, plan.params.beta);
+    let sa = s * n + action as usize;
+    session.p[sa] = session.p[sa] + change;
+    if plan.interpretation == Some(Interpretation::Pu) && shown != NO_SIGNAL {
+        let ia = shown as usize * n + action as usize;
+        session.p_signal[ia] = pu(session.p_signal[ia], change);
+    }
+
+    session.finish_step(plan, shown, &out, curves)
+}
+
+/// A worker: takes sessions from the queue and runs each to its end.
+pub(crate) fn work(
+    plan: &Plan,
+    queue: &Queue,
+    progress: Option<&(dyn Fn(u64) + Sync)>,
+) -> WorkerOutput {
+    let mut curves = CurveAccumulator::new(plan.episodes, plan.max_steps);
+    let mut session = Session::new(plan);
+    let mut sessions = Vec::new();
+    let mut lane_steps = 0;
+    while let Some(index) = queue.take() {
+        session.begin(plan, index);
+        while !matches!(step(plan, &mut session, &mut curves), Progress::Finished(_)) {}
+        lane_steps += session.steps();
+        if let Some(report) = progress {
+            report(session.steps());
+        }
+        sessions.push(session.result());
+    }
+    WorkerOutput {
+        sessions,
+        curves,
+        lane_steps,
+    }
+}
+
+/// Every episode of one session, for looking at a single learner closely.
+pub fn trace(config: &Config, domain: &Domain, index: u32) -> Result<Vec<EpisodeRecord>, Error> {
+    config.validate()?;
+    let plan = Plan::new(config, domain);
+    let mut curves = CurveAccumulator::new(plan.episodes, plan.max_steps);
+    let mut session = Session::new(&plan);
+    session.begin(&plan, index);
+    let mut episodes = Vec::with_capacity(plan.episodes as usize);
+    loop {
+        match step(&plan, &mut session, &mut curves) {
+            Progress::Running => {}
+            Progress::EpisodeEnded(record) => episodes.push(record),
+            Progress::Finished(record) => {
+                episodes.push(record);
+                return Ok(episodes);
+            }
+        }
+    }
+}

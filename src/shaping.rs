@@ -1,0 +1,153 @@
+//! The Shaping Component (SPEC §4.4): which model acts, and how an action is drawn.
+//!
+//! The confidence of a policy at `x` is `κ(x) = top1(π(x,·)) − top2(π(x,·))` with
+//! `π = softmax(p)`. It is computed as `(1 − e^(p₂−p₁)) / Σ e^(p_a−p₁)`, where `p₁ ≥ p₂` are
+//! the two largest preferences: every exponent is ≤ 0 and the sum is ≥ 1, so it cannot
+//! overflow or become NaN however large the preferences grow.
+
+use crate::lane::{exp, Lane};
+use crate::rng::{below, chance, Stream};
+
+/// `κ` of the policy whose preferences are `prefs` (one lane vector per action).
+#[inline(always)]
+pub fn confidence<L: Lane>(prefs: &[L]) -> L {
+    let mut top1 = prefs[0];
+    let mut top2 = L::splat(f32::NEG_INFINITY);
+    for &x in &prefs[1..] {
+        top2 = L::select(x.gt(top1), top1, top2.max(x));
+        top1 = top1.max(x);
+    }
+    let mut sum = L::splat(0.0);
+    for &x in prefs {
+        sum = sum + exp(x - top1);
+    }
+    (L::splat(1.0) - exp(top2 - top1)) / sum
+}
+
+/// Whether the Instruction Model acts: under `arbitrate` when a signal is shown and the task
+/// model is less confident than the instruction model, under `im-only` whenever a signal is
+/// shown.
+#[inline(always)]
+pub fn instruction_model_acts<L: Lane>(
+    im_only: bool,
+    shown: L::Mask,
+    kappa_task: L,
+    kappa_im: L,
+) -> L::Mask {
+    if im_only {
+        shown
+    } else {
+        shown & kappa_task.lt(kappa_im)
+    }
+}
+
+/// The largest preference, whose holders are the greedy candidates.
+#[inline(always)]
+pub fn greedy_value<L: Lane>(prefs: &[L]) -> L {
+    prefs[1..].iter().fold(prefs[0], |best, &x| best.max(x))
+}
+
+/// The greedy candidates of each lane as action bits: `out[l]` has bit `a` set when
+/// `prefs[a]` equals `best` in lane `l`.
+#[inline(always)]
+pub fn candidates<L: Lane>(prefs: &[L], best: L, out: &mut [u32]) {
+    out.fill(0);
+    for (a, &x) in prefs.iter().enumerate() {
+        let mut bits = L::mask_bits(x.eq(best));
+        while bits != 0 {
+            let lane = bits.trailing_zeros() as usize;
+            out[lane] |= 1 << a;
+            bits &= bits - 1;
+        }
+    }
+}
+
+/// Draws the action from a policy whose greedy candidates are the set bits of `ties`: with
+/// probability `epsilon` a uniform action, otherwise a uniform candidate. One draw decides
+/// both, and no draw is made when neither is random.
+#[inline(always)]
+pub fn choose_action(ties: u32, n_actions: u32, epsilon: f64, stream: &mut Stream) -> u8 {
+    let candidates = ties.count_ones();
+    if epsilon <= 0.0 && candidates == 1 {
+        return ties.trailing_zeros() as u8;
+    }
+    let draw = stream.next();
+    if chance(draw, epsilon) {
+        return below(draw, n_actions) as u8;
+    }
+    let mut rest = ties;
+    for _ in 0..below(draw, candidates) {
+        rest &= rest - 1;
+    }
+    rest.trailing_zeros() as u8
+}
+
+/// ε at session step `t`: `max(0, ε0 − decay·t)`.
+#[inline(always)]
+pub fn epsilon_at(epsilon0: f64, decay: f64, t: u64) -> f64 {
+    (epsilon0 - decay * t as f64).max(0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn confidence_is_top1_minus_top2() {
+        let prefs = [0.3f32, -1.0, 1.2, 0.5];
+        let z: f32 = prefs.iter().map(|p| p.exp()).sum();
+        let want = (1.2f32.exp() - 0.5f32.exp()) / z;
+        assert!((confidence(&prefs) - want).abs() < 1e-6);
+    }
+
+    #[test]
+    fn confidence_ties_are_zero_and_huge_preferences_are_finite() {
+        assert_eq!(confidence(&[0.0f32; 8]), 0.0);
+        assert_eq!(confidence(&[2.0f32, 5.0, 5.0, 1.0]), 0.0);
+        let kappa = confidence(&[1.0e30f32, -1.0e30, 3.0e29, 0.0]);
+        assert!(kappa.is_finite() && (kappa - 1.0).abs() < 1e-6, "{kappa}");
+        let kappa = confidence(&[f32::MAX, f32::MAX * 0.5, -f32::MAX, 0.0]);
+        assert!(kappa.is_finite(), "{kappa}");
+    }
+
+    #[test]
+    fn arbitration_picks_the_more_confident_model() {
+        assert!(instruction_model_acts(false, true, 0.1f32, 0.2));
+        assert!(
+            !instruction_model_acts(false, true, 0.2f32, 0.2),
+            "a tie keeps the task model"
+        );
+        assert!(
+            !instruction_model_acts(false, false, 0.0f32, 0.9),
+            "no signal, no instruction model"
+        );
+        assert!(
+            instruction_model_acts(true, true, 0.9f32, 0.0),
+            "im-only ignores confidence"
+        );
+        assert!(!instruction_model_acts(true, false, 0.0f32, 0.9));
+    }
+
+    #[test]
+    fn greedy_choice_without_exploration_spreads_over_ties_only() {
+        let mut stream = Stream::for_session(7, 0);
+        let mut seen = [0u32; 8];
+        for _ in 0..4000 {
+            seen[choose_action(0b0010_0100, 8, 0.0, &mut stream) as usize] += 1;
+        }
+        assert_eq!(seen.iter().sum::<u32>(), seen[2] + seen[5]);
+        // Binomial(4000, 1/2): sd ≈ 31.6, ±6 sd.
+        assert!((seen[2] as f64 - 2000.0).abs() < 190.0, "{seen:?}");
+        // A single candidate and ε = 0 draws nothing.
+        let before = stream.clone().next();
+        assert_eq!(choose_action(0b1000, 8, 0.0, &mut stream), 3);
+        assert_eq!(stream.next(), before);
+    }
+
+    #[test]
+    fn epsilon_decays_to_zero() {
+        assert_eq!(epsilon_at(0.1, 0.001, 0), 0.1);
+        assert!((epsilon_at(0.1, 0.001, 50) - 0.05).abs() < 1e-12);
+        assert_eq!(epsilon_at(0.1, 0.001, 150), 0.0);
+    }
+}
