@@ -45,7 +45,7 @@ pub fn ru(
     let delta = td_error(step.reward, v_next, v[i], continues, params.gamma);
     v[i] = critic(v[i], delta, params.alpha);
     let pa = i * n_actions + step.action as usize;
-    p[pa] = p[pa] + params.beta * delta;
+    p[pa] += params.beta * delta;
 }
 
 #[cfg(test)]

@@ -23,7 +23,7 @@ impl Stream {
     }
 
     #[inline(always)]
-    pub fn next(&mut self) -> u64 {
+    pub fn draw(&mut self) -> u64 {
         self.0.next_u64()
     }
 }
@@ -55,7 +55,7 @@ mod tests {
 
     #[test]
     fn streams_differ_by_key_and_index_and_repeat_exactly() {
-        let first = |key, index| Stream::for_session(key, index).next();
+        let first = |key, index| Stream::for_session(key, index).draw();
         assert_eq!(first(1, 2), first(1, 2));
         assert_ne!(first(1, 2), first(1, 3));
         assert_ne!(first(1, 2), first(2, 2));
@@ -79,7 +79,7 @@ mod tests {
         let mut stream = Stream::for_session(42, 0);
         let mut counts = [0u32; 8];
         for _ in 0..80_000 {
-            counts[below(stream.next(), 8) as usize] += 1;
+            counts[below(stream.draw(), 8) as usize] += 1;
         }
         for count in counts {
             assert!((count as f64 - 10_000.0).abs() < 5.0 * 93.5, "{counts:?}");

@@ -71,7 +71,7 @@ pub fn choose_action(ties: u32, n_actions: u32, epsilon: f64, stream: &mut Strea
     if epsilon <= 0.0 && candidates == 1 {
         return ties.trailing_zeros() as u8;
     }
-    let draw = stream.next();
+    let draw = stream.draw();
     if chance(draw, epsilon) {
         return below(draw, n_actions) as u8;
     }
@@ -139,9 +139,9 @@ mod tests {
         // Binomial(4000, 1/2): sd ≈ 31.6, ±6 sd.
         assert!((seen[2] as f64 - 2000.0).abs() < 190.0, "{seen:?}");
         // A single candidate and ε = 0 draws nothing.
-        let before = stream.clone().next();
+        let before = stream.clone().draw();
         assert_eq!(choose_action(0b1000, 8, 0.0, &mut stream), 3);
-        assert_eq!(stream.next(), before);
+        assert_eq!(stream.draw(), before);
     }
 
     #[test]

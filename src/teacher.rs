@@ -41,7 +41,7 @@ fn subset(out: &mut [bool], rate: f64, stream: &mut Stream) {
         out.fill(rate >= 1.0);
     } else {
         for slot in out {
-            *slot = chance(stream.next(), rate);
+            *slot = chance(stream.draw(), rate);
         }
     }
 }
@@ -71,7 +71,7 @@ impl Teacher {
                 self.signal_of[i] = a;
             }
             for i in (1..self.n_actions).rev() {
-                let j = below(stream.next(), i as u32 + 1) as usize;
+                let j = below(stream.draw(), i as u32 + 1) as usize;
                 self.signal_of.swap(i, j);
             }
             subset(&mut self.instructable, self.rates.instruction_rate, stream);
@@ -96,7 +96,7 @@ impl Teacher {
             return None;
         }
         if self.rates.instruction_error > 0.0 {
-            let draw = stream.next();
+            let draw = stream.draw();
             if chance(draw, self.rates.instruction_error) {
                 let wrong = below(draw, self.n_actions as u32 - 1) as u8;
                 return Some(if wrong >= right { wrong + 1 } else { wrong });
@@ -121,7 +121,7 @@ impl Teacher {
             return None;
         }
         let mut f = if action == preferred { 1.0 } else { -1.0 };
-        if self.rates.feedback_error > 0.0 && chance(stream.next(), self.rates.feedback_error) {
+        if self.rates.feedback_error > 0.0 && chance(stream.draw(), self.rates.feedback_error) {
             f = -f;
         }
         Some(f)

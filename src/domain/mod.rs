@@ -215,15 +215,14 @@ fn distances(
     let mut predecessors = vec![Vec::new(); n_states];
     let mut distance = vec![u32::MAX; n_states];
     let mut queue = VecDeque::new();
+    #[allow(clippy::needless_range_loop)] // `s` indexes three tables
     for s in 0..n_states {
         for a in 0..n_actions {
             let sa = s * n_actions + a;
             match outcome[sa] {
-                o if o == target => {
-                    if distance[s] == u32::MAX {
-                        distance[s] = 1;
-                        queue.push_back(s);
-                    }
+                o if o == target && distance[s] == u32::MAX => {
+                    distance[s] = 1;
+                    queue.push_back(s);
                 }
                 Outcome::Continue if next[sa] as usize != s => {
                     predecessors[next[sa] as usize].push(s);

@@ -315,7 +315,7 @@ impl Session {
     fn begin_episode(&mut self, plan: &Plan) {
         let starts = &plan.domain.starts;
         let pick = if starts.len() > 1 {
-            below(self.stream.next(), starts.len() as u32) as usize
+            below(self.stream.draw(), starts.len() as u32) as usize
         } else {
             0
         };

@@ -56,7 +56,7 @@ pub fn step(plan: &Plan, session: &mut Session, curves: &mut CurveAccumulator) -
     };
     let change = actor_change(delta, out.feedback, plan.params.beta);
     let sa = s * n + action as usize;
-    session.p[sa] = session.p[sa] + change;
+    session.p[sa] += change;
     if plan.interpretation == Some(Interpretation::Pu) && shown != NO_SIGNAL {
         let ia = shown as usize * n + action as usize;
         session.p_signal[ia] = pu(session.p_signal[ia], change);
