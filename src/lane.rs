@@ -120,7 +120,8 @@ impl Lane for f32x16 {
     }
     #[inline(always)]
     fn pow2_int(self) -> Self {
-        let biased = self.round_int() + i32x16::splat(127);
+        // `self` is integral and in range, so the conversion needs no NaN or overflow fix-ups.
+        let biased = self.fast_round_int() + i32x16::splat(127);
         wide::bytemuck::cast(biased << 23u32)
     }
     #[inline(always)]

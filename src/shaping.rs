@@ -47,19 +47,16 @@ pub fn greedy_value<L: Lane>(prefs: &[L]) -> L {
     prefs[1..].iter().fold(prefs[0], |best, &x| best.max(x))
 }
 
-/// The greedy candidates of each lane as action bits: `out[l]` has bit `a` set when
-/// `prefs[a]` equals `best` in lane `l`.
+/// The greedy candidates as action bits: bit `a` of a lane's value is set when `prefs[a]`
+/// equals `best` in that lane. The bits are summed as floats (distinct powers of two below
+/// 2^8 add exactly), so the whole computation stays in lanes.
 #[inline(always)]
-pub fn candidates<L: Lane>(prefs: &[L], best: L, out: &mut [u32]) {
-    out.fill(0);
+pub fn candidates<L: Lane>(prefs: &[L], best: L) -> L {
+    let mut bits = L::splat(0.0);
     for (a, &x) in prefs.iter().enumerate() {
-        let mut bits = L::mask_bits(x.eq(best));
-        while bits != 0 {
-            let lane = bits.trailing_zeros() as usize;
-            out[lane] |= 1 << a;
-            bits &= bits - 1;
-        }
+        bits = bits + L::select(x.eq(best), L::splat((1u32 << a) as f32), L::splat(0.0));
     }
+    bits
 }
 
 /// Draws the action from a policy whose greedy candidates are the set bits of `ties`: with

@@ -1,5 +1,6 @@
 //! Command-line definitions and dispatch, one file per subcommand.
 
+mod bench;
 mod progress;
 mod run;
 
@@ -17,10 +18,13 @@ pub struct Cli {
 enum Command {
     /// Run one configuration and print its convergence figures.
     Run(run::RunArgs),
+    /// Print this machine's throughput: both engines on four configurations.
+    Bench(bench::BenchArgs),
 }
 
 pub fn dispatch(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Run(args) => run::run(args),
+        Command::Bench(args) => bench::bench(args),
     }
 }

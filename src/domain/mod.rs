@@ -18,7 +18,7 @@ pub mod sorting;
 use std::collections::VecDeque;
 
 /// The most actions a domain may have (the engines keep one lane vector per action).
-pub const MAX_ACTIONS: usize = 16;
+pub const MAX_ACTIONS: usize = 8;
 
 /// How a step, or an episode, ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]

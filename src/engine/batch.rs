@@ -16,9 +16,13 @@ use crate::lane::{Lane, Wide, WIDTH};
 use crate::metrics::CurveAccumulator;
 use crate::shaping::{candidates, confidence, greedy_value, instruction_model_acts};
 use crate::task_model::{actor_change, critic, td_error};
+use wide::f32x8;
 
 /// A bit per lane.
 type LaneSet = u32;
+
+// The gather transposes 8×8 blocks: two per vector, one row per action.
+const _: () = assert!(WIDTH == 16 && MAX_ACTIONS == 8);
 
 fn lanes(set: LaneSet) -> impl Iterator<Item = usize> {
     let mut rest = set;
@@ -59,46 +63,63 @@ impl Lanes {
         }
     }
 
-    /// Gathers `table[row(l)·n + a]` of every active lane into one vector per action.
+    /// Gathers row `rows[l]` of each active lane's `table` (`n` values per row) into one
+    /// vector per action; lanes without a row get zeros.
+    ///
+    /// PERF: each row is one 8-wide load and each half of the lanes one 8×8 transpose, in
+    /// place of `WIDTH × n` scalar stores (`cargo bench`, group `engine`).
+    #[inline(always)]
     fn gather_rows(
         &self,
         table: impl Fn(&Session) -> &[f32],
-        row: impl Fn(usize) -> Option<usize>,
+        rows: &[Option<usize>; WIDTH],
         n: usize,
     ) -> [Wide; MAX_ACTIONS] {
-        let mut cols = [[0.0f32; WIDTH]; MAX_ACTIONS];
+        const HALF: usize = WIDTH / 2;
+        let mut halves = [[f32x8::ZERO; MAX_ACTIONS]; 2];
         for l in lanes(self.active) {
-            if let Some(r) = row(l) {
+            if let Some(r) = rows[l] {
                 let values = &table(&self.sessions[l])[r * n..(r + 1) * n];
-                for (a, &x) in values.iter().enumerate() {
-                    cols[a][l] = x;
-                }
+                // Fixed sizes let the compiler emit one vector load instead of a memcpy call.
+                let row = match n {
+                    MAX_ACTIONS => values.try_into().unwrap_or([0.0; MAX_ACTIONS]),
+                    4 => {
+                        let four: [f32; 4] = values.try_into().unwrap_or([0.0; 4]);
+                        [four[0], four[1], four[2], four[3], 0.0, 0.0, 0.0, 0.0]
+                    }
+                    _ => std::array::from_fn(|a| values.get(a).copied().unwrap_or(0.0)),
+                };
+                halves[l / HALF][l % HALF] = f32x8::new(row);
             }
         }
-        cols.map(Wide::new)
+        let low = f32x8::transpose(halves[0]);
+        let high = f32x8::transpose(halves[1]);
+        std::array::from_fn(|a| wide::bytemuck::cast([low[a], high[a]]))
     }
 
     /// One step of every active lane; returns the lanes whose session finished.
     fn step(&mut self, plan: &Plan, curves: &mut CurveAccumulator) -> LaneSet {
         let n = plan.domain.n_actions;
+        let pu_model = plan.interpretation == Some(Interpretation::Pu);
 
         // Phase 1, per lane: teacher and contingency model.
+        let mut signalled: LaneSet = 0;
         for l in lanes(self.active) {
-            self.shown[l] = self.sessions[l].observe(plan);
-            self.state[l] = self.sessions[l].state;
+            let session = &mut self.sessions[l];
+            self.shown[l] = session.observe(plan);
+            self.state[l] = session.state;
+            signalled |= u32::from(self.shown[l] != NO_SIGNAL) << l;
         }
 
         // Phase 2, over lanes: which model acts, and its greedy candidates.
-        let state = self.state;
-        let task = self.gather_rows(|s| &s.p, |l| Some(state[l] as usize), n);
-        let prefs = if plan.interpretation.is_some() {
-            let shown = self.shown;
-            let signal = self.gather_rows(
-                |s| &s.p_signal,
-                |l| (shown[l] != NO_SIGNAL).then_some(shown[l] as usize),
-                n,
-            );
-            let has_signal = Wide::new(shown.map(|i| if i != NO_SIGNAL { 1.0 } else { 0.0 }))
+        let state_rows = self.state.map(|s| Some(s as usize));
+        let task = self.gather_rows(|s| &s.p, &state_rows, n);
+        let prefs = if signalled != 0 {
+            let signal_rows: [Option<usize>; WIDTH] = std::array::from_fn(|l| {
+                (signalled >> l & 1 == 1).then_some(self.shown[l] as usize)
+            });
+            let signal = self.gather_rows(|s| &s.p_signal, &signal_rows, n);
+            let has_signal = Wide::new(std::array::from_fn(|l| (signalled >> l & 1) as f32))
                 .gt(Wide::splat(0.5));
             let (kappa_task, kappa_im) = if plan.im_only {
                 (Wide::splat(0.0), Wide::splat(0.0))
@@ -110,89 +131,72 @@ impl Lanes {
         } else {
             task
         };
-        let mut ties = [0u32; WIDTH];
-        candidates(&prefs[..n], greedy_value(&prefs[..n]), &mut ties);
+        let ties = candidates(&prefs[..n], greedy_value(&prefs[..n])).to_array();
 
-        // Phases 3 and 4, per lane: the action, the domain's response, the feedback.
+        // Phases 3 and 4, per lane: the action, the domain's response, the feedback; and
+        // the gather of what phase 5 reads.
+        let mut reward = [0.0f32; WIDTH];
+        let mut continues = [0.0f32; WIDTH];
+        let mut feedback = [0.0f32; WIDTH];
+        let mut v_here = [0.0f32; WIDTH];
+        let mut v_next = [0.0f32; WIDTH];
+        let mut p_old = [0.0f32; WIDTH];
+        let mut p_signal_old = [0.0f32; WIDTH];
         for l in lanes(self.active) {
             let session = &mut self.sessions[l];
-            let action = session.act(plan, ties[l]);
-            self.out[l] = session.outcome(plan, action);
+            let action = session.act(plan, ties[l] as u32);
+            let out = session.outcome(plan, action);
+            let s = self.state[l] as usize;
+            reward[l] = out.reward;
+            continues[l] = if out.outcome.is_terminal() { 0.0 } else { 1.0 };
+            feedback[l] = out.feedback;
+            if plan.rl {
+                v_here[l] = session.v[s];
+                v_next[l] = session.v[out.next as usize];
+            }
+            p_old[l] = session.p[s * n + action as usize];
+            if pu_model && signalled >> l & 1 == 1 {
+                p_signal_old[l] = session.p_signal[self.shown[l] as usize * n + action as usize];
+            }
+            self.out[l] = out;
         }
 
         // Phase 5, over lanes: TD error, critic, actor change, PU.
-        let out = &self.out;
-        let column = |f: &dyn Fn(usize) -> f32| Wide::new(std::array::from_fn(f));
-        let delta = if plan.rl {
-            let sessions = &self.sessions;
-            let reward = column(&|l| out[l].reward);
-            let v_next = column(&|l| {
-                sessions[l]
-                    .v
-                    .get(out[l].next as usize)
-                    .copied()
-                    .unwrap_or(0.0)
-            });
-            let v_here = column(&|l| sessions[l].v.get(state[l] as usize).copied().unwrap_or(0.0));
-            let continues = column(&|l| {
-                if out[l].outcome.is_terminal() {
-                    0.0
-                } else {
-                    1.0
-                }
-            });
+        let (delta, v_new) = if plan.rl {
+            let v_here = Wide::new(v_here);
             let delta = td_error(
-                reward,
-                v_next,
+                Wide::new(reward),
+                Wide::new(v_next),
                 v_here,
-                continues,
+                Wide::new(continues),
                 Wide::splat(plan.params.gamma),
             );
-            let v_new = critic(v_here, delta, Wide::splat(plan.params.alpha)).to_array();
-            for l in lanes(self.active) {
-                self.sessions[l].v[state[l] as usize] = v_new[l];
-            }
-            delta
+            (
+                delta,
+                critic(v_here, delta, Wide::splat(plan.params.alpha)).to_array(),
+            )
         } else {
-            Wide::splat(0.0)
+            (Wide::splat(0.0), [0.0; WIDTH])
         };
-        let feedback = column(&|l| out[l].feedback);
-        let change = actor_change(delta, feedback, Wide::splat(plan.params.beta));
-        let sessions = &self.sessions;
-        let pair = |l: usize| state[l] as usize * n + out[l].action as usize;
-        let p_new =
-            (column(&|l| sessions[l].p.get(pair(l)).copied().unwrap_or(0.0)) + change).to_array();
-        for l in lanes(self.active) {
-            let sa = pair(l);
-            self.sessions[l].p[sa] = p_new[l];
-        }
-        if plan.interpretation == Some(Interpretation::Pu) {
-            let shown = self.shown;
-            let signalled = lanes(self.active)
-                .filter(|&l| shown[l] != NO_SIGNAL)
-                .fold(0, |set, l| set | 1 << l);
-            let sessions = &self.sessions;
-            let slot = |l: usize| shown[l] as usize * n + out[l].action as usize;
-            let old = column(&|l| {
-                if signalled >> l & 1 == 1 {
-                    sessions[l].p_signal[slot(l)]
-                } else {
-                    0.0
-                }
-            });
-            let new = pu(old, change).to_array();
-            for l in lanes(signalled) {
-                let ia = slot(l);
-                self.sessions[l].p_signal[ia] = new[l];
-            }
-        }
+        let change = actor_change(delta, Wide::new(feedback), Wide::splat(plan.params.beta));
+        let p_new = (Wide::new(p_old) + change).to_array();
+        let p_signal_new = pu(Wide::new(p_signal_old), change).to_array();
 
-        // Phase 6, per lane: RU and bookkeeping.
+        // Phase 6, per lane: scatter, RU and bookkeeping.
         let mut finished = 0;
         for l in lanes(self.active) {
-            if let Progress::Finished(_) =
-                self.sessions[l].finish_step(plan, self.shown[l], &self.out[l], curves)
-            {
+            let session = &mut self.sessions[l];
+            let out = self.out[l];
+            let s = self.state[l] as usize;
+            if plan.rl {
+                session.v[s] = v_new[l];
+            }
+            session.p[s * n + out.action as usize] = p_new[l];
+            if pu_model && signalled >> l & 1 == 1 {
+                session.p_signal[self.shown[l] as usize * n + out.action as usize] =
+                    p_signal_new[l];
+            }
+            if let Progress::Finished(_) = session.finish_step(plan, self.shown[l], &out, curves) {
                 finished |= 1 << l;
             }
         }

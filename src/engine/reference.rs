@@ -34,10 +34,9 @@ pub fn step(plan: &Plan, session: &mut Session, curves: &mut CurveAccumulator) -
             task
         }
     };
-    let mut ties = [0u32; 1];
-    candidates(prefs, greedy_value(prefs), &mut ties);
+    let ties = candidates(prefs, greedy_value(prefs)) as u32;
 
-    let action = session.act(plan, ties[0]);
+    let action = session.act(plan, ties);
     let out = session.outcome(plan, action);
 
     let delta = if plan.rl {
