@@ -1,0 +1,155 @@
+"""A small hand-checkable dataset in the exact layout and Arrow types `tics sweep` writes.
+
+`SESSIONS_SCHEMA` and `CURVES_SCHEMA` are the contract's schemas (without the `experiment`
+partition column, which lives in the path); the tests also check the real binary's output
+against them. `write_dataset(DIR)` writes `CONFIGS` as
+`DIR/{sessions,curves}/experiment=NAME/config-XXXX.parquet`, zstd-compressed, with the
+provenance key-value metadata.
+"""
+
+import json
+import math
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+CONFIG_FIELDS = [
+    ("config_index", pa.uint32()),
+    ("domain", pa.dictionary(pa.int32(), pa.string())),
+    ("map", pa.string()),
+    ("model", pa.string()),
+    ("decision", pa.string()),
+    *[(name, pa.float64()) for name in [
+        "instruction_rate", "instruction_error", "feedback_rate", "feedback_error",
+        "gamma", "alpha", "beta", "epsilon", "epsilon_decay",
+    ]],
+    ("sessions", pa.uint32()),
+    ("episodes", pa.uint32()),
+    ("max_steps", pa.uint32()),
+    ("seed", pa.uint64()),
+]
+SESSIONS_SCHEMA = pa.schema(CONFIG_FIELDS + [
+    ("session", pa.uint32()),
+    ("criterion", pa.string()),
+    ("converged", pa.bool_()),
+    ("stable_episodes", pa.uint32()),
+    ("convergence_episode", pa.uint32()),
+    ("steps_to_convergence", pa.uint64()),
+    ("feedback_to_convergence", pa.uint64()),
+    ("instructions_total", pa.uint64()),
+    ("feedback_total", pa.uint64()),
+    ("steps_total", pa.uint64()),
+    ("episodes_cut", pa.uint32()),
+])
+CURVES_SCHEMA = pa.schema(CONFIG_FIELDS + [
+    ("stable_episodes", pa.uint32()),
+    # The contract lists `sessions` again after `episode`; a file cannot hold two columns of
+    # one name, so it is the configuration's `sessions` above.
+    ("episode", pa.uint32()),
+    *[(name, pa.float64()) for name in [
+        "steps_median", "steps_min", "steps_max", "steps_p10", "steps_p90", "steps_mean",
+        "feedback_mean", "instructions_mean",
+    ]],
+])
+
+DEFAULTS = dict(
+    map=None, decision="arbitrate", instruction_rate=1.0, instruction_error=0.0,
+    feedback_rate=1.0, feedback_error=0.0, gamma=0.9, alpha=0.3, beta=1.0, epsilon=0.1,
+    epsilon_decay=1.0, episodes=40, max_steps=100, seed=7, stable_episodes=5,
+)
+
+# Steps to convergence per session and criterion; None = did not converge. The lists are
+# deliberately unsorted and experiments/criteria are written out of report order.
+CONFIGS = [
+    dict(experiment="sparse", config_index=0, domain="sorting", model="FB+PU",
+         instruction_rate=1.0, results={"sort5": [3, 1, 2], "sort4": [6, 4, 5]}),
+    dict(experiment="sparse", config_index=1, domain="sorting", model="FB+PU",
+         instruction_rate=0.5, results={"sort5": [8, None, 9], "sort4": [12, None, 10]}),
+    dict(experiment="sparse", config_index=2, domain="sorting", model="FB+PU",
+         instruction_rate=0.0, results={"sort5": [None] * 3, "sort4": [None] * 3}),
+    dict(experiment="ideal", config_index=1, domain="maze", map="standard", model="RL",
+         decision="im-only", results={"horizon": [None] * 5}),
+    dict(experiment="ideal", config_index=0, domain="sorting", model="FB+PU",
+         results={"sort5": [5, None, 7, None, 9], "sort4": [10, 2, 3, 4, 1]}),
+    dict(experiment="long", config_index=0, domain="maze-simplified", model="FB",
+         episodes=30, results={"horizon": [20000, 60000]}),
+    dict(experiment="long", config_index=1, domain="maze-simplified", model="FB",
+         episodes=40, results={"horizon": [100, 200]}),
+]
+
+
+def feedback_of(steps):
+    return steps // 2
+
+
+def instructions_of(steps):
+    return steps // 3 + 1
+
+
+def config_columns(spec):
+    config = {**DEFAULTS, **{k: v for k, v in spec.items() if k not in ("experiment", "results")}}
+    config["sessions"] = len(next(iter(spec["results"].values())))
+    return config
+
+
+def sessions_rows(spec):
+    config = config_columns(spec)
+    rows = []
+    for criterion, results in spec["results"].items():
+        for session, steps in enumerate(results):
+            converged = steps is not None
+            rows.append({
+                **config,
+                "session": session,
+                "criterion": criterion,
+                "converged": converged,
+                "convergence_episode": 3 if converged else None,
+                "steps_to_convergence": steps,
+                "feedback_to_convergence": feedback_of(steps) if converged else None,
+                # Instructions count over the whole session, converged or not.
+                "instructions_total": instructions_of(steps if converged else 99),
+                "feedback_total": 1000,
+                "steps_total": 5000,
+                "episodes_cut": 0 if converged else 2,
+            })
+    return rows
+
+
+def curves_rows(spec):
+    config = config_columns(spec)
+    rows = []
+    for episode in range(config["episodes"]):
+        median = config["max_steps"] * math.exp(-episode / 8) + 4
+        rows.append({
+            **config, "episode": episode,
+            "steps_median": median, "steps_min": 4.0, "steps_max": 2 * median,
+            "steps_p10": 0.8 * median, "steps_p90": 1.5 * median, "steps_mean": 1.1 * median,
+            "feedback_mean": median / 2, "instructions_mean": median / 3,
+        })
+    return rows
+
+
+def metadata(spec):
+    return {
+        "tics.version": "0.1.0",
+        "tics.sweep": 'name = "synthetic"\nseed = 7\n',
+        "tics.sweep_name": "synthetic",
+        "tics.seed": "7",
+        "tics.config": json.dumps(config_columns(spec)),
+        "tics.wall_seconds": "0.01",
+    }
+
+
+def write_dataset(directory):
+    """Write `CONFIGS` under `directory` and return it."""
+    for spec in CONFIGS:
+        for table, rows, schema in [
+            ("sessions", sessions_rows(spec), SESSIONS_SCHEMA),
+            ("curves", curves_rows(spec), CURVES_SCHEMA),
+        ]:
+            folder = directory / table / f"experiment={spec['experiment']}"
+            folder.mkdir(parents=True, exist_ok=True)
+            data = pa.Table.from_pylist(rows, schema=schema.with_metadata(metadata(spec)))
+            pq.write_table(data, folder / f"config-{spec['config_index']:04}.parquet",
+                           compression="zstd")
+    return directory
