@@ -106,7 +106,7 @@ def _percentile(sorted_list, n, percentile):
 def summary(sessions, percentile=99.0):
     """One row per experiment x configuration x criterion, in the report's order.
 
-    Columns are `CSV_COLUMNS` minus the formatting: `value` and `percentile` are floats,
+    Columns are `config_index` and `CSV_COLUMNS` before formatting: `value` and `percentile` are floats,
     `steps` and the loads are null when no session converged.
     """
     if not 0.0 <= percentile <= 100.0:
@@ -144,7 +144,7 @@ def summary(sessions, percentile=99.0):
     return (
         per_config.with_columns(value.alias("value"))
         .sort([pl.col("experiment"), pl.col("config_index"), criterion_rank, pl.col("criterion")])
-        .select(CSV_COLUMNS)
+        .select("experiment", "config_index", *CSV_COLUMNS[1:])
     )
 
 
