@@ -72,12 +72,19 @@ def _wide(low, high):
     return low > 0 and high / low > LOG_RATIO
 
 
+def smooth(config, window):
+    """One configuration's curve in episode order, its median, min and max replaced by their
+    trailing moving average over `window` episodes (fewer at the start)."""
+    return config.sort("episode").with_columns(
+        pl.col(c).rolling_mean(window, min_samples=1)
+        for c in ("steps_median", "steps_min", "steps_max")
+    )
+
+
 def learning_curves(curves, out, window=100):
     """Write one learning-curve PNG per experiment x domain; return their paths."""
     colours = model_colours(curves)
     swept_of = swept_parameters(curves)
-    smooth = {c: pl.col(c).rolling_mean(window, min_samples=1)
-              for c in ("steps_median", "steps_min", "steps_max")}
     paths = []
     for (experiment, domain), frame in curves.group_by("experiment", "domain",
                                                        maintain_order=True):
@@ -88,7 +95,7 @@ def learning_curves(curves, out, window=100):
         low, high = math.inf, 0.0
         for ax, (title, panel) in zip(axes, panels):
             for (_,), config in panel.group_by("config_index", maintain_order=True):
-                config = config.sort("episode").with_columns(**smooth)
+                config = smooth(config, window)
                 first = config.row(0, named=True)
                 colour = colours[first["model"]]
                 episode = config["episode"].to_numpy()
