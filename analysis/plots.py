@@ -90,8 +90,7 @@ def learning_curves(curves, out, window=100):
                                                        maintain_order=True):
         swept = swept_of[experiment]
         panels = _panels(frame, swept)
-        fig, axes = _figure(len(panels), f"{experiment} — {domain}: steps per episode "
-                                         f"(median, min–max band, {window}-episode mean)")
+        fig, axes = _figure(len(panels), f"{experiment} — {domain}: learning curves")
         low, high = math.inf, 0.0
         for ax, (title, panel) in zip(axes, panels):
             for (_,), config in panel.group_by("config_index", maintain_order=True):
@@ -110,7 +109,7 @@ def learning_curves(curves, out, window=100):
             ax.set_title(title)
             ax.set_xlabel("episode")
             ax.legend(fontsize="small")
-        axes[0].set_ylabel("steps")
+        axes[0].set_ylabel(f"steps: median, min–max\n({window}-episode moving average)")
         if _wide(low, high):
             axes[0].set_yscale("log")
         paths.append(_save(fig, out / f"curves-{_file_part(experiment)}-{_file_part(domain)}.png"))
@@ -144,7 +143,7 @@ def convergence_cdfs(sessions, out):
             ax.set_title(title)
             ax.set_xlabel("steps to convergence")
             ax.set_ylim(0, 1.05)
-            ax.legend(fontsize="small", loc="lower right")
+            ax.legend(fontsize="small", loc="upper left")
         # symlog rather than log: a session can converge from its first episode (0 steps).
         if len(converged) and _wide(max(converged.min(), 1), converged.max()):
             axes[0].set_xscale("symlog", linthresh=1)

@@ -106,8 +106,8 @@ def _percentile(sorted_list, n, percentile):
 def summary(sessions, percentile=99.0):
     """One row per experiment x configuration x criterion, in the report's order.
 
-    Columns are `config_index` and `CSV_COLUMNS` before formatting: `value` and `percentile` are floats,
-    `steps` and the loads are null when no session converged.
+    Columns are `config_index` and `CSV_COLUMNS` before formatting: `value` and `percentile`
+    are floats, `steps` and the loads are null when no session converged.
     """
     if not 0.0 <= percentile <= 100.0:
         raise ValueError(f"percentile must be within [0, 100], got {percentile}")
