@@ -11,7 +11,8 @@ use crate::shaping::{candidates, confidence, greedy_value, instruction_model_act
 use crate::task_model::{actor_change, critic, td_error};
 use crate::Error;
 
-/// One step of one session (SPEC §4, phases as in [`crate::engine`]).
+/// One step of one session (SPEC §4, phases as in [`crate::engine`]). A session that has
+/// returned [`Progress::Finished`] must be begun again before it steps.
 pub fn step(plan: &Plan, session: &mut Session, curves: &mut CurveAccumulator) -> Progress {
     let n = plan.domain.n_actions;
     let s = session.state as usize;
@@ -107,5 +108,61 @@ pub fn trace(config: &Config, domain: &Domain, index: u32) -> Result<Vec<Episode
                 return Ok(episodes);
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Model;
+
+    #[test]
+    fn pu_mirrors_every_task_update_onto_the_shown_signal() {
+        let config = Config {
+            model: "RL+FB+PU".parse::<Model>().unwrap(),
+            episodes: 200,
+            stable_episodes: 1,
+            feedback_error: 0.2,
+            ..Config::default()
+        };
+        let domain = config.build_domain().unwrap();
+        let plan = Plan::new(&config, &domain);
+        let mut curves = CurveAccumulator::new(plan.episodes, plan.max_steps);
+        let mut session = Session::new(&plan);
+        session.begin(&plan, 3);
+        let n = domain.n_actions;
+        let mut mirrored = 0;
+        for _ in 0..300 {
+            let (p, p_signal) = (session.p.clone(), session.p_signal.clone());
+            let s = session.state as usize;
+            step(&plan, &mut session, &mut curves);
+            let changed: Vec<usize> = (0..p.len()).filter(|&k| p[k] != session.p[k]).collect();
+            let signal_changed: Vec<usize> = (0..p_signal.len())
+                .filter(|&k| p_signal[k] != session.p_signal[k])
+                .collect();
+            match (changed.as_slice(), signal_changed.as_slice()) {
+                ([k], [j]) => {
+                    assert_eq!(k / n, s, "the task update is at s_t");
+                    assert_eq!(
+                        j / n,
+                        session.shown[s] as usize,
+                        "the PU update is at i*(s_t)"
+                    );
+                    assert_eq!(k % n, j % n, "same action");
+                    // The same Δ added to two different values: equal up to their rounding.
+                    let (task, signal) =
+                        (session.p[*k] - p[*k], session.p_signal[*j] - p_signal[*j]);
+                    let scale = 1.0f32.max(p[*k].abs()).max(p_signal[*j].abs());
+                    assert!(
+                        (task - signal).abs() <= 4.0 * f32::EPSILON * scale,
+                        "{task} vs {signal}"
+                    );
+                    mirrored += 1;
+                }
+                (_, []) => {}
+                other => panic!("unexpected updates {other:?}"),
+            }
+        }
+        assert!(mirrored > 100, "{mirrored}");
     }
 }
