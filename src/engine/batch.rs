@@ -35,6 +35,25 @@ fn lanes(set: LaneSet) -> impl Iterator<Item = usize> {
     })
 }
 
+const ZERO_ROW: [f32; MAX_ACTIONS] = [0.0; MAX_ACTIONS];
+
+/// Turns `WIDTH` rows of `N` values into `MAX_ACTIONS` lane vectors (zeros beyond `N`).
+///
+/// PERF: a row is one short load and each half of the lanes one 8×8 transpose, in place of
+/// `WIDTH × N` scalar moves; the row length is a constant so the loads are not `memcpy`
+/// calls (`cargo bench`, group `sorting FB+PU`).
+#[inline(always)]
+fn transpose_rows<const N: usize>(rows: &[&[f32]; WIDTH]) -> [Wide; MAX_ACTIONS] {
+    let load = |row: &[f32]| {
+        let mut values = [0.0f32; MAX_ACTIONS];
+        values[..N].copy_from_slice(&row[..N]);
+        f32x8::new(values)
+    };
+    let low = f32x8::transpose(std::array::from_fn(|l| load(rows[l])));
+    let high = f32x8::transpose(std::array::from_fn(|l| load(rows[l + WIDTH / 2])));
+    std::array::from_fn(|a| wide::bytemuck::cast([low[a], high[a]]))
+}
+
 /// `WIDTH` sessions and the lane registers of the step in flight.
 struct Lanes {
     sessions: Vec<Session>,
@@ -63,11 +82,7 @@ impl Lanes {
         }
     }
 
-    /// Gathers row `rows[l]` of each active lane's `table` (`n` values per row) into one
-    /// vector per action; lanes without a row get zeros.
-    ///
-    /// PERF: each row is one 8-wide load and each half of the lanes one 8×8 transpose, in
-    /// place of `WIDTH × n` scalar stores (`cargo bench`, group `engine`).
+    /// Gathers one row of `n` values per lane (`None`: zeros) into one vector per action.
     #[inline(always)]
     fn gather_rows(
         &self,
@@ -75,26 +90,19 @@ impl Lanes {
         rows: &[Option<usize>; WIDTH],
         n: usize,
     ) -> [Wide; MAX_ACTIONS] {
-        const HALF: usize = WIDTH / 2;
-        let mut halves = [[f32x8::ZERO; MAX_ACTIONS]; 2];
-        for l in lanes(self.active) {
-            if let Some(r) = rows[l] {
-                let values = &table(&self.sessions[l])[r * n..(r + 1) * n];
-                // Fixed sizes let the compiler emit one vector load instead of a memcpy call.
-                let row = match n {
-                    MAX_ACTIONS => values.try_into().unwrap_or([0.0; MAX_ACTIONS]),
-                    4 => {
-                        let four: [f32; 4] = values.try_into().unwrap_or([0.0; 4]);
-                        [four[0], four[1], four[2], four[3], 0.0, 0.0, 0.0, 0.0]
-                    }
-                    _ => std::array::from_fn(|a| values.get(a).copied().unwrap_or(0.0)),
-                };
-                halves[l / HALF][l % HALF] = f32x8::new(row);
-            }
+        let slices: [&[f32]; WIDTH] = std::array::from_fn(|l| match rows[l] {
+            Some(r) if self.active >> l & 1 == 1 => &table(&self.sessions[l])[r * n..(r + 1) * n],
+            _ => &ZERO_ROW[..n],
+        });
+        match n {
+            MAX_ACTIONS => transpose_rows::<MAX_ACTIONS>(&slices),
+            4 => transpose_rows::<4>(&slices),
+            _ => std::array::from_fn(|a| {
+                Wide::new(std::array::from_fn(|l| {
+                    slices[l].get(a).copied().unwrap_or(0.0)
+                }))
+            }),
         }
-        let low = f32x8::transpose(halves[0]);
-        let high = f32x8::transpose(halves[1]);
-        std::array::from_fn(|a| wide::bytemuck::cast([low[a], high[a]]))
     }
 
     /// One step of every active lane; returns the lanes whose session finished.
