@@ -23,6 +23,19 @@ pub enum Error {
     /// A model name that is not one of the nine of SPEC §4.5.
     #[error("unknown model `{0}`: write the components with `+`, one of RL, FB, RL+FB, RL+PU, FB+PU, RL+FB+PU, RL+RU, FB+RU, RL+FB+RU")]
     Model(String),
+    /// A sweep file that cannot be run (issue 3): a syntax error, an unknown key, a bad value
+    /// or a grid that expands to nothing. `line` is 1-based, `None` when the problem is the
+    /// whole file's.
+    #[error("sweep {file}{}: {message}", line.map_or_else(String::new, |l| format!(", line {l}")))]
+    Sweep {
+        file: String,
+        line: Option<usize>,
+        message: String,
+    },
+    /// A results directory, or a Parquet file in it, that cannot be used as it is: owned by
+    /// another sweep, or holding files that are not what `tics sweep` writes.
+    #[error("{path}: {message}")]
+    Dataset { path: PathBuf, message: String },
     /// A file that could not be read or written.
     #[error("{path}: {source}")]
     Io {
@@ -33,6 +46,20 @@ pub enum Error {
 }
 
 impl Error {
+    pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.into(),
+            source,
+        }
+    }
+
+    pub(crate) fn dataset(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
+        Error::Dataset {
+            path: path.into(),
+            message: message.into(),
+        }
+    }
+
     pub(crate) fn param(name: &str, message: impl Into<String>) -> Self {
         Error::Param {
             name: name.to_string(),

@@ -9,7 +9,9 @@
 //!   (plain `f32` or a SIMD vector); [`engine`] steps sessions, one at a time
 //!   ([`engine::reference`]) or many in lockstep ([`engine::batch`]); [`metrics`] turns
 //!   episodes into convergence measures and percentiles.
-//! * shell — the `tics` binary owns the CLI, threads, files and progress bars.
+//! * shell — [`sweep`] expands sweep files to a grid of configurations, [`output`] writes
+//!   their results as a Hive-partitioned Parquet dataset and [`report`] reads it back into
+//!   the paper's tables (issue 3); the `tics` binary owns the CLI, threads and progress bars.
 //!
 //! ```
 //! use tics::{config::Config, engine::{self, EngineKind, RunOptions}};
@@ -27,8 +29,11 @@ pub mod error;
 pub mod instruction;
 pub mod lane;
 pub mod metrics;
+pub mod output;
+pub mod report;
 pub mod rng;
 pub mod shaping;
+pub mod sweep;
 pub mod task_model;
 pub mod teacher;
 

@@ -26,3 +26,20 @@ pub fn session_steps(total: u64) -> ProgressBar {
     });
     bar
 }
+
+/// A bar counting a sweep's configurations, or a hidden one off a terminal. The message
+/// carries the simulation speed; the ETA is indicatif's, from configurations per second.
+pub fn configurations(total: u64) -> ProgressBar {
+    if !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] {pos}/{len} configurations, {msg} ETA {eta}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    bar
+}

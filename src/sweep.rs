@@ -1,0 +1,589 @@
+//! Sweep files: many configurations described once, expanded to a deterministic grid
+//! (issue 3, "Sweeps to Parquet"; the format is documented in `sweeps/README.md`).
+//!
+//! A sweep file names itself, fixes the seed of every session it runs (SPEC §6), sets
+//! optional `[defaults]` and lists `[[experiment]]` blocks. Every key other than `name` and
+//! `seed` is a [`Config`] key spelt as in `tics run` (`instruction-rate`, `max-steps`, …), and
+//! any value may be a list:
+//!
+//! ```toml
+//! name = "demo"
+//! seed = 7
+//! [defaults]
+//! episodes = 300
+//! [[experiment]]
+//! name = "sparse"
+//! domain = ["sorting", "maze"]
+//! instruction-rate = [1, 0.5]
+//! ```
+//!
+//! An experiment's keys are its defaults not overridden by the experiment, in the order
+//! written under `[defaults]`, followed by the experiment's own keys in the order written.
+//! Lists expand as a cartesian product over that key order, the **last key fastest**: the
+//! example gives (sorting, 1), (sorting, 0.5), (maze, 1), (maze, 0.5). Experiments follow
+//! each other in file order, and a configuration's [`Point::config_index`] is its position
+//! in the whole sweep, so the grid, its file names and its shards never depend on anything
+//! but the file's text.
+//!
+//! [`parse`] checks the whole file before anything is simulated: each expanded point goes
+//! through serde (unknown keys and ill-typed values), [`Config::validate`] and
+//! [`Config::build_domain`], and every error carries the line it comes from.
+//!
+//! ```
+//! let sweep = tics::sweep::parse("demo.toml", r#"
+//! name = "demo"
+//! seed = 7
+//! [[experiment]]
+//! name = "sparse"
+//! domain = ["sorting", "maze"]
+//! instruction-rate = [1, 0.5]
+//! "#, std::path::Path::new(".")).unwrap();
+//! assert_eq!(sweep.points.len(), 4);
+//! assert_eq!(sweep.points[1].config.instruction_rate, 0.5);
+//! ```
+
+use std::borrow::Cow;
+use std::collections::{HashMap, HashSet};
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+use serde::Deserialize;
+use toml::de::{DeTable, DeValue};
+use toml::Spanned;
+
+use crate::config::{Config, DomainKind};
+use crate::Error;
+
+/// The study's full sweep (`sweeps/paper.toml`), built into the binary so that `tics` with
+/// no arguments reproduces every simulated experiment.
+pub const PAPER: &str = include_str!("../sweeps/paper.toml");
+
+/// How [`PAPER`] is named in messages and in the `tics.sweep` provenance.
+pub const PAPER_SOURCE: &str = "sweeps/paper.toml (built in)";
+
+/// A parsed and validated sweep.
+#[derive(Clone, Debug)]
+pub struct Sweep {
+    pub name: String,
+    pub seed: u64,
+    /// The file's text, kept verbatim: it is the sweep's identity in a results directory and
+    /// its provenance in every Parquet file.
+    pub text: String,
+    /// Where the text came from, for messages.
+    pub source: String,
+    /// Experiment names, in file order.
+    pub experiments: Vec<String>,
+    /// Every configuration, in grid order: `points[i].config_index == i`.
+    pub points: Vec<Point>,
+}
+
+/// One configuration of the grid.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Point {
+    /// Position in the whole sweep.
+    pub config_index: u32,
+    pub experiment: String,
+    /// The complete configuration, the sweep's seed included.
+    pub config: Config,
+    /// The keys given as lists in this point's experiment, with this point's value, in key
+    /// order (values as `tics.config` writes them, e.g. `FB+PU`, `0.5`).
+    pub swept: Vec<(String, String)>,
+}
+
+impl Point {
+    /// The stem of the point's file names: `config-0007`.
+    pub fn id(&self) -> String {
+        format!("config-{:04}", self.config_index)
+    }
+}
+
+impl Sweep {
+    /// Reads and validates a sweep file; relative map paths are taken from the file's
+    /// directory.
+    pub fn load(path: &Path) -> Result<Sweep, Error> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let base = path.parent().unwrap_or_else(|| Path::new(""));
+        parse(&path.display().to_string(), &text, base)
+    }
+
+    /// The built-in paper sweep; it has no map files, so no directory is involved.
+    pub fn paper() -> Result<Sweep, Error> {
+        parse(PAPER_SOURCE, PAPER, Path::new(""))
+    }
+
+    /// The points that belong to `shard`, in grid order.
+    pub fn shard(&self, shard: Shard) -> impl Iterator<Item = &Point> + '_ {
+        self.points
+            .iter()
+            .filter(move |p| shard.contains(p.config_index))
+    }
+}
+
+/// `--shard K/N`: point `i` belongs to shard `K` (1-based) iff `i % N == K − 1`, so `N`
+/// machines given `1/N` … `N/N` cover the grid exactly once, with each shard's work spread
+/// over every experiment.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    /// `K`, from 1 to `count`.
+    pub index: u32,
+    /// `N`, at least 1.
+    pub count: u32,
+}
+
+impl Shard {
+    /// The whole grid.
+    pub const ALL: Shard = Shard { index: 1, count: 1 };
+
+    pub fn contains(self, config_index: u32) -> bool {
+        config_index % self.count == self.index - 1
+    }
+}
+
+impl FromStr for Shard {
+    type Err = Error;
+
+    fn from_str(text: &str) -> Result<Shard, Error> {
+        let bad = || {
+            Error::param(
+                "shard",
+                format!("`{text}` is not K/N with 1 ≤ K ≤ N, e.g. `--shard 2/4`"),
+            )
+        };
+        let (k, n) = text.split_once('/').ok_or_else(bad)?;
+        let index: u32 = k.trim().parse().map_err(|_| bad())?;
+        let count: u32 = n.trim().parse().map_err(|_| bad())?;
+        if index == 0 || index > count {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+impl fmt::Display for Shard {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
+/// Whether `name` can be a directory name everywhere: `[A-Za-z0-9_.-]+`, and not `.` or
+/// `..`, which would point elsewhere.
+pub fn is_valid_name(name: &str) -> bool {
+    !name.is_empty()
+        && name != "."
+        && name != ".."
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '.' | '-'))
+}
+
+/// Parses and validates a sweep's `text`. `source` names it in errors; relative `map`
+/// paths are joined to `base`.
+pub fn parse(source: &str, text: &str, base: &Path) -> Result<Sweep, Error> {
+    let p = Parser { source, text };
+    let root = DeTable::parse(text).map_err(|e| {
+        p.error(
+            e.span().map(|s| s.start),
+            format!("{}; fix the TOML syntax", e.message().trim_end()),
+        )
+    })?;
+    let config_keys = config_keys();
+
+    let mut name = None;
+    let mut seed = None;
+    let mut defaults: Vec<Axis> = Vec::new();
+    let mut blocks = Vec::new();
+    for (key, value) in by_position(root.get_ref()) {
+        let at = Some(key.span().start);
+        match key.get_ref().as_ref() {
+            "name" => match value.get_ref() {
+                DeValue::String(s) if is_valid_name(s) => name = Some(s.to_string()),
+                DeValue::String(s) => {
+                    return Err(p.error(at, format!(
+                        "sweep name `{s}` cannot be a directory name; use letters, digits, `_`, `.` and `-` only"
+                    )))
+                }
+                _ => return Err(p.error(at, "`name` must be a string, e.g. `name = \"paper\"`")),
+            },
+            "seed" => {
+                let parsed = match value.get_ref() {
+                    DeValue::Integer(i) => u64::from_str_radix(i.as_str(), i.radix()).ok(),
+                    _ => None,
+                };
+                seed = Some(parsed.ok_or_else(|| {
+                    p.error(at, "`seed` must be an integer from 0 to 2^64 − 1, e.g. `seed = 1`")
+                })?);
+            }
+            "defaults" => match value.get_ref() {
+                DeValue::Table(table) => {
+                    defaults = p.axes(table, "[defaults]", &config_keys)?.1;
+                }
+                _ => return Err(p.error(at, "`defaults` must be a table: write `[defaults]` on its own line, then its keys")),
+            },
+            "experiment" => match value.get_ref() {
+                DeValue::Array(array) => blocks.extend(array.iter()),
+                _ => return Err(p.error(at, "`experiment` must be a list of tables: start each one with `[[experiment]]` (two brackets)")),
+            },
+            other => {
+                let hint = if config_keys.iter().any(|k| k == other) {
+                    format!("`{other}` is a configuration key: put it under `[defaults]` or in an `[[experiment]]`")
+                } else {
+                    "a sweep file has `name`, `seed`, `[defaults]` and `[[experiment]]` blocks".to_string()
+                };
+                return Err(p.error(at, format!("unknown key `{other}`; {hint}")));
+            }
+        }
+    }
+    let name = name.ok_or_else(|| {
+        p.error(None, "the sweep has no `name`; add e.g. `name = \"paper\"` at the top (it names the results directory)")
+    })?;
+    let seed = seed.ok_or_else(|| {
+        p.error(
+            None,
+            "the sweep has no `seed`; add e.g. `seed = 1` at the top (every session's random stream derives from it)",
+        )
+    })?;
+    if blocks.is_empty() {
+        return Err(p.error(
+            None,
+            "the sweep has no experiments; add an `[[experiment]]` block with a `name`",
+        ));
+    }
+
+    let mut experiments = Vec::new();
+    let mut points = Vec::new();
+    let mut seen: HashMap<String, usize> = HashMap::new();
+    let mut domains = DomainCheck::default();
+    for block in blocks {
+        let start = block.span().start;
+        let DeValue::Table(table) = block.get_ref() else {
+            return Err(p.error(
+                Some(start),
+                "an experiment must be a table: start it with `[[experiment]]`",
+            ));
+        };
+        let (exp_name, own) = p.axes(table, "an [[experiment]]", &config_keys)?;
+        let Some((exp_name, name_at)) = exp_name else {
+            return Err(p.error(
+                Some(start),
+                "this experiment has no `name`; add e.g. `name = \"full-ideal\"` (it names its directory)",
+            ));
+        };
+        if let Some(&first) = seen.get(&exp_name) {
+            return Err(p.error(
+                Some(name_at),
+                format!(
+                    "experiment name `{exp_name}` is already used on line {}; give each experiment its own name",
+                    p.line(first)
+                ),
+            ));
+        }
+        seen.insert(exp_name.clone(), name_at);
+        let keys: HashSet<&str> = own.iter().map(|a| a.key.as_str()).collect();
+        let axes: Vec<&Axis> = defaults
+            .iter()
+            .filter(|a| !keys.contains(a.key.as_str()))
+            .chain(own.iter())
+            .collect();
+        let ctx = ExperimentContext {
+            name: &exp_name,
+            at: name_at,
+            base,
+            seed,
+        };
+        for choice in Odometer::new(axes.iter().map(|a| a.values.len()).collect()) {
+            let config_index = u32::try_from(points.len())
+                .map_err(|_| p.error(None, "the sweep expands to more than 2^32 configurations"))?;
+            let point = p.point(&ctx, &axes, &choice, config_index, &mut domains)?;
+            points.push(point);
+        }
+        experiments.push(exp_name);
+    }
+    Ok(Sweep {
+        name,
+        seed,
+        text: text.to_string(),
+        source: source.to_string(),
+        experiments,
+        points,
+    })
+}
+
+/// The keys a [`Config`] accepts, as serde spells them (so `map`, which defaults to
+/// none, is included).
+fn config_keys() -> Vec<String> {
+    match serde_json::to_value(Config::default()) {
+        Ok(serde_json::Value::Object(map)) => map.keys().cloned().collect(),
+        _ => Vec::new(),
+    }
+}
+
+/// A table's entries in the order they are written (the table itself is sorted by key).
+fn by_position<'a, 'i>(
+    table: &'a DeTable<'i>,
+) -> Vec<(&'a Spanned<Cow<'i, str>>, &'a Spanned<DeValue<'i>>)> {
+    let mut entries: Vec<_> = table.iter().collect();
+    entries.sort_by_key(|(k, _)| k.span().start);
+    entries
+}
+
+/// One key of an experiment: its values (one, or a list's elements), each with its place.
+struct Axis<'i> {
+    key: String,
+    key_span: std::ops::Range<usize>,
+    values: Vec<Spanned<DeValue<'i>>>,
+    list: bool,
+}
+
+struct ExperimentContext<'a> {
+    name: &'a str,
+    at: usize,
+    base: &'a Path,
+    seed: u64,
+}
+
+/// Domains already built, by (domain, map), so a map file is read and checked once.
+#[derive(Default)]
+struct DomainCheck(HashSet<(DomainKind, Option<PathBuf>)>);
+
+struct Parser<'a> {
+    source: &'a str,
+    text: &'a str,
+}
+
+impl Parser<'_> {
+    fn line(&self, offset: usize) -> usize {
+        let end = offset.min(self.text.len());
+        self.text.as_bytes()[..end]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count()
+            + 1
+    }
+
+    fn error(&self, offset: Option<usize>, message: impl Into<String>) -> Error {
+        Error::Sweep {
+            file: self.source.to_string(),
+            line: offset.map(|o| self.line(o)),
+            message: message.into(),
+        }
+    }
+
+    /// A block's keys as axes, and its `name` with its place when it has one.
+    #[allow(clippy::type_complexity)]
+    fn axes<'i>(
+        &self,
+        table: &DeTable<'i>,
+        what: &str,
+        config_keys: &[String],
+    ) -> Result<(Option<(String, usize)>, Vec<Axis<'i>>), Error> {
+        let mut name = None;
+        let mut axes = Vec::new();
+        for (key, value) in by_position(table) {
+            let at = Some(key.span().start);
+            let k = key.get_ref().as_ref();
+            if k == "name" && what != "[defaults]" {
+                match value.get_ref() {
+                    DeValue::String(s) if is_valid_name(s) => {
+                        name = Some((s.to_string(), key.span().start));
+                    }
+                    _ => {
+                        return Err(self.error(
+                            at,
+                            "an experiment's `name` must be a string of letters, digits, `_`, `.` and `-` (it names a directory)",
+                        ))
+                    }
+                }
+                continue;
+            }
+            if k == "seed" {
+                return Err(self.error(
+                    at,
+                    format!("`seed` cannot be set in {what}: the seed is the sweep's, set once at the top of the file (write another sweep file for another seed)"),
+                ));
+            }
+            if !config_keys.iter().any(|c| c == k) {
+                let dashed = k.replace('_', "-");
+                let hint = if config_keys.contains(&dashed) {
+                    format!("did you mean `{dashed}`? keys are written with `-` as in `tics run`")
+                } else if k == "name" {
+                    "`[defaults]` cannot set an experiment's name".to_string()
+                } else {
+                    format!("the keys are `name`, {}", quoted(config_keys))
+                };
+                return Err(self.error(at, format!("unknown key `{k}` in {what}; {hint}")));
+            }
+            let (values, list) = match value.get_ref() {
+                DeValue::Array(array) => {
+                    if array.is_empty() {
+                        return Err(self.error(
+                            at,
+                            format!("`{k}` is an empty list, so {what} expands to no configuration; give at least one value"),
+                        ));
+                    }
+                    (array.iter().cloned().collect(), true)
+                }
+                _ => (vec![value.clone()], false),
+            };
+            axes.push(Axis {
+                key: k.to_string(),
+                key_span: key.span(),
+                values,
+                list,
+            });
+        }
+        Ok((name, axes))
+    }
+
+    /// Builds and checks the configuration at `choice` (one value index per axis).
+    fn point(
+        &self,
+        ctx: &ExperimentContext,
+        axes: &[&Axis],
+        choice: &[usize],
+        config_index: u32,
+        domains: &mut DomainCheck,
+    ) -> Result<Point, Error> {
+        let mut table = DeTable::new();
+        for (axis, &i) in axes.iter().zip(choice) {
+            table.insert(
+                Spanned::new(axis.key_span.clone(), Cow::Owned(axis.key.clone())),
+                axis.values[i].clone(),
+            );
+        }
+        let experiment = ctx.name;
+        // The point is deserialized with its values' original spans, so serde's errors point
+        // at the offending value.
+        let mut config =
+            Config::deserialize(toml::de::Deserializer::from(Spanned::new(0..0, table))).map_err(
+                |e| {
+                    self.error(
+                        e.span().map(|s| s.start).or(Some(ctx.at)),
+                        format!("experiment `{experiment}`: {}", e.message().trim_end()),
+                    )
+                },
+            )?;
+        config.seed = ctx.seed;
+        if let Some(map) = &config.map {
+            if map.is_relative() {
+                config.map = Some(ctx.base.join(map));
+            }
+        }
+        // A point's value error points at the value it names, else at the experiment.
+        let value_at = |key: &str| {
+            axes.iter()
+                .zip(choice)
+                .find(|(a, _)| a.key == key)
+                .map_or(ctx.at, |(a, &i)| a.values[i].span().start)
+        };
+        config.validate().map_err(|e| {
+            let at = match &e {
+                Error::Param { name, .. } => value_at(name),
+                _ => ctx.at,
+            };
+            self.error(Some(at), format!("experiment `{experiment}`: {e}"))
+        })?;
+        if domains.0.insert((config.domain, config.map.clone())) {
+            config.build_domain().map_err(|e| {
+                let key = if config.map.is_some() {
+                    "map"
+                } else {
+                    "domain"
+                };
+                self.error(
+                    Some(value_at(key)),
+                    format!("experiment `{experiment}`: {e}"),
+                )
+            })?;
+        }
+        let json = serde_json::to_value(&config).unwrap_or_default();
+        let swept = axes
+            .iter()
+            .filter(|a| a.list)
+            .map(|a| {
+                let value = match json.get(&a.key) {
+                    Some(serde_json::Value::String(s)) => s.clone(),
+                    // Integers as integers, floats as Rust's shortest `{}` (`1`, `0.3`).
+                    Some(serde_json::Value::Number(n)) => match (n.as_u64(), n.as_f64()) {
+                        (Some(u), _) => u.to_string(),
+                        (None, Some(f)) => f.to_string(),
+                        _ => n.to_string(),
+                    },
+                    Some(v) => v.to_string(),
+                    None => String::new(),
+                };
+                (a.key.clone(), value)
+            })
+            .collect();
+        Ok(Point {
+            config_index,
+            experiment: experiment.to_string(),
+            config,
+            swept,
+        })
+    }
+}
+
+fn quoted(keys: &[String]) -> String {
+    keys.iter()
+        .map(|k| format!("`{k}`"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// All index tuples below `sizes`, the last index fastest.
+struct Odometer {
+    sizes: Vec<usize>,
+    next: Option<Vec<usize>>,
+}
+
+impl Odometer {
+    fn new(sizes: Vec<usize>) -> Self {
+        let next = (!sizes.contains(&0)).then(|| vec![0; sizes.len()]);
+        Odometer { sizes, next }
+    }
+}
+
+impl Iterator for Odometer {
+    type Item = Vec<usize>;
+
+    fn next(&mut self) -> Option<Vec<usize>> {
+        let current = self.next.take()?;
+        let mut following = current.clone();
+        for i in (0..following.len()).rev() {
+            following[i] += 1;
+            if following[i] < self.sizes[i] {
+                self.next = Some(following);
+                break;
+            }
+            following[i] = 0;
+        }
+        Some(current)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn odometer_runs_the_last_index_fastest() {
+        let all: Vec<_> = Odometer::new(vec![2, 3]).collect();
+        assert_eq!(all.len(), 6);
+        assert_eq!(all[0], vec![0, 0]);
+        assert_eq!(all[1], vec![0, 1]);
+        assert_eq!(all[3], vec![1, 0]);
+        assert_eq!(Odometer::new(vec![]).count(), 1);
+    }
+
+    #[test]
+    fn shards_parse() {
+        assert_eq!(
+            "2/4".parse::<Shard>().unwrap(),
+            Shard { index: 2, count: 4 }
+        );
+        for bad in ["0/4", "5/4", "1", "a/b", "1/0", "-1/2"] {
+            assert!(bad.parse::<Shard>().is_err(), "{bad}");
+        }
+    }
+}
