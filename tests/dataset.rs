@@ -1,0 +1,503 @@
+//! The Parquet dataset of `tics sweep` and the report read from it (issue 3).
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::Arc;
+
+use arrow::array::{
+    Array, BooleanArray, Float64Array, RecordBatch, StringArray, UInt32Array, UInt64Array,
+};
+use arrow::datatypes::DataType;
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+
+use tics::engine::{self, EngineKind, RunOptions};
+use tics::metrics::summarize;
+use tics::output::{self, ResultsDir};
+use tics::report::{self, Format};
+use tics::sweep::{self, Sweep};
+
+/// Tiny, so that the whole file runs in well under a second; experiments are not in name
+/// order, to check the CSV's sort.
+const TINY: &str = r#"
+name = "tiny"
+seed = 5
+[defaults]
+sessions = 5
+episodes = 20
+stable-episodes = 5
+[[experiment]]
+name = "zeta"
+domain = ["sorting", "maze"]
+model = ["FB+PU", "RL"]
+[[experiment]]
+name = "alpha"
+feedback-rate = [1, 0.3]
+model = ["FB", "RL+FB+PU"]
+"#;
+
+fn tics(dir: &Path, args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_tics"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+fn read(path: &Path) -> (Vec<RecordBatch>, BTreeMap<String, String>) {
+    let builder = ParquetRecordBatchReaderBuilder::try_new(File::open(path).unwrap()).unwrap();
+    let metadata = builder
+        .metadata()
+        .file_metadata()
+        .key_value_metadata()
+        .cloned()
+        .unwrap_or_default()
+        .into_iter()
+        .filter(|kv| kv.key.starts_with("tics."))
+        .map(|kv| (kv.key, kv.value.unwrap_or_default()))
+        .collect();
+    let batches = builder.build().unwrap().map(|b| b.unwrap()).collect();
+    (batches, metadata)
+}
+
+/// Every Parquet file under `root`, by path relative to it.
+fn parquet_files(root: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let mut stack = vec![root.to_path_buf()];
+    while let Some(dir) = stack.pop() {
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                stack.push(path);
+            } else if path.extension().is_some_and(|e| e == "parquet") {
+                out.push(path.strip_prefix(root).unwrap().to_path_buf());
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+fn hidden_files(root: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let mut stack = vec![root.to_path_buf()];
+    while let Some(dir) = stack.pop() {
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                stack.push(path);
+            } else if path.file_name().unwrap().to_string_lossy().starts_with('.') {
+                out.push(path);
+            }
+        }
+    }
+    out
+}
+
+/// Asserts that two results directories hold the same data, with the same provenance but
+/// for the wall time.
+fn assert_same_results(a: &Path, b: &Path) {
+    let files = parquet_files(a);
+    assert_eq!(files, parquet_files(b));
+    assert!(!files.is_empty());
+    for f in &files {
+        let (batches_a, mut meta_a) = read(&a.join(f));
+        let (batches_b, mut meta_b) = read(&b.join(f));
+        assert_eq!(batches_a, batches_b, "{}", f.display());
+        assert!(meta_a.remove("tics.wall_seconds").is_some());
+        assert!(meta_b.remove("tics.wall_seconds").is_some());
+        assert_eq!(meta_a, meta_b, "{}", f.display());
+    }
+}
+
+#[test]
+fn schemas_are_pinned() {
+    use DataType::*;
+    let config: Vec<(&str, DataType, bool)> = vec![
+        ("config_index", UInt32, false),
+        ("domain", Utf8, false),
+        ("map", Utf8, true),
+        ("model", Utf8, false),
+        ("decision", Utf8, false),
+        ("instruction_rate", Float64, false),
+        ("instruction_error", Float64, false),
+        ("feedback_rate", Float64, false),
+        ("feedback_error", Float64, false),
+        ("gamma", Float64, false),
+        ("alpha", Float64, false),
+        ("beta", Float64, false),
+        ("epsilon", Float64, false),
+        ("epsilon_decay", Float64, false),
+        ("sessions", UInt32, false),
+        ("episodes", UInt32, false),
+        ("max_steps", UInt32, false),
+        ("seed", UInt64, false),
+    ];
+    let mut sessions = config.clone();
+    sessions.extend([
+        ("session", UInt32, false),
+        ("criterion", Utf8, false),
+        ("converged", Boolean, false),
+        ("stable_episodes", UInt32, false),
+        ("convergence_episode", UInt32, true),
+        ("steps_to_convergence", UInt64, true),
+        ("feedback_to_convergence", UInt64, true),
+        ("instructions_total", UInt64, false),
+        ("feedback_total", UInt64, false),
+        ("steps_total", UInt64, false),
+        ("episodes_cut", UInt32, false),
+    ]);
+    let mut curves = config;
+    curves.push(("stable_episodes", UInt32, false));
+    curves.push(("episode", UInt32, false));
+    for name in [
+        "steps_median",
+        "steps_min",
+        "steps_max",
+        "steps_p10",
+        "steps_p90",
+        "steps_mean",
+        "feedback_mean",
+        "instructions_mean",
+    ] {
+        curves.push((name, Float64, false));
+    }
+    let fields = |schema: arrow::datatypes::SchemaRef| -> Vec<(String, DataType, bool)> {
+        schema
+            .fields()
+            .iter()
+            .map(|f| (f.name().clone(), f.data_type().clone(), f.is_nullable()))
+            .collect()
+    };
+    let owned = |v: Vec<(&str, DataType, bool)>| -> Vec<(String, DataType, bool)> {
+        v.into_iter()
+            .map(|(n, t, x)| (n.to_string(), t, x))
+            .collect()
+    };
+    assert_eq!(fields(output::sessions_schema()), owned(sessions));
+    assert_eq!(fields(output::curves_schema()), owned(curves));
+}
+
+#[test]
+fn parquet_round_trip_keeps_the_experiment() {
+    let dir = tempfile::tempdir().unwrap();
+    let sweep = sweep::parse("tiny.toml", TINY, Path::new("")).unwrap();
+    let point = &sweep.points[0];
+    let domain = point.config.build_domain().unwrap();
+    let experiment =
+        engine::run(&point.config, &domain, &RunOptions::new(EngineKind::Batch)).unwrap();
+    let results = ResultsDir::new(dir.path());
+    let metadata = output::provenance(&sweep, point, 1.5);
+    output::write_parquet(
+        &results.sessions_path(point),
+        &output::sessions_batch(point, &domain, &experiment).unwrap(),
+        metadata.clone(),
+    )
+    .unwrap();
+    output::write_parquet(
+        &results.curves_path(point),
+        &output::curves_batch(point, &experiment).unwrap(),
+        metadata,
+    )
+    .unwrap();
+    assert!(results.is_done(point));
+    assert!(hidden_files(dir.path()).is_empty());
+
+    let (batches, meta) = read(&results.sessions_path(point));
+    assert_eq!(batches.len(), 1);
+    let b = &batches[0];
+    assert_eq!(b.schema().fields(), output::sessions_schema().fields());
+    let criteria = &domain.criteria;
+    assert_eq!(b.num_rows(), experiment.sessions.len() * criteria.len());
+    let col = |name: &str| b.column_by_name(name).unwrap().clone();
+    let arr = |name: &str| col(name);
+    let session = arr("session");
+    let session = session.as_any().downcast_ref::<UInt32Array>().unwrap();
+    let criterion = arr("criterion");
+    let criterion = criterion.as_any().downcast_ref::<StringArray>().unwrap();
+    let converged = arr("converged");
+    let converged = converged.as_any().downcast_ref::<BooleanArray>().unwrap();
+    let episode = arr("convergence_episode");
+    let episode = episode.as_any().downcast_ref::<UInt32Array>().unwrap();
+    let steps = arr("steps_to_convergence");
+    let steps = steps.as_any().downcast_ref::<UInt64Array>().unwrap();
+    let feedback = arr("feedback_to_convergence");
+    let feedback = feedback.as_any().downcast_ref::<UInt64Array>().unwrap();
+    let u64col = |name: &str| {
+        arr(name)
+            .as_any()
+            .downcast_ref::<UInt64Array>()
+            .unwrap()
+            .values()
+            .to_vec()
+    };
+    let (instructions, feedback_total, steps_total) = (
+        u64col("instructions_total"),
+        u64col("feedback_total"),
+        u64col("steps_total"),
+    );
+    let cut = arr("episodes_cut");
+    let cut = cut.as_any().downcast_ref::<UInt32Array>().unwrap();
+    let map = arr("map");
+    assert_eq!(map.null_count(), b.num_rows());
+    let mut row = 0;
+    for s in &experiment.sessions {
+        for (c, crit) in criteria.iter().enumerate() {
+            assert_eq!(session.value(row), s.session);
+            assert_eq!(criterion.value(row), crit.name);
+            let conv = s.convergence[c];
+            assert_eq!(converged.value(row), conv.is_some());
+            let opt32 = |a: &UInt32Array| a.is_valid(row).then(|| a.value(row));
+            let opt64 = |a: &UInt64Array| a.is_valid(row).then(|| a.value(row));
+            assert_eq!(opt32(episode), conv.map(|k| k.episode));
+            assert_eq!(opt64(steps), conv.map(|k| k.steps));
+            assert_eq!(opt64(feedback), conv.map(|k| k.feedback));
+            assert_eq!(instructions[row], s.instructions_total);
+            assert_eq!(feedback_total[row], s.feedback_total);
+            assert_eq!(steps_total[row], s.steps_total);
+            assert_eq!(cut.value(row), s.episodes_cut);
+            row += 1;
+        }
+    }
+    assert_eq!(meta["tics.sweep"], TINY);
+    assert_eq!(meta["tics.sweep_name"], "tiny");
+    assert_eq!(meta["tics.seed"], "5");
+    assert_eq!(meta["tics.version"], env!("CARGO_PKG_VERSION"));
+    assert_eq!(meta["tics.wall_seconds"], "1.500");
+    let config: tics::config::Config = serde_json::from_str(&meta["tics.config"]).unwrap();
+    assert_eq!(config, point.config);
+
+    let (batches, _) = read(&results.curves_path(point));
+    let b = &batches[0];
+    assert_eq!(b.schema().fields(), output::curves_schema().fields());
+    let curves = experiment.curves.curves();
+    assert_eq!(b.num_rows(), curves.len());
+    let f = |name: &str| -> Arc<dyn Array> { b.column_by_name(name).unwrap().clone() };
+    let floats = |name: &str| {
+        f(name)
+            .as_any()
+            .downcast_ref::<Float64Array>()
+            .unwrap()
+            .values()
+            .to_vec()
+    };
+    assert_eq!(
+        floats("steps_median"),
+        curves.iter().map(|c| c.median).collect::<Vec<_>>()
+    );
+    assert_eq!(
+        floats("steps_max"),
+        curves.iter().map(|c| c.max).collect::<Vec<_>>()
+    );
+    assert_eq!(
+        floats("instructions_mean"),
+        curves
+            .iter()
+            .map(|c| c.mean_instructions)
+            .collect::<Vec<_>>()
+    );
+    assert!(curves
+        .iter()
+        .all(|c| c.sessions == u64::from(point.config.sessions)));
+}
+
+#[test]
+fn an_interrupted_sweep_resumes_to_identical_files() {
+    let work = tempfile::tempdir().unwrap();
+    std::fs::write(work.path().join("tiny.toml"), TINY).unwrap();
+    let full = tics(
+        work.path(),
+        &["sweep", "tiny.toml", "--out", "full", "--threads", "2"],
+    );
+    assert!(
+        full.status.success(),
+        "{}",
+        String::from_utf8_lossy(&full.stderr)
+    );
+
+    // An "interrupted" run: half the grid by shard, then one configuration lost halfway
+    // (its sessions file missing, a stale temporary file left), another missing its curves.
+    let first = tics(
+        work.path(),
+        &[
+            "sweep",
+            "tiny.toml",
+            "--out",
+            "resumed",
+            "--shard",
+            "1/2",
+            "--threads",
+            "1",
+        ],
+    );
+    assert!(
+        first.status.success(),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    let resumed = work.path().join("resumed");
+    let sessions = resumed.join("sessions/experiment=zeta/config-0002.parquet");
+    std::fs::remove_file(&sessions).unwrap();
+    std::fs::write(output::temporary_path(&sessions), b"PAR1 half a file").unwrap();
+    std::fs::remove_file(resumed.join("curves/experiment=alpha/config-0004.parquet")).unwrap();
+    let second = tics(work.path(), &["sweep", "tiny.toml", "--out", "resumed"]);
+    let stderr = String::from_utf8_lossy(&second.stderr);
+    assert!(second.status.success(), "{stderr}");
+    assert!(stderr.contains("resuming"), "{stderr}");
+    assert!(
+        stderr.contains("2 of 8 configurations already done"),
+        "{stderr}"
+    );
+    assert!(
+        hidden_files(&resumed).is_empty(),
+        "{:?}",
+        hidden_files(&resumed)
+    );
+    assert_same_results(&work.path().join("full"), &resumed);
+
+    // A finished sweep run again does nothing and reports again.
+    let again = tics(work.path(), &["sweep", "tiny.toml", "--out", "resumed"]);
+    assert!(String::from_utf8_lossy(&again.stderr).contains("8 of 8 configurations already done"));
+    assert_eq!(
+        again.stdout,
+        tics(work.path(), &["report", "resumed"]).stdout
+    );
+}
+
+#[test]
+fn another_sweep_is_refused_without_force_and_moved_aside_with_it() {
+    let work = tempfile::tempdir().unwrap();
+    std::fs::write(work.path().join("tiny.toml"), TINY).unwrap();
+    std::fs::write(
+        work.path().join("reseeded.toml"),
+        TINY.replace("seed = 5", "seed = 6"),
+    )
+    .unwrap();
+    let out = tics(work.path(), &["sweep", "tiny.toml", "--out", "dir"]);
+    assert!(out.status.success());
+    let before = parquet_files(&work.path().join("dir"));
+
+    let refused = tics(work.path(), &["sweep", "reseeded.toml", "--out", "dir"]);
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success());
+    assert!(
+        stderr.contains("--force") && stderr.contains("seed 5") && stderr.contains("seed 6"),
+        "{stderr}"
+    );
+    assert_eq!(parquet_files(&work.path().join("dir")), before);
+    assert_eq!(
+        std::fs::read_to_string(work.path().join("dir/sweep.toml")).unwrap(),
+        TINY
+    );
+
+    // A directory that is not a sweep's is refused too.
+    std::fs::create_dir(work.path().join("mine")).unwrap();
+    std::fs::write(work.path().join("mine/notes.txt"), "precious").unwrap();
+    let refused = tics(work.path(), &["sweep", "tiny.toml", "--out", "mine"]);
+    assert!(!refused.status.success());
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("--force"));
+
+    let forced = tics(
+        work.path(),
+        &["sweep", "reseeded.toml", "--out", "dir", "--force"],
+    );
+    let stderr = String::from_utf8_lossy(&forced.stderr);
+    assert!(forced.status.success(), "{stderr}");
+    assert!(stderr.contains("moved the previous contents"), "{stderr}");
+    let aside: Vec<PathBuf> = std::fs::read_dir(work.path())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| {
+            p.file_name()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with("dir.old-")
+        })
+        .collect();
+    assert_eq!(aside.len(), 1);
+    assert_eq!(parquet_files(&aside[0]), before);
+    assert_eq!(
+        std::fs::read_to_string(aside[0].join("sweep.toml")).unwrap(),
+        TINY
+    );
+    let (_, meta) = read(
+        &work
+            .path()
+            .join("dir/sessions/experiment=zeta/config-0000.parquet"),
+    );
+    assert_eq!(meta["tics.seed"], "6");
+}
+
+#[test]
+fn the_report_csv_matches_engine_run_and_summarize() {
+    let work = tempfile::tempdir().unwrap();
+    std::fs::write(work.path().join("tiny.toml"), TINY).unwrap();
+    let out = tics(work.path(), &["sweep", "tiny.toml", "--out", "dir"]);
+    assert!(out.status.success());
+    let csv = report::render(&work.path().join("dir"), Format::Csv, 99.0).unwrap();
+    let cli = tics(work.path(), &["report", "dir", "--format", "csv"]);
+    assert_eq!(String::from_utf8(cli.stdout).unwrap(), csv);
+
+    let sweep = sweep::parse("tiny.toml", TINY, Path::new("")).unwrap();
+    let mut expected = vec![report::CSV_HEADER.to_string()];
+    let mut points: Vec<&sweep::Point> = sweep.points.iter().collect();
+    points.sort_by_key(|p| (p.experiment.clone(), p.config_index));
+    for p in points {
+        let domain = p.config.build_domain().unwrap();
+        let experiment =
+            engine::run(&p.config, &domain, &RunOptions::new(EngineKind::Reference)).unwrap();
+        let (parameter, value) = if p.experiment == "alpha" {
+            ("feedback_rate", format!("{}", p.config.feedback_rate))
+        } else {
+            ("", String::new())
+        };
+        for s in summarize(&domain.criteria, &experiment.sessions) {
+            let n = |v: Option<u64>| v.map_or(String::new(), |v| v.to_string());
+            expected.push(format!(
+                "{},{},{},{},{},{parameter},{value},{},{},99,{},{},{},{}",
+                p.experiment,
+                p.config.domain,
+                s.criterion,
+                p.config.decision,
+                p.config.model,
+                s.sessions,
+                s.not_converged,
+                s.p99.map_or(String::new(), |v| format!("{v:.2}")),
+                n(s.max_feedback),
+                n(s.max_instructions),
+                n(s.max_signals),
+            ));
+        }
+    }
+    assert_eq!(csv.lines().collect::<Vec<_>>(), expected);
+    assert!(csv
+        .lines()
+        .nth(1)
+        .unwrap()
+        .starts_with("alpha,sorting,sort4,arbitrate,FB,feedback_rate,1,5,"));
+    assert!(csv.contains(",feedback_rate,0.3,"));
+
+    // The tables show the same cells.
+    let table = report::render(&work.path().join("dir"), Format::Table, 99.0).unwrap();
+    assert!(
+        table.contains("feedback_rate=0.3") && table.contains("interaction load"),
+        "{table}"
+    );
+}
+
+#[test]
+fn sweep_refuses_before_simulating() {
+    let work = tempfile::tempdir().unwrap();
+    std::fs::write(
+        work.path().join("bad.toml"),
+        TINY.replace("episodes = 20", "episodes = 20\nbogus = 3"),
+    )
+    .unwrap();
+    let out = tics(work.path(), &["sweep", "bad.toml"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("line 7"));
+    assert!(!work.path().join("results").exists());
+    let sweep = Sweep::load(&work.path().join("bad.toml"));
+    assert!(sweep.is_err());
+}
