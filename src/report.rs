@@ -395,7 +395,7 @@ fn tables(records: &[ConfigRecord], format: Format, q: f64) -> String {
         let domain_rank = ranks(&configs, ConfigRecord::domain_label);
         let decision_rank = ranks(&configs, |c| c.decision.clone());
         let model_rank = ranks(&configs, |c| c.model.clone());
-        let extra_rank = ranks(&configs, |c| extra_label(c));
+        let extra_rank = ranks(&configs, extra_label);
         let mut columns: Vec<Value> = Vec::new();
         if let Some(i) = swept {
             for c in &configs {

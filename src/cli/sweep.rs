@@ -81,12 +81,12 @@ pub fn execute(plan: &Plan) -> anyhow::Result<()> {
     let mut domains: HashMap<(DomainKind, Option<PathBuf>), Domain> = HashMap::new();
     for point in sweep.shard(plan.shard) {
         let key = (point.config.domain, point.config.map.clone());
-        if !domains.contains_key(&key) {
+        if let std::collections::hash_map::Entry::Vacant(slot) = domains.entry(key) {
             let domain = point
                 .config
                 .build_domain()
                 .with_context(|| format!("building the domain of {}", point.id()))?;
-            domains.insert(key, domain);
+            slot.insert(domain);
         }
     }
     let dir = ResultsDir::new(&plan.out);
