@@ -19,6 +19,7 @@
 //! renamed, so a file that exists is complete. A configuration is done when both its files
 //! exist ([`ResultsDir::is_done`]).
 
+use std::collections::HashMap;
 use std::fs::{self, File};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -274,7 +275,8 @@ pub fn provenance(sweep: &Sweep, point: &Point, wall_seconds: f64) -> Vec<KeyVal
 }
 
 /// How every file is written: zstd, dictionaries (strings and the constant configuration
-/// columns shrink to almost nothing), [`ROW_GROUP_ROWS`], and the provenance.
+/// columns shrink to almost nothing), [`ROW_GROUP_ROWS`], and the provenance as the
+/// footer's key-value metadata.
 fn writer_properties(path: &Path, metadata: Vec<KeyValue>) -> Result<WriterProperties, Error> {
     let level = ZstdLevel::try_new(ZSTD_LEVEL).map_err(|e| arrow_error(path, e))?;
     Ok(WriterProperties::builder()
@@ -304,10 +306,22 @@ pub fn write_parquet(
     fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let tmp = temporary_path(path);
     let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+    // The provenance goes in the footer's key-value metadata (DuckDB's
+    // `parquet_kv_metadata`, pyarrow's `ParquetFile(..).metadata.metadata`) and on the
+    // embedded Arrow schema (`pyarrow.parquet.read_schema(..).metadata`, arrow-rs).
+    let provenance: HashMap<String, String> = metadata
+        .iter()
+        .filter_map(|kv| kv.value.clone().map(|v| (kv.key.clone(), v)))
+        .collect();
     let props = writer_properties(path, metadata)?;
-    let mut writer = ArrowWriter::try_new(file, batch.schema(), Some(props))
+    let schema = Arc::new(batch.schema().as_ref().clone().with_metadata(provenance));
+    let batch = batch
+        .clone()
+        .with_schema(schema.clone())
         .map_err(|e| arrow_error(&tmp, e))?;
-    writer.write(batch).map_err(|e| arrow_error(&tmp, e))?;
+    let mut writer =
+        ArrowWriter::try_new(file, schema, Some(props)).map_err(|e| arrow_error(&tmp, e))?;
+    writer.write(&batch).map_err(|e| arrow_error(&tmp, e))?;
     let file = writer.into_inner().map_err(|e| arrow_error(&tmp, e))?;
     file.sync_all().map_err(|e| Error::io(&tmp, e))?;
     drop(file);

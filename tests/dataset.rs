@@ -57,7 +57,20 @@ fn read(path: &Path) -> (Vec<RecordBatch>, BTreeMap<String, String>) {
         .filter(|kv| kv.key.starts_with("tics."))
         .map(|kv| (kv.key, kv.value.unwrap_or_default()))
         .collect();
-    let batches = builder.build().unwrap().map(|b| b.unwrap()).collect();
+    // The schema carries the provenance too, wall time included: compare the data alone.
+    let batches = builder
+        .build()
+        .unwrap()
+        .map(|b| {
+            let b = b.unwrap();
+            let schema = b
+                .schema()
+                .as_ref()
+                .clone()
+                .with_metadata(std::collections::HashMap::new());
+            b.with_schema(std::sync::Arc::new(schema)).unwrap()
+        })
+        .collect();
     (batches, metadata)
 }
 
