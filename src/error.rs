@@ -23,7 +23,7 @@ pub enum Error {
     /// A model name that is not one of the nine of SPEC §4.5.
     #[error("unknown model `{0}`: write the components with `+`, one of RL, FB, RL+FB, RL+PU, FB+PU, RL+FB+PU, RL+RU, FB+RU, RL+FB+RU")]
     Model(String),
-    /// A sweep file that cannot be run (issue 3): a syntax error, an unknown key, a bad value
+    /// A sweep file that cannot be run: a syntax error, an unknown key, a bad value
     /// or a grid that expands to nothing. `line` is 1-based, `None` when the problem is the
     /// whole file's.
     #[error("sweep {file}{}: {message}", line.map_or_else(String::new, |l| format!(", line {l}")))]

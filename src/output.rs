@@ -1,5 +1,5 @@
 //! The sweep dataset: one results directory per sweep, Parquet files per configuration
-//! (issue 3; the columns are documented in `sweeps/README.md`, "The dataset").
+//! (SPEC §5 measures; the columns are documented in `analysis/README.md`, "The dataset").
 //!
 //! ```text
 //! DIR/sweep.toml                                        the sweep's text: who owns DIR

@@ -1,4 +1,4 @@
-//! The paper's tables from a results directory (issue 3, `tics report`).
+//! The paper's tables from a results directory (SPEC §5, §7; `tics report`).
 //!
 //! The report reads only the Parquet files of `DIR/sessions` (see [`crate::output`]), so it
 //! works on a directory copied from elsewhere, on a partial sweep and on merged shards. For

@@ -1,5 +1,5 @@
 //! Sweep files: many configurations described once, expanded to a deterministic grid
-//! (issue 3, "Sweeps to Parquet"; the format is documented in `sweeps/README.md`).
+//! (the format is documented in `sweeps/README.md`).
 //!
 //! A sweep file names itself, fixes the seed of every session it runs (SPEC §6), sets
 //! optional `[defaults]` and lists `[[experiment]]` blocks. Every key other than `name` and

@@ -1,4 +1,4 @@
-//! `tics report DIR`: the paper's tables from a sweep's Parquet files (issue 3).
+//! `tics report DIR`: the paper's tables from a sweep's Parquet files.
 
 use std::path::PathBuf;
 

@@ -1,5 +1,5 @@
 //! `tics sweep FILE`: every configuration of a sweep file into a Parquet dataset, then the
-//! report (issue 3). Everything is checked before the first session runs; a run that is
+//! report. Everything is checked before the first session runs; a run that is
 //! stopped resumes where it stopped when given the same command again.
 
 use std::collections::HashMap;
