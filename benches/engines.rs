@@ -2,7 +2,7 @@
 //! (reference, batch on 1 thread, batch on all cores) in the benchmark id; and one group per
 //! arithmetic kernel, scalar against 16 lanes.
 //!
-//! `cargo bench` runs everything (about a minute and a half); `cargo bench -- sorting` one
+//! `cargo bench` runs everything (about two minutes); `cargo bench -- sorting` one
 //! group.
 
 use std::hint::black_box;
@@ -27,8 +27,9 @@ fn engines(c: &mut Criterion) {
         let config = Config {
             domain,
             model: model.parse().expect("a valid model"),
-            sessions: 64,
-            episodes: 300,
+            // Enough sessions to fill every lane of every core several times over.
+            sessions: 512,
+            episodes: 100,
             ..Config::default()
         };
         let d = config.build_domain().expect("a shipped domain");
