@@ -9,7 +9,7 @@
 //!
 //! Each experiment becomes one table: rows domain × criterion × (decision, when it varies) ×
 //! model, in the order the sweep lists them, and one column per value of the experiment's
-//! swept parameter — the first of [`SWEPT`] that takes more than one value. Further varying
+//! swept parameter — the first candidate of [`swept_name`] that takes more than one value. Further varying
 //! parameters join the row label. Cells are [`crate::metrics::paper_cell`]s. An experiment
 //! without a swept parameter also gets an interaction-load table.
 //!
@@ -29,22 +29,21 @@ use crate::metrics::{paper_cell, percentile};
 use crate::output::FLOAT_PARAMETERS;
 use crate::Error;
 
-/// The parameters that may be an experiment's swept one, in order of precedence (column
-/// names of the dataset).
-pub const SWEPT: [&str; 12] = [
-    "instruction_rate",
-    "instruction_error",
-    "feedback_rate",
-    "feedback_error",
-    "gamma",
-    "alpha",
-    "beta",
-    "epsilon",
-    "epsilon_decay",
-    "episodes",
-    "max_steps",
-    "stable_episodes",
-];
+/// The integer parameters that may be an experiment's swept one, after the
+/// [`FLOAT_PARAMETERS`] in order of precedence.
+const INTEGER_SWEPT: [&str; 3] = ["episodes", "max_steps", "stable_episodes"];
+
+/// How many parameters may be an experiment's swept one.
+pub const SWEPT_COUNT: usize = FLOAT_PARAMETERS.len() + INTEGER_SWEPT.len();
+
+/// The dataset column name of candidate `i` for the swept parameter: the
+/// [`FLOAT_PARAMETERS`] first, then `episodes`, `max_steps`, `stable_episodes`.
+pub fn swept_name(i: usize) -> &'static str {
+    FLOAT_PARAMETERS
+        .get(i)
+        .copied()
+        .unwrap_or_else(|| INTEGER_SWEPT[i - FLOAT_PARAMETERS.len()])
+}
 
 /// The header of [`Format::Csv`].
 pub const CSV_HEADER: &str = "experiment,domain,criterion,decision,model,parameter,value,sessions,not_converged,percentile,steps,max_feedback,max_instructions,max_signals";
@@ -110,7 +109,7 @@ pub struct ConfigRecord {
     pub model: String,
     pub decision: String,
     /// [`FLOAT_PARAMETERS`], in order.
-    pub floats: [f64; 9],
+    pub floats: [f64; FLOAT_PARAMETERS.len()],
     pub sessions: u32,
     pub episodes: u32,
     pub max_steps: u32,
@@ -120,12 +119,12 @@ pub struct ConfigRecord {
 }
 
 impl ConfigRecord {
-    /// The value of [`SWEPT`]`[i]`.
+    /// The value of candidate `i` ([`swept_name`]).
     pub fn parameter(&self, i: usize) -> Value {
         match i {
-            0..=8 => Value::Float(self.floats[i]),
-            9 => Value::Int(self.episodes),
-            10 => Value::Int(self.max_steps),
+            i if i < FLOAT_PARAMETERS.len() => Value::Float(self.floats[i]),
+            i if i == FLOAT_PARAMETERS.len() => Value::Int(self.episodes),
+            i if i == FLOAT_PARAMETERS.len() + 1 => Value::Int(self.max_steps),
             _ => Value::Int(self.stable_episodes),
         }
     }
@@ -290,10 +289,10 @@ fn read_file(experiment: &str, path: &Path) -> Result<ConfigRecord, Error> {
     Ok(record)
 }
 
-/// The index in [`SWEPT`] of the experiment's swept parameter, and every parameter that
+/// The candidate index ([`swept_name`]) of the experiment's swept parameter, and every parameter that
 /// varies in it.
 fn varying(configs: &[&ConfigRecord]) -> Vec<usize> {
-    (0..SWEPT.len())
+    (0..SWEPT_COUNT)
         .filter(|&i| {
             configs
                 .iter()
@@ -335,7 +334,7 @@ pub fn csv(records: &[ConfigRecord], q: f64) -> String {
         let swept = varying(&configs).first().copied();
         for c in &configs {
             let (parameter, value) = swept.map_or((String::new(), String::new()), |i| {
-                (SWEPT[i].to_string(), c.parameter(i).to_string())
+                (swept_name(i).to_string(), c.parameter(i).to_string())
             });
             for s in &c.criteria {
                 let steps = percentile(&s.steps, q).map_or_else(String::new, |v| format!("{v:.2}"));
@@ -388,7 +387,7 @@ fn tables(records: &[ConfigRecord], format: Format, q: f64) -> String {
         let extra_label = |c: &ConfigRecord| {
             extra
                 .iter()
-                .map(|&i| format!("{}={}", SWEPT[i], c.parameter(i)))
+                .map(|&i| format!("{}={}", swept_name(i), c.parameter(i)))
                 .collect::<Vec<_>>()
                 .join(" ")
         };
@@ -472,7 +471,7 @@ fn tables(records: &[ConfigRecord], format: Format, q: f64) -> String {
         let labels = header.len();
         let mut main_header = header.clone();
         match swept {
-            Some(i) => main_header.extend(columns.iter().map(|v| format!("{}={v}", SWEPT[i]))),
+            Some(i) => main_header.extend(columns.iter().map(|v| format!("{}={v}", swept_name(i)))),
             None => main_header.push(format!("p{q}")),
         }
         let title = match format {
