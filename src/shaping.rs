@@ -17,11 +17,16 @@ pub fn confidence<L: Lane>(prefs: &[L]) -> L {
         top2 = L::select(x.gt(top1), top1, top2.max(x));
         top1 = top1.max(x);
     }
+    // `e^(p₂−p₁)` is the sum's term for any action holding `p₂`: the same bits, one
+    // exponential fewer.
     let mut sum = L::splat(0.0);
+    let mut second = L::splat(0.0);
     for &x in prefs {
-        sum = sum + exp(x - top1);
+        let term = exp(x - top1);
+        sum = sum + term;
+        second = L::select(x.eq(top2), term, second);
     }
-    (L::splat(1.0) - exp(top2 - top1)) / sum
+    (L::splat(1.0) - second) / sum
 }
 
 /// Whether the Instruction Model acts: under `arbitrate` when a signal is shown and the task

@@ -6,34 +6,27 @@
 //! values, and results are scattered back. Lanes without a session are masked out of every
 //! scatter; when a lane's session ends, it takes the next pending session from the queue at
 //! once, so lanes stay busy until the queue runs dry.
+//!
+//! A step makes two passes over the lanes. The first acts and reads what learning needs; the
+//! second writes the learning back, finishes the step, and already observes the lane's next
+//! state (phase 1 of the following step), so that a lane's scalar work is done in one visit.
 
-use super::{Plan, Progress, Queue, Session, StepOutcome, WorkerOutput};
+use super::{at, at_mut, Plan, Progress, Queue, Session, StepOutcome, WorkerOutput};
 use crate::config::Interpretation;
 use crate::contingency::NO_SIGNAL;
 use crate::domain::{Outcome, MAX_ACTIONS};
 use crate::instruction::pu;
-use crate::lane::{Lane, Wide, WIDTH};
-use crate::metrics::CurveAccumulator;
+use crate::lane::{Wide, WIDTH};
+use crate::metrics::{CurveAccumulator, SessionResult};
 use crate::shaping::{candidates, confidence, greedy_value, instruction_model_acts};
 use crate::task_model::{actor_change, critic, td_error};
-use wide::f32x8;
+use wide::{f32x8, i32x16};
 
 /// A bit per lane.
 type LaneSet = u32;
 
 // The gather transposes 8×8 blocks: two per vector, one row per action.
 const _: () = assert!(WIDTH == 16 && MAX_ACTIONS == 8);
-
-fn lanes(set: LaneSet) -> impl Iterator<Item = usize> {
-    let mut rest = set;
-    std::iter::from_fn(move || {
-        (rest != 0).then(|| {
-            let lane = rest.trailing_zeros() as usize;
-            rest &= rest - 1;
-            lane
-        })
-    })
-}
 
 const ZERO_ROW: [f32; MAX_ACTIONS] = [0.0; MAX_ACTIONS];
 
@@ -42,11 +35,15 @@ const ZERO_ROW: [f32; MAX_ACTIONS] = [0.0; MAX_ACTIONS];
 /// PERF: a row is one short load and each half of the lanes one 8×8 transpose, in place of
 /// `WIDTH × N` scalar moves; the row length is a constant so the loads are not `memcpy`
 /// calls (`cargo bench`, group `sorting FB+PU`).
+///
+/// # Safety
+/// Each of `rows` points at `N` readable values.
 #[inline(always)]
-fn transpose_rows<const N: usize>(rows: &[&[f32]; WIDTH]) -> [Wide; MAX_ACTIONS] {
-    let load = |row: &[f32]| {
+unsafe fn transpose_rows<const N: usize>(rows: &[*const f32; WIDTH]) -> [Wide; MAX_ACTIONS] {
+    let load = |row: *const f32| {
         let mut values = [0.0f32; MAX_ACTIONS];
-        values[..N].copy_from_slice(&row[..N]);
+        // SAFETY: the caller's.
+        values[..N].copy_from_slice(unsafe { &*row.cast::<[f32; N]>() });
         f32x8::new(values)
     };
     let low = f32x8::transpose(std::array::from_fn(|l| load(rows[l])));
@@ -54,13 +51,52 @@ fn transpose_rows<const N: usize>(rows: &[&[f32]; WIDTH]) -> [Wide; MAX_ACTIONS]
     std::array::from_fn(|a| wide::bytemuck::cast([low[a], high[a]]))
 }
 
+/// One row of `n` values per lane, as one vector per action (see [`transpose_rows`]).
+///
+/// # Safety
+/// Each of `rows` points at `n ≤ MAX_ACTIONS` readable values.
+#[inline(always)]
+unsafe fn gather_rows(rows: &[*const f32; WIDTH], n: usize) -> [Wide; MAX_ACTIONS] {
+    // SAFETY: the caller's, for every branch.
+    unsafe {
+        match n {
+            MAX_ACTIONS => transpose_rows::<MAX_ACTIONS>(rows),
+            4 => transpose_rows::<4>(rows),
+            _ => std::array::from_fn(|a| {
+                Wide::new(std::array::from_fn(|l| {
+                    if a < n {
+                        *rows[l].add(a)
+                    } else {
+                        0.0
+                    }
+                }))
+            }),
+        }
+    }
+}
+
+/// The lanes of `set` as an all-ones/all-zeros mask vector.
+#[inline(always)]
+fn mask_of(set: LaneSet) -> Wide {
+    let bits = i32x16::new(std::array::from_fn(|l| 1 << l));
+    let on = (i32x16::splat(set as i32) & bits).simd_eq(bits);
+    wide::bytemuck::cast(on)
+}
+
 /// `WIDTH` sessions and the lane registers of the step in flight.
 struct Lanes {
-    sessions: Vec<Session>,
+    sessions: [Session; WIDTH],
     active: LaneSet,
+    /// Lanes whose state shows a signal: `i*(s_t)` is `shown[l]`.
+    signalled: LaneSet,
     shown: [u8; WIDTH],
-    state: [u32; WIDTH],
     out: [StepOutcome; WIDTH],
+}
+
+/// Whether lane `l` is in `set`.
+#[inline(always)]
+fn has(set: LaneSet, l: usize) -> bool {
+    set >> l & 1 == 1
 }
 
 impl Lanes {
@@ -74,75 +110,85 @@ impl Lanes {
             feedback_given: false,
         };
         Lanes {
-            sessions: (0..WIDTH).map(|_| Session::new(plan)).collect(),
+            sessions: std::array::from_fn(|_| Session::new(plan)),
             active: 0,
+            signalled: 0,
             shown: [NO_SIGNAL; WIDTH],
-            state: [0; WIDTH],
             out: [idle; WIDTH],
         }
     }
 
-    /// Gathers one row of `n` values per lane (`None`: zeros) into one vector per action.
+    /// Phase 1 for lane `l`, whose session stands at the start of a step.
     #[inline(always)]
-    fn gather_rows(
-        &self,
-        table: impl Fn(&Session) -> &[f32],
-        rows: &[Option<usize>; WIDTH],
-        n: usize,
-    ) -> [Wide; MAX_ACTIONS] {
-        let slices: [&[f32]; WIDTH] = std::array::from_fn(|l| match rows[l] {
-            Some(r) if self.active >> l & 1 == 1 => &table(&self.sessions[l])[r * n..(r + 1) * n],
-            _ => &ZERO_ROW[..n],
-        });
-        match n {
-            MAX_ACTIONS => transpose_rows::<MAX_ACTIONS>(&slices),
-            4 => transpose_rows::<4>(&slices),
-            _ => std::array::from_fn(|a| {
-                Wide::new(std::array::from_fn(|l| {
-                    slices[l].get(a).copied().unwrap_or(0.0)
-                }))
-            }),
-        }
+    fn observe(&mut self, plan: &Plan, l: usize) {
+        let shown = self.sessions[l].observe(plan);
+        self.shown[l] = shown;
+        let bit = 1 << l;
+        self.signalled = if shown != NO_SIGNAL {
+            self.signalled | bit
+        } else {
+            self.signalled & !bit
+        };
     }
 
-    /// One step of every active lane; returns the lanes whose session finished.
-    fn step(&mut self, plan: &Plan, curves: &mut CurveAccumulator) -> LaneSet {
+    /// Phase 2, over lanes: the greedy candidates of the model that acts, as action bits.
+    #[inline(always)]
+    fn decide(&self, plan: &Plan) -> [i32; WIDTH] {
         let n = plan.domain.n_actions;
-        let pu_model = plan.interpretation == Some(Interpretation::Pu);
-
-        // Phase 1, per lane: teacher and contingency model.
-        let mut signalled: LaneSet = 0;
-        for l in lanes(self.active) {
-            let session = &mut self.sessions[l];
-            self.shown[l] = session.observe(plan);
-            self.state[l] = session.state;
-            signalled |= u32::from(self.shown[l] != NO_SIGNAL) << l;
-        }
-
-        // Phase 2, over lanes: which model acts, and its greedy candidates.
-        let state_rows = self.state.map(|s| Some(s as usize));
-        let task = self.gather_rows(|s| &s.p, &state_rows, n);
-        let prefs = if signalled != 0 {
-            let signal_rows: [Option<usize>; WIDTH] = std::array::from_fn(|l| {
-                (signalled >> l & 1 == 1).then_some(self.shown[l] as usize)
+        let task_rows = std::array::from_fn(|l| {
+            let s = &self.sessions[l];
+            if has(self.active, l) {
+                s.p.as_ptr().wrapping_add(s.state as usize * n)
+            } else {
+                ZERO_ROW.as_ptr()
+            }
+        });
+        // SAFETY: row `s_t` of `p` is `n` values of the table (see `super::at`); the zero row
+        // has `MAX_ACTIONS ≥ n`.
+        let task = unsafe { gather_rows(&task_rows, n) };
+        let prefs = if self.signalled != 0 {
+            let signal_rows = std::array::from_fn(|l| {
+                if has(self.signalled, l) {
+                    let s = &self.sessions[l];
+                    s.p_signal.as_ptr().wrapping_add(self.shown[l] as usize * n)
+                } else {
+                    ZERO_ROW.as_ptr()
+                }
             });
-            let signal = self.gather_rows(|s| &s.p_signal, &signal_rows, n);
-            let has_signal = Wide::new(std::array::from_fn(|l| (signalled >> l & 1) as f32))
-                .gt(Wide::splat(0.5));
+            // SAFETY: a shown signal is an action's id, so its row of `p_I` is `n` values of
+            // the table (see `super::at`).
+            let signal = unsafe { gather_rows(&signal_rows, n) };
+            let has_signal = mask_of(self.signalled);
             let (kappa_task, kappa_im) = if plan.im_only {
                 (Wide::splat(0.0), Wide::splat(0.0))
             } else {
                 (confidence(&task[..n]), confidence(&signal[..n]))
             };
             let use_im = instruction_model_acts(plan.im_only, has_signal, kappa_task, kappa_im);
-            std::array::from_fn(|a| Wide::select(use_im, signal[a], task[a]))
+            std::array::from_fn(|a| use_im.select(signal[a], task[a]))
         } else {
             task
         };
-        let ties = candidates(&prefs[..n], greedy_value(&prefs[..n])).to_array();
+        candidates(&prefs[..n], greedy_value(&prefs[..n]))
+            .round_int()
+            .to_array()
+    }
+
+    /// One step of every active lane. Finished sessions are handed to `done`, and their lanes
+    /// refilled from `queue`.
+    fn step(
+        &mut self,
+        plan: &Plan,
+        queue: &Queue,
+        curves: &mut CurveAccumulator,
+        mut done: impl FnMut(&Session),
+    ) {
+        let n = plan.domain.n_actions;
+        let pu_model = plan.interpretation == Some(Interpretation::Pu);
+        let ties = self.decide(plan);
 
         // Phases 3 and 4, per lane: the action, the domain's response, the feedback; and
-        // the gather of what phase 5 reads.
+        // what phase 5 reads.
         let mut reward = [0.0f32; WIDTH];
         let mut continues = [0.0f32; WIDTH];
         let mut feedback = [0.0f32; WIDTH];
@@ -150,21 +196,32 @@ impl Lanes {
         let mut v_next = [0.0f32; WIDTH];
         let mut p_old = [0.0f32; WIDTH];
         let mut p_signal_old = [0.0f32; WIDTH];
-        for l in lanes(self.active) {
+        for l in 0..WIDTH {
+            if !has(self.active, l) {
+                continue;
+            }
             let session = &mut self.sessions[l];
             let action = session.act(plan, ties[l] as u32);
             let out = session.outcome(plan, action);
-            let s = self.state[l] as usize;
+            let s = session.state as usize;
             reward[l] = out.reward;
             continues[l] = if out.outcome.is_terminal() { 0.0 } else { 1.0 };
             feedback[l] = out.feedback;
-            if plan.rl {
-                v_here[l] = session.v[s];
-                v_next[l] = session.v[out.next as usize];
-            }
-            p_old[l] = session.p[s * n + action as usize];
-            if pu_model && signalled >> l & 1 == 1 {
-                p_signal_old[l] = session.p_signal[self.shown[l] as usize * n + action as usize];
+            // SAFETY (all reads): `s` and `out.next` are states, `action` an action and a
+            // shown signal an action's id of the plan's domain (see `super::at`); `v` is
+            // read with RL only and `p_I` with PU only, the models that have them.
+            unsafe {
+                if plan.rl {
+                    v_here[l] = at(&session.v, s);
+                    v_next[l] = at(&session.v, out.next as usize);
+                }
+                p_old[l] = at(&session.p, s * n + action as usize);
+                if pu_model && has(self.signalled, l) {
+                    p_signal_old[l] = at(
+                        &session.p_signal,
+                        self.shown[l] as usize * n + action as usize,
+                    );
+                }
             }
             self.out[l] = out;
         }
@@ -190,25 +247,41 @@ impl Lanes {
         let p_new = (Wide::new(p_old) + change).to_array();
         let p_signal_new = pu(Wide::new(p_signal_old), change).to_array();
 
-        // Phase 6, per lane: scatter, RU and bookkeeping.
-        let mut finished = 0;
-        for l in lanes(self.active) {
+        // Phase 6, per lane: scatter, RU and bookkeeping; a finished lane takes the next
+        // session; then phase 1 of the lane's next step.
+        for l in 0..WIDTH {
+            if !has(self.active, l) {
+                continue;
+            }
             let session = &mut self.sessions[l];
             let out = self.out[l];
-            let s = self.state[l] as usize;
-            if plan.rl {
-                session.v[s] = v_new[l];
-            }
-            session.p[s * n + out.action as usize] = p_new[l];
-            if pu_model && signalled >> l & 1 == 1 {
-                session.p_signal[self.shown[l] as usize * n + out.action as usize] =
-                    p_signal_new[l];
+            let s = session.state as usize;
+            // SAFETY (all writes): the entries read in phases 3 and 4.
+            unsafe {
+                if plan.rl {
+                    *at_mut(&mut session.v, s) = v_new[l];
+                }
+                *at_mut(&mut session.p, s * n + out.action as usize) = p_new[l];
+                if pu_model && has(self.signalled, l) {
+                    *at_mut(
+                        &mut session.p_signal,
+                        self.shown[l] as usize * n + out.action as usize,
+                    ) = p_signal_new[l];
+                }
             }
             if let Progress::Finished(_) = session.finish_step(plan, self.shown[l], &out, curves) {
-                finished |= 1 << l;
+                done(session);
+                match queue.take() {
+                    Some(index) => session.begin(plan, index),
+                    None => {
+                        self.active &= !(1 << l);
+                        self.signalled &= !(1 << l);
+                        continue;
+                    }
+                }
             }
+            self.observe(plan, l);
         }
-        finished
     }
 }
 
@@ -220,28 +293,23 @@ pub(crate) fn work(
 ) -> WorkerOutput {
     let mut curves = CurveAccumulator::new(plan.episodes, plan.max_steps);
     let mut lanes_ = Lanes::new(plan);
-    let mut sessions = Vec::new();
+    let mut sessions: Vec<SessionResult> = Vec::new();
     let mut lane_steps = 0u64;
     for l in 0..WIDTH {
         if let Some(index) = queue.take() {
             lanes_.sessions[l].begin(plan, index);
             lanes_.active |= 1 << l;
+            lanes_.observe(plan, l);
         }
     }
     while lanes_.active != 0 {
-        let finished = lanes_.step(plan, &mut curves);
-        lane_steps += WIDTH as u64;
-        for l in lanes(finished) {
-            let session = &mut lanes_.sessions[l];
+        lanes_.step(plan, queue, &mut curves, |session| {
             if let Some(report) = progress {
                 report(session.steps());
             }
             sessions.push(session.result());
-            match queue.take() {
-                Some(index) => session.begin(plan, index),
-                None => lanes_.active &= !(1 << l),
-            }
-        }
+        });
+        lane_steps += WIDTH as u64;
     }
     WorkerOutput {
         sessions,

@@ -30,8 +30,10 @@ pub mod reference;
 
 use std::sync::atomic::{AtomicU32, Ordering};
 
+use crate::config::MAX_SESSION_STEPS;
 use crate::config::{Config, Decision, Interpretation};
 use crate::contingency::{perceive, NO_SIGNAL};
+use crate::domain::MAX_ACTIONS;
 use crate::domain::{Domain, Outcome};
 use crate::instruction::{self, Pending};
 use crate::metrics::{
@@ -162,9 +164,12 @@ pub(crate) struct WorkerOutput {
 }
 
 /// A configuration compiled for stepping: everything the step reads, in the types it uses.
+///
+/// Made only by [`Plan::new`], which checks the domain's tables: the engines read them, and
+/// the session tables sized from them, without bounds checks (see [`at`]).
 #[derive(Clone, Debug)]
 pub struct Plan<'a> {
-    pub domain: &'a Domain,
+    domain: &'a Domain,
     pub params: Params,
     pub rl: bool,
     pub fb: bool,
@@ -173,6 +178,8 @@ pub struct Plan<'a> {
     pub rates: Rates,
     pub epsilon: f64,
     pub epsilon_decay: f64,
+    /// The first session step at which ε is 0 (it stays 0 from there on).
+    pub explore_steps: u64,
     pub episodes: u32,
     pub max_steps: u32,
     pub stable_episodes: u32,
@@ -180,7 +187,11 @@ pub struct Plan<'a> {
 }
 
 impl<'a> Plan<'a> {
+    /// # Panics
+    /// When `domain`'s tables name a state or an action out of range, which no domain built
+    /// by [`crate::domain`] does.
     pub fn new(config: &Config, domain: &'a Domain) -> Self {
+        check_tables(domain);
         let interpretation = config.model.interpretation;
         Plan {
             domain,
@@ -203,12 +214,78 @@ impl<'a> Plan<'a> {
             },
             epsilon: config.epsilon,
             epsilon_decay: config.epsilon_decay,
+            explore_steps: explore_steps(config.epsilon, config.epsilon_decay),
             episodes: config.episodes,
             max_steps: config.max_steps,
             stable_episodes: config.stable_episodes,
             stream_key: config.stream_key(domain),
         }
     }
+}
+
+/// What the unchecked reads of the step rely on: every table has one entry per state or
+/// state-action pair, and every state and action it names is in range.
+fn check_tables(d: &Domain) {
+    let pairs = d.n_states * d.n_actions;
+    assert!(
+        (2..=MAX_ACTIONS).contains(&d.n_actions)
+            && d.next.len() == pairs
+            && d.reward.len() == pairs
+            && d.outcome.len() == pairs
+            && d.teacher.len() == d.n_states
+            && !d.starts.is_empty(),
+        "domain `{}`: its tables do not have one entry per state-action pair",
+        d.name
+    );
+    assert!(
+        d.next
+            .iter()
+            .chain(&d.starts)
+            .all(|&s| (s as usize) < d.n_states)
+            && d.teacher.iter().all(|&a| (a as usize) < d.n_actions),
+        "domain `{}`: a table names a state or an action out of range",
+        d.name
+    );
+}
+
+/// The first session step `t` with `ε_t = 0`, or `u64::MAX` when ε never reaches 0.
+/// `ε_t` does not increase with `t`, so a binary search finds it.
+fn explore_steps(epsilon: f64, decay: f64) -> u64 {
+    let (mut lo, mut hi) = (0u64, MAX_SESSION_STEPS + 1);
+    if epsilon_at(epsilon, decay, hi) > 0.0 {
+        return u64::MAX;
+    }
+    while lo < hi {
+        let mid = lo + (hi - lo) / 2;
+        if epsilon_at(epsilon, decay, mid) > 0.0 {
+            lo = mid + 1;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
+}
+
+/// `table[i]` without a bounds check.
+///
+/// # Safety
+/// `i < table.len()`. The step only forms indices from states, actions and signals of the
+/// plan's domain (signals are actions' ids), which [`Plan::new`] checked to be in range of
+/// the domain's tables; a [`Session`]'s tables are sized from the same domain when it is
+/// made, are never resized, and a session is only stepped with the plan it was made from.
+#[inline(always)]
+unsafe fn at<T: Copy>(table: &[T], i: usize) -> T {
+    debug_assert!(i < table.len());
+    // SAFETY: the caller's.
+    unsafe { *table.get_unchecked(i) }
+}
+
+/// `&mut table[i]` without a bounds check; see [`at`].
+#[inline(always)]
+unsafe fn at_mut<T>(table: &mut [T], i: usize) -> &mut T {
+    debug_assert!(i < table.len());
+    // SAFETY: the caller's.
+    unsafe { table.get_unchecked_mut(i) }
 }
 
 /// What the environment and the teacher made of an action.
@@ -240,18 +317,18 @@ pub enum Progress {
 /// each session it runs.
 #[derive(Clone, Debug)]
 pub struct Session {
-    pub index: u32,
+    index: u32,
     stream: Stream,
     teacher: Teacher,
-    pub v: Vec<f32>,
-    pub p: Vec<f32>,
+    v: Vec<f32>,
+    p: Vec<f32>,
     counts: Vec<u32>,
-    pub shown: Vec<u8>,
-    pub v_signal: Vec<f32>,
-    pub p_signal: Vec<f32>,
+    shown: Vec<u8>,
+    v_signal: Vec<f32>,
+    p_signal: Vec<f32>,
     pending: Option<Pending>,
     /// The current state `s_t`.
-    pub state: u32,
+    state: u32,
     episode: u32,
     episode_steps: u32,
     session_steps: u64,
@@ -262,7 +339,7 @@ pub struct Session {
 }
 
 impl Session {
-    pub fn new(plan: &Plan) -> Session {
+    fn new(plan: &Plan) -> Session {
         let d = plan.domain;
         let signalled = plan.interpretation.is_some();
         let table = |n: usize, used: bool| vec![0.0f32; if used { n } else { 0 }];
@@ -296,7 +373,7 @@ impl Session {
     }
 
     /// Starts session `index` from scratch: zero tables, its own stream, a new teacher draw.
-    pub fn begin(&mut self, plan: &Plan, index: u32) {
+    fn begin(&mut self, plan: &Plan, index: u32) {
         self.index = index;
         self.stream = Stream::for_session(plan.stream_key, index);
         self.teacher.begin_session(&mut self.stream);
@@ -330,16 +407,17 @@ impl Session {
     /// Phase 1: the teacher and the contingency model; returns `i*(s_t)`, or
     /// [`NO_SIGNAL`].
     #[inline(always)]
-    pub fn observe(&mut self, plan: &Plan) -> u8 {
+    fn observe(&mut self, plan: &Plan) -> u8 {
         if plan.interpretation.is_none() {
             return NO_SIGNAL;
         }
         let a = plan.domain.n_actions;
         let s = self.state as usize;
-        let preferred = plan.domain.teacher[s];
-        if let Some(signal) =
-            self.teacher
-                .instruct(self.state, preferred, self.shown[s], &mut self.stream)
+        // SAFETY: `s` is a state of the plan's domain (see `at`).
+        let (preferred, shown) = unsafe { (at(&plan.domain.teacher, s), at(&self.shown, s)) };
+        if let Some(signal) = self
+            .teacher
+            .instruct(self.state, preferred, shown, &mut self.stream)
         {
             perceive(
                 &mut self.counts[s * a..(s + 1) * a],
@@ -348,7 +426,8 @@ impl Session {
             );
             self.episode_instructions += 1;
         }
-        let shown = self.shown[s];
+        // SAFETY: as above.
+        let shown = unsafe { at(&self.shown, s) };
         if let Some(step) = self.pending.take() {
             if shown != NO_SIGNAL {
                 instruction::ru(
@@ -366,8 +445,12 @@ impl Session {
 
     /// Phase 3: the ε-greedy action among the greedy candidates `ties`.
     #[inline(always)]
-    pub fn act(&mut self, plan: &Plan, ties: u32) -> u8 {
-        let epsilon = epsilon_at(plan.epsilon, plan.epsilon_decay, self.session_steps);
+    fn act(&mut self, plan: &Plan, ties: u32) -> u8 {
+        let epsilon = if self.session_steps < plan.explore_steps {
+            epsilon_at(plan.epsilon, plan.epsilon_decay, self.session_steps)
+        } else {
+            0.0
+        };
         choose_action(
             ties,
             plan.domain.n_actions as u32,
@@ -378,18 +461,27 @@ impl Session {
 
     /// Phase 4: the domain's response to `action` and the teacher's feedback.
     #[inline(always)]
-    pub fn outcome(&mut self, plan: &Plan, action: u8) -> StepOutcome {
+    fn outcome(&mut self, plan: &Plan, action: u8) -> StepOutcome {
         let d = plan.domain;
         let s = self.state as usize;
         let sa = s * d.n_actions + action as usize;
+        // SAFETY: `s` is a state and `action` an action of the plan's domain (see `at`).
+        let (next, reward, outcome, preferred) = unsafe {
+            (
+                at(&d.next, sa),
+                at(&d.reward, sa),
+                at(&d.outcome, sa),
+                at(&d.teacher, s),
+            )
+        };
         let feedback = self
             .teacher
-            .feedback(self.state, action, d.teacher[s], &mut self.stream);
+            .feedback(self.state, action, preferred, &mut self.stream);
         StepOutcome {
             action,
-            next: d.next[sa],
-            reward: d.reward[sa],
-            outcome: d.outcome[sa],
+            next,
+            reward,
+            outcome,
             feedback: feedback.unwrap_or(0.0),
             feedback_given: feedback.is_some(),
         }
@@ -398,7 +490,7 @@ impl Session {
     /// Phase 6: RU's update for this step, the step's bookkeeping, and the episode's and
     /// session's ends. `shown` is `i*(s_t)` of phase 1.
     #[inline(always)]
-    pub fn finish_step(
+    fn finish_step(
         &mut self,
         plan: &Plan,
         shown: u8,
@@ -467,12 +559,41 @@ impl Session {
     }
 
     /// The finished session's results.
-    pub fn result(&self) -> SessionResult {
+    fn result(&self) -> SessionResult {
         self.recorder.finish(self.index)
     }
 
     /// Steps taken in this session so far.
-    pub fn steps(&self) -> u64 {
+    fn steps(&self) -> u64 {
         self.session_steps
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::domain::sorting;
+
+    #[test]
+    fn exploration_ends_exactly_where_epsilon_reaches_zero() {
+        for (epsilon, decay) in [(0.1, 0.001), (0.3, 1e-7), (0.0, 0.001), (1.0, 0.3), (0.1, 0.0)] {
+            let t = explore_steps(epsilon, decay);
+            if t == u64::MAX {
+                assert!(epsilon_at(epsilon, decay, MAX_SESSION_STEPS) > 0.0);
+                continue;
+            }
+            assert_eq!(epsilon_at(epsilon, decay, t), 0.0, "ε={epsilon} decay={decay}");
+            assert!(t == 0 || epsilon_at(epsilon, decay, t - 1) > 0.0);
+        }
+        assert!((100..=101).contains(&explore_steps(0.1, 0.001)));
+        assert_eq!(explore_steps(0.1, 0.0), u64::MAX);
+    }
+
+    #[test]
+    #[should_panic(expected = "out of range")]
+    fn a_domain_that_names_a_state_out_of_range_is_refused() {
+        let mut domain = sorting::build();
+        domain.next[5] = domain.n_states as u32;
+        Plan::new(&Config::default(), &domain);
     }
 }
