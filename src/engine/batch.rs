@@ -7,14 +7,14 @@
 //! scatter; when a lane's session ends, it takes the next pending session from the queue at
 //! once, so lanes stay busy until the queue runs dry.
 //!
-//! A step makes two passes over the lanes. The first acts and reads what learning needs; the
-//! second writes the learning back, finishes the step, and already observes the lane's next
-//! state (phase 1 of the following step), so that a lane's scalar work is done in one visit.
+//! A lane's scalar work for a step is done in one visit: it acts, reads what learning needs,
+//! finishes the step and already observes its next state (phase 1 of the following step).
+//! Then the learning arithmetic runs over all lanes and a short pass writes it back.
 
-use super::{at, at_mut, Plan, Progress, Queue, Session, StepOutcome, WorkerOutput};
+use super::{at, at_mut, Plan, Progress, Queue, Session, WorkerOutput};
 use crate::config::Interpretation;
 use crate::contingency::NO_SIGNAL;
-use crate::domain::{Outcome, MAX_ACTIONS};
+use crate::domain::MAX_ACTIONS;
 use crate::instruction::pu;
 use crate::lane::{Wide, WIDTH};
 use crate::metrics::{CurveAccumulator, SessionResult};
@@ -27,8 +27,6 @@ type LaneSet = u32;
 
 // The gather transposes 8×8 blocks: two per vector, one row per action.
 const _: () = assert!(WIDTH == 16 && MAX_ACTIONS == 8);
-
-const ZERO_ROW: [f32; MAX_ACTIONS] = [0.0; MAX_ACTIONS];
 
 /// Turns `WIDTH` rows of `N` values into `MAX_ACTIONS` lane vectors (zeros beyond `N`).
 ///
@@ -90,7 +88,6 @@ struct Lanes {
     /// Lanes whose state shows a signal: `i*(s_t)` is `shown[l]`.
     signalled: LaneSet,
     shown: [u8; WIDTH],
-    out: [StepOutcome; WIDTH],
 }
 
 /// Whether lane `l` is in `set`.
@@ -101,20 +98,11 @@ fn has(set: LaneSet, l: usize) -> bool {
 
 impl Lanes {
     fn new(plan: &Plan) -> Self {
-        let idle = StepOutcome {
-            action: 0,
-            next: 0,
-            reward: 0.0,
-            outcome: Outcome::Continue,
-            feedback: 0.0,
-            feedback_given: false,
-        };
         Lanes {
             sessions: std::array::from_fn(|_| Session::new(plan)),
             active: 0,
             signalled: 0,
             shown: [NO_SIGNAL; WIDTH],
-            out: [idle; WIDTH],
         }
     }
 
@@ -135,28 +123,26 @@ impl Lanes {
     #[inline(always)]
     fn decide(&self, plan: &Plan) -> [i32; WIDTH] {
         let n = plan.domain.n_actions;
+        // An idle lane reads the row of the last state its session was in: it exists, and the
+        // lane's result is never used.
         let task_rows = std::array::from_fn(|l| {
             let s = &self.sessions[l];
-            if has(self.active, l) {
-                s.p.as_ptr().wrapping_add(s.state as usize * n)
-            } else {
-                ZERO_ROW.as_ptr()
-            }
+            s.p.as_ptr().wrapping_add(s.state as usize * n)
         });
-        // SAFETY: row `s_t` of `p` is `n` values of the table (see `super::at`); the zero row
-        // has `MAX_ACTIONS ≥ n`.
+        // SAFETY: row `s_t` of `p` is `n` values of the table (see `super::at`).
         let task = unsafe { gather_rows(&task_rows, n) };
         let prefs = if self.signalled != 0 {
+            // A lane without a signal reads row 0, and its values are not selected.
             let signal_rows = std::array::from_fn(|l| {
-                if has(self.signalled, l) {
-                    let s = &self.sessions[l];
-                    s.p_signal.as_ptr().wrapping_add(self.shown[l] as usize * n)
+                let row = if has(self.signalled, l) {
+                    self.shown[l] as usize
                 } else {
-                    ZERO_ROW.as_ptr()
-                }
+                    0
+                };
+                self.sessions[l].p_signal.as_ptr().wrapping_add(row * n)
             });
             // SAFETY: a shown signal is an action's id, so its row of `p_I` is `n` values of
-            // the table (see `super::at`).
+            // the table, which has `n` rows whenever signals are shown (see `super::at`).
             let signal = unsafe { gather_rows(&signal_rows, n) };
             let has_signal = mask_of(self.signalled);
             let (kappa_task, kappa_im) = if plan.im_only {
@@ -187,8 +173,10 @@ impl Lanes {
         let pu_model = plan.interpretation == Some(Interpretation::Pu);
         let ties = self.decide(plan);
 
-        // Phases 3 and 4, per lane: the action, the domain's response, the feedback; and
-        // what phase 5 reads.
+        // Phases 3, 4 and 6, per lane: the action, the domain's response, the feedback, what
+        // phase 5 reads and where it writes; the step's bookkeeping; and phase 1 of the
+        // lane's next step. None of these reads or writes what phase 5 writes (`V`, `p`, and
+        // `p_I` under PU), so running them first changes nothing.
         let mut reward = [0.0f32; WIDTH];
         let mut continues = [0.0f32; WIDTH];
         let mut feedback = [0.0f32; WIDTH];
@@ -196,6 +184,11 @@ impl Lanes {
         let mut v_next = [0.0f32; WIDTH];
         let mut p_old = [0.0f32; WIDTH];
         let mut p_signal_old = [0.0f32; WIDTH];
+        let mut here = [0usize; WIDTH];
+        let mut pair = [0usize; WIDTH];
+        let mut signal_pair = [0usize; WIDTH];
+        let pu_lanes = if pu_model { self.signalled } else { 0 };
+        let mut finished: LaneSet = 0;
         for l in 0..WIDTH {
             if !has(self.active, l) {
                 continue;
@@ -204,26 +197,29 @@ impl Lanes {
             let action = session.act(plan, ties[l] as u32);
             let out = session.outcome(plan, action);
             let s = session.state as usize;
+            here[l] = s;
+            pair[l] = s * n + action as usize;
+            signal_pair[l] = self.shown[l] as usize * n + action as usize;
             reward[l] = out.reward;
             continues[l] = if out.outcome.is_terminal() { 0.0 } else { 1.0 };
             feedback[l] = out.feedback;
             // SAFETY (all reads): `s` and `out.next` are states, `action` an action and a
-            // shown signal an action's id of the plan's domain (see `super::at`); `v` is
+            // shown signal an action's id of the plan's domain (see `super::at`); `V` is
             // read with RL only and `p_I` with PU only, the models that have them.
             unsafe {
                 if plan.rl {
                     v_here[l] = at(&session.v, s);
                     v_next[l] = at(&session.v, out.next as usize);
                 }
-                p_old[l] = at(&session.p, s * n + action as usize);
-                if pu_model && has(self.signalled, l) {
-                    p_signal_old[l] = at(
-                        &session.p_signal,
-                        self.shown[l] as usize * n + action as usize,
-                    );
+                p_old[l] = at(&session.p, pair[l]);
+                if has(pu_lanes, l) {
+                    p_signal_old[l] = at(&session.p_signal, signal_pair[l]);
                 }
             }
-            self.out[l] = out;
+            match session.finish_step(plan, self.shown[l], &out, curves) {
+                Progress::Finished(_) => finished |= 1 << l,
+                _ => self.observe(plan, l),
+            }
         }
 
         // Phase 5, over lanes: TD error, critic, actor change, PU.
@@ -247,40 +243,38 @@ impl Lanes {
         let p_new = (Wide::new(p_old) + change).to_array();
         let p_signal_new = pu(Wide::new(p_signal_old), change).to_array();
 
-        // Phase 6, per lane: scatter, RU and bookkeeping; a finished lane takes the next
-        // session; then phase 1 of the lane's next step.
+        // Phase 5's scatter; then a finished lane takes the next session.
         for l in 0..WIDTH {
             if !has(self.active, l) {
                 continue;
             }
             let session = &mut self.sessions[l];
-            let out = self.out[l];
-            let s = session.state as usize;
-            // SAFETY (all writes): the entries read in phases 3 and 4.
+            // SAFETY (all writes): the entries read above.
             unsafe {
                 if plan.rl {
-                    *at_mut(&mut session.v, s) = v_new[l];
+                    *at_mut(&mut session.v, here[l]) = v_new[l];
                 }
-                *at_mut(&mut session.p, s * n + out.action as usize) = p_new[l];
-                if pu_model && has(self.signalled, l) {
-                    *at_mut(
-                        &mut session.p_signal,
-                        self.shown[l] as usize * n + out.action as usize,
-                    ) = p_signal_new[l];
+                *at_mut(&mut session.p, pair[l]) = p_new[l];
+                if has(pu_lanes, l) {
+                    *at_mut(&mut session.p_signal, signal_pair[l]) = p_signal_new[l];
                 }
             }
-            if let Progress::Finished(_) = session.finish_step(plan, self.shown[l], &out, curves) {
-                done(session);
-                match queue.take() {
-                    Some(index) => session.begin(plan, index),
-                    None => {
-                        self.active &= !(1 << l);
-                        self.signalled &= !(1 << l);
-                        continue;
-                    }
+        }
+        for l in 0..WIDTH {
+            if !has(finished, l) {
+                continue;
+            }
+            done(&self.sessions[l]);
+            match queue.take() {
+                Some(index) => {
+                    self.sessions[l].begin(plan, index);
+                    self.observe(plan, l);
+                }
+                None => {
+                    self.active &= !(1 << l);
+                    self.signalled &= !(1 << l);
                 }
             }
-            self.observe(plan, l);
         }
     }
 }
