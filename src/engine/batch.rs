@@ -81,6 +81,12 @@ fn mask_of(set: LaneSet) -> Wide {
     wide::bytemuck::cast(on)
 }
 
+/// The greedy candidates of `prefs` as action bits, per lane.
+#[inline(always)]
+fn greedy_candidates(prefs: &[Wide]) -> [i32; WIDTH] {
+    candidates(prefs, greedy_value(prefs)).round_int().to_array()
+}
+
 /// `WIDTH` sessions and the lane registers of the step in flight.
 struct Lanes {
     sessions: [Session; WIDTH],
@@ -131,33 +137,33 @@ impl Lanes {
         });
         // SAFETY: row `s_t` of `p` is `n` values of the table (see `super::at`).
         let task = unsafe { gather_rows(&task_rows, n) };
-        let prefs = if self.signalled != 0 {
-            // A lane without a signal reads row 0, and its values are not selected.
-            let signal_rows = std::array::from_fn(|l| {
-                let row = if has(self.signalled, l) {
-                    self.shown[l] as usize
-                } else {
-                    0
-                };
-                self.sessions[l].p_signal.as_ptr().wrapping_add(row * n)
-            });
-            // SAFETY: a shown signal is an action's id, so its row of `p_I` is `n` values of
-            // the table, which has `n` rows whenever signals are shown (see `super::at`).
-            let signal = unsafe { gather_rows(&signal_rows, n) };
-            let has_signal = mask_of(self.signalled);
-            let (kappa_task, kappa_im) = if plan.im_only {
-                (Wide::splat(0.0), Wide::splat(0.0))
+        // PERF: each branch takes its candidates from its own preferences, so the 512 bytes
+        // of vectors are never copied (`tics bench`, maze FB).
+        if self.signalled == 0 {
+            return greedy_candidates(&task[..n]);
+        }
+        // A lane without a signal reads row 0, and its values are not selected.
+        let signal_rows = std::array::from_fn(|l| {
+            let row = if has(self.signalled, l) {
+                self.shown[l] as usize
             } else {
-                (confidence(&task[..n]), confidence(&signal[..n]))
+                0
             };
-            let use_im = instruction_model_acts(plan.im_only, has_signal, kappa_task, kappa_im);
-            std::array::from_fn(|a| use_im.select(signal[a], task[a]))
+            self.sessions[l].p_signal.as_ptr().wrapping_add(row * n)
+        });
+        // SAFETY: a shown signal is an action's id, so its row of `p_I` is `n` values of the
+        // table, which has `n` rows whenever signals are shown (see `super::at`).
+        let signal = unsafe { gather_rows(&signal_rows, n) };
+        let has_signal = mask_of(self.signalled);
+        let (kappa_task, kappa_im) = if plan.im_only {
+            (Wide::splat(0.0), Wide::splat(0.0))
         } else {
-            task
+            (confidence(&task[..n]), confidence(&signal[..n]))
         };
-        candidates(&prefs[..n], greedy_value(&prefs[..n]))
-            .round_int()
-            .to_array()
+        let use_im = instruction_model_acts(plan.im_only, has_signal, kappa_task, kappa_im);
+        let prefs: [Wide; MAX_ACTIONS] =
+            std::array::from_fn(|a| use_im.select(signal[a], task[a]));
+        greedy_candidates(&prefs[..n])
     }
 
     /// One step of every active lane. Finished sessions are handed to `done`, and their lanes
@@ -199,7 +205,9 @@ impl Lanes {
             let s = session.state as usize;
             here[l] = s;
             pair[l] = s * n + action as usize;
-            signal_pair[l] = self.shown[l] as usize * n + action as usize;
+            if has(pu_lanes, l) {
+                signal_pair[l] = self.shown[l] as usize * n + action as usize;
+            }
             reward[l] = out.reward;
             continues[l] = if out.outcome.is_terminal() { 0.0 } else { 1.0 };
             feedback[l] = out.feedback;

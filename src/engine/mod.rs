@@ -446,11 +446,11 @@ impl Session {
     /// Phase 3: the ε-greedy action among the greedy candidates `ties`.
     #[inline(always)]
     fn act(&mut self, plan: &Plan, ties: u32) -> u8 {
-        let epsilon = if self.session_steps < plan.explore_steps {
-            epsilon_at(plan.epsilon, plan.epsilon_decay, self.session_steps)
-        } else {
-            0.0
-        };
+        if self.session_steps >= plan.explore_steps {
+            // No exploration left: only ties are random.
+            return choose_action(ties, plan.domain.n_actions as u32, 0.0, &mut self.stream);
+        }
+        let epsilon = epsilon_at(plan.epsilon, plan.epsilon_decay, self.session_steps);
         choose_action(
             ties,
             plan.domain.n_actions as u32,
