@@ -133,3 +133,72 @@ fn the_batch_engine_keeps_lanes_busy() {
     );
     assert!(experiment.lane_utilisation() <= 1.0);
 }
+
+#[test]
+fn configurations_run_back_to_back_give_what_each_gives_alone() {
+    let configs: Vec<(String, Config)> = scenarios().into_iter().step_by(4).collect();
+    let domains: Vec<_> = configs
+        .iter()
+        .map(|(_, c)| c.build_domain().unwrap())
+        .collect();
+    let jobs: Vec<_> = configs.iter().map(|(_, c)| c).zip(&domains).collect();
+    for (engine, threads) in [
+        (EngineKind::Batch, 1),
+        (EngineKind::Batch, 3),
+        (EngineKind::Reference, 2),
+    ] {
+        let options = RunOptions {
+            engine,
+            threads,
+            progress: None,
+        };
+        let mut seen = Vec::new();
+        engine::run_each(&jobs, &options, |index, experiment| {
+            let (name, config) = &configs[index];
+            assert_same(name, &run(config, EngineKind::Reference, 1), &experiment);
+            seen.push(index);
+            Ok::<(), tics::Error>(())
+        })
+        .unwrap();
+        assert_eq!(
+            seen,
+            (0..jobs.len()).collect::<Vec<_>>(),
+            "in order, each once"
+        );
+    }
+}
+
+#[test]
+fn a_failing_consumer_stops_the_run_and_its_error_is_returned() {
+    let configs: Vec<Config> = scenarios().into_iter().map(|(_, c)| c).take(12).collect();
+    let domains: Vec<_> = configs.iter().map(|c| c.build_domain().unwrap()).collect();
+    let jobs: Vec<_> = configs.iter().zip(&domains).collect();
+    let sessions_run = std::sync::atomic::AtomicU32::new(0);
+    let count = |_steps: u64| {
+        sessions_run.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    };
+    let options = RunOptions {
+        engine: EngineKind::Batch,
+        threads: 2,
+        progress: Some(&count),
+    };
+    let mut calls = 0;
+    let result = engine::run_each(&jobs, &options, |index, _| {
+        calls += 1;
+        if index == 1 {
+            Err(tics::Error::Dataset {
+                path: "results".into(),
+                message: "disk full".into(),
+            })
+        } else {
+            Ok(())
+        }
+    });
+    let error = result.unwrap_err().to_string();
+    assert!(error.contains("disk full"), "{error}");
+    assert_eq!(calls, 2, "nothing is handed over after the error");
+    // Workers run at most a few configurations ahead, and start none after the error.
+    let all: u32 = configs.iter().map(|c| c.sessions).sum();
+    let run = sessions_run.into_inner();
+    assert!(run < all, "{run} of {all} sessions ran");
+}

@@ -139,24 +139,24 @@ pub fn execute(plan: &Plan) -> anyhow::Result<()> {
         let rate = total as f64 / started.elapsed().as_secs_f64().max(1e-9);
         bar.set_message(format!("{:.1} M session-steps/s", rate / 1e6));
     };
-    for (n, point) in todo.iter().enumerate() {
-        let key = (point.config.domain, point.config.map.clone());
-        let domain = &domains[&key];
-        let options = RunOptions {
-            engine: EngineKind::Batch,
-            threads: plan.threads,
-            progress: Some(&speed),
-        };
-        let t0 = Instant::now();
-        let experiment = engine::run(&point.config, domain, &options).with_context(|| {
-            format!(
-                "running {} of experiment `{}`",
-                point.id(),
-                point.experiment
-            )
-        })?;
-        let wall = t0.elapsed().as_secs_f64();
-        let metadata = output::provenance(sweep, point, wall);
+    let jobs: Vec<_> = todo
+        .iter()
+        .map(|point| {
+            let key = (point.config.domain, point.config.map.clone());
+            (&point.config, &domains[&key])
+        })
+        .collect();
+    let options = RunOptions {
+        engine: EngineKind::Batch,
+        threads: plan.threads,
+        progress: Some(&speed),
+    };
+    // Configurations follow one another on the same workers; each is written as soon as its
+    // last session ends, while the workers go on with the next ones.
+    engine::run_each(&jobs, &options, |n, experiment| {
+        let point = todo[n];
+        let domain = jobs[n].1;
+        let metadata = output::provenance(sweep, point, experiment.wall_seconds);
         // Curves first: the sessions file is what the report reads, so it appears last.
         let curves = output::curves_batch(point, &experiment)?;
         output::write_parquet(&dir.curves_path(point), &curves, metadata.clone())?;
@@ -183,11 +183,13 @@ pub fn execute(plan: &Plan) -> anyhow::Result<()> {
             point.config.model,
             swept.concat(),
             figures.join(", "),
-            wall
+            experiment.wall_seconds
         );
         bar.suspend(|| eprintln!("{line}"));
         bar.inc(1);
-    }
+        Ok::<(), anyhow::Error>(())
+    })
+    .context("running the sweep")?;
     bar.finish_and_clear();
     let total = steps_done.load(Ordering::Relaxed);
     let wall = started.elapsed().as_secs_f64();

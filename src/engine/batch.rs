@@ -11,7 +11,7 @@
 //! finishes the step and already observes its next state (phase 1 of the following step).
 //! Then the learning arithmetic runs over all lanes and a short pass writes it back.
 
-use super::{at, at_mut, Plan, Progress, Queue, Session, WorkerOutput};
+use super::{at, at_mut, reference, Plan, Progress, Queue, Session, WorkerOutput};
 use crate::config::Interpretation;
 use crate::contingency::NO_SIGNAL;
 use crate::domain::MAX_ACTIONS;
@@ -20,10 +20,19 @@ use crate::lane::{Wide, WIDTH};
 use crate::metrics::{CurveAccumulator, SessionResult};
 use crate::shaping::{candidates, confidence, greedy_value, instruction_model_acts};
 use crate::task_model::{actor_change, critic, td_error};
+use std::time::Instant;
+
 use wide::{f32x8, i32x16};
 
 /// A bit per lane.
 type LaneSet = u32;
+
+/// Once the queue is dry and this few sessions are left, a worker finishes them one at a
+/// time: a lockstep step costs its vector work for all lanes however few are busy.
+///
+/// PERF: `tics run --domain maze --model RL+PU --instruction-rate 0.3`, whose few very long
+/// sessions otherwise keep a worker stepping nearly empty vectors.
+const TAIL_LANES: u32 = 3;
 
 // The gather transposes 8×8 blocks: two per vector, one row per action.
 const _: () = assert!(WIDTH == 16 && MAX_ACTIONS == 8);
@@ -84,7 +93,9 @@ fn mask_of(set: LaneSet) -> Wide {
 /// The greedy candidates of `prefs` as action bits, per lane.
 #[inline(always)]
 fn greedy_candidates(prefs: &[Wide]) -> [i32; WIDTH] {
-    candidates(prefs, greedy_value(prefs)).round_int().to_array()
+    candidates(prefs, greedy_value(prefs))
+        .round_int()
+        .to_array()
 }
 
 /// `WIDTH` sessions and the lane registers of the step in flight.
@@ -161,9 +172,38 @@ impl Lanes {
             (confidence(&task[..n]), confidence(&signal[..n]))
         };
         let use_im = instruction_model_acts(plan.im_only, has_signal, kappa_task, kappa_im);
-        let prefs: [Wide; MAX_ACTIONS] =
-            std::array::from_fn(|a| use_im.select(signal[a], task[a]));
+        let prefs: [Wide; MAX_ACTIONS] = std::array::from_fn(|a| use_im.select(signal[a], task[a]));
         greedy_candidates(&prefs[..n])
+    }
+
+    /// Runs the sessions still in lanes to their ends one at a time, as the reference engine
+    /// does (the same phases, so the same bits); returns the steps taken.
+    fn finish_alone(
+        &mut self,
+        plan: &Plan,
+        curves: &mut CurveAccumulator,
+        mut done: impl FnMut(&Session),
+    ) -> u64 {
+        let mut steps = 0;
+        for l in 0..WIDTH {
+            if !has(self.active, l) {
+                continue;
+            }
+            let session = &mut self.sessions[l];
+            let before = session.steps();
+            let mut shown = self.shown[l];
+            while !matches!(
+                reference::step_observed(plan, session, shown, curves),
+                Progress::Finished(_)
+            ) {
+                shown = session.observe(plan);
+            }
+            steps += session.steps() - before;
+            done(session);
+        }
+        self.active = 0;
+        self.signalled = 0;
+        steps
     }
 
     /// One step of every active lane. Finished sessions are handed to `done`, and their lanes
@@ -287,35 +327,44 @@ impl Lanes {
     }
 }
 
-/// A worker: keeps its lanes filled from the queue until it runs dry.
+/// A worker: keeps its lanes filled from the queue until it runs dry; `None` when it found
+/// no session to run.
 pub(crate) fn work(
     plan: &Plan,
     queue: &Queue,
     progress: Option<&(dyn Fn(u64) + Sync)>,
-) -> WorkerOutput {
+) -> Option<WorkerOutput> {
+    let first = queue.take()?;
+    let started = Instant::now();
     let mut curves = CurveAccumulator::new(plan.episodes, plan.max_steps);
     let mut lanes_ = Lanes::new(plan);
     let mut sessions: Vec<SessionResult> = Vec::new();
     let mut lane_steps = 0u64;
     for l in 0..WIDTH {
-        if let Some(index) = queue.take() {
+        if let Some(index) = if l == 0 { Some(first) } else { queue.take() } {
             lanes_.sessions[l].begin(plan, index);
             lanes_.active |= 1 << l;
             lanes_.observe(plan, l);
         }
     }
+    let mut done = |session: &Session| {
+        if let Some(report) = progress {
+            report(session.steps());
+        }
+        sessions.push(session.result());
+    };
     while lanes_.active != 0 {
-        lanes_.step(plan, queue, &mut curves, |session| {
-            if let Some(report) = progress {
-                report(session.steps());
-            }
-            sessions.push(session.result());
-        });
+        if lanes_.active.count_ones() <= TAIL_LANES {
+            lane_steps += lanes_.finish_alone(plan, &mut curves, &mut done);
+            break;
+        }
+        lanes_.step(plan, queue, &mut curves, &mut done);
         lane_steps += WIDTH as u64;
     }
-    WorkerOutput {
+    Some(WorkerOutput {
         sessions,
         curves,
         lane_steps,
-    }
+        started,
+    })
 }

@@ -1,6 +1,8 @@
 //! The reference engine: one session at a time, in plain `f32` — the readable oracle the
 //! batch engine is tested against, session for session and bit for bit.
 
+use std::time::Instant;
+
 use super::{Plan, Progress, Queue, Session, WorkerOutput};
 use crate::config::{Config, Interpretation};
 use crate::contingency::NO_SIGNAL;
@@ -13,11 +15,20 @@ use crate::Error;
 
 /// One step of one session (SPEC §4, phases as in [`crate::engine`]). A session that has
 /// returned [`Progress::Finished`] must be begun again before it steps.
-pub fn step(plan: &Plan, session: &mut Session, curves: &mut CurveAccumulator) -> Progress {
+pub(crate) fn step(plan: &Plan, session: &mut Session, curves: &mut CurveAccumulator) -> Progress {
+    let shown = session.observe(plan);
+    step_observed(plan, session, shown, curves)
+}
+
+/// Phases 2 to 6 of a step whose phase 1 showed `shown`.
+pub(crate) fn step_observed(
+    plan: &Plan,
+    session: &mut Session,
+    shown: u8,
+    curves: &mut CurveAccumulator,
+) -> Progress {
     let n = plan.domain.n_actions;
     let s = session.state as usize;
-
-    let shown = session.observe(plan);
 
     let task = &session.p[s * n..(s + 1) * n];
     let prefs = if shown == NO_SIGNAL {
@@ -65,17 +76,20 @@ pub fn step(plan: &Plan, session: &mut Session, curves: &mut CurveAccumulator) -
     session.finish_step(plan, shown, &out, curves)
 }
 
-/// A worker: takes sessions from the queue and runs each to its end.
+/// A worker: takes sessions from the queue and runs each to its end; `None` when it found
+/// no session to run.
 pub(crate) fn work(
     plan: &Plan,
     queue: &Queue,
     progress: Option<&(dyn Fn(u64) + Sync)>,
-) -> WorkerOutput {
+) -> Option<WorkerOutput> {
+    let mut index = queue.take()?;
+    let started = Instant::now();
     let mut curves = CurveAccumulator::new(plan.episodes, plan.max_steps);
     let mut session = Session::new(plan);
     let mut sessions = Vec::new();
     let mut lane_steps = 0;
-    while let Some(index) = queue.take() {
+    loop {
         session.begin(plan, index);
         while !matches!(step(plan, &mut session, &mut curves), Progress::Finished(_)) {}
         lane_steps += session.steps();
@@ -83,12 +97,17 @@ pub(crate) fn work(
             report(session.steps());
         }
         sessions.push(session.result());
+        match queue.take() {
+            Some(next) => index = next,
+            None => break,
+        }
     }
-    WorkerOutput {
+    Some(WorkerOutput {
         sessions,
         curves,
         lane_steps,
-    }
+        started,
+    })
 }
 
 /// Every episode of one session, for looking at a single learner closely.
