@@ -28,6 +28,7 @@ pub trait Lane:
     const LANES: usize;
 
     fn splat(value: f32) -> Self;
+    /// `self > other ? self : other`, so that every lane type agrees on signed zeros and NaN.
     fn max(self, other: Self) -> Self;
     fn gt(self, other: Self) -> Self::Mask;
     fn lt(self, other: Self) -> Self::Mask;
@@ -50,7 +51,11 @@ impl Lane for f32 {
     }
     #[inline(always)]
     fn max(self, other: Self) -> Self {
-        f32::max(self, other)
+        if self > other {
+            self
+        } else {
+            other
+        }
     }
     #[inline(always)]
     fn gt(self, other: Self) -> bool {
@@ -96,7 +101,16 @@ impl Lane for f32x16 {
     }
     #[inline(always)]
     fn max(self, other: Self) -> Self {
-        f32x16::max(self, other)
+        // x86's MAXPS is exactly this rule, in one instruction per register (`wide`'s `max`
+        // adds a NaN fix-up the rule does not want); elsewhere the rule is spelled out.
+        #[cfg(target_feature = "sse")]
+        {
+            self.fast_max(other)
+        }
+        #[cfg(not(target_feature = "sse"))]
+        {
+            self.simd_gt(other).select(self, other)
+        }
     }
     #[inline(always)]
     fn gt(self, other: Self) -> Self {
@@ -182,5 +196,32 @@ mod tests {
                 assert_eq!(exp(*x).to_bits(), got.to_bits(), "exp({x})");
             }
         }
+    }
+
+    #[test]
+    fn max_agrees_across_lane_types_on_signed_zeros_and_nan() {
+        let values = [
+            0.0f32,
+            -0.0,
+            1.5,
+            -2.0,
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            3.0,
+        ];
+        for a in values {
+            // Opaque inputs, so that the instructions are tested rather than constant folding.
+            let lanes = Lane::max(
+                std::hint::black_box(Wide::splat(a)),
+                std::hint::black_box(Wide::new(std::array::from_fn(|l| values[l % 8]))),
+            );
+            for (l, got) in lanes.to_array().into_iter().enumerate() {
+                let want = Lane::max(std::hint::black_box(a), values[l % 8]);
+                assert_eq!(got.to_bits(), want.to_bits(), "max({a}, {})", values[l % 8]);
+            }
+        }
+        assert_eq!(Lane::max(0.0f32, -0.0).to_bits(), (-0.0f32).to_bits());
+        assert!(Lane::max(f32::NAN, 1.0f32) == 1.0);
     }
 }
