@@ -27,7 +27,7 @@ pub struct SweepArgs {
     /// The results directory [default: results/<the sweep's name>].
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Worker threads for each configuration (0: one per core).
+    /// Worker threads (0: one per core); the configurations run back to back on them.
     #[arg(long, default_value_t = 0)]
     threads: usize,
     /// Run only shard K of N (1-based): configuration i belongs to shard K iff
