@@ -2,16 +2,16 @@
 //!
 //! Both engines run the same step, in the same order, with the same random draws:
 //!
-//! 1. **observe** ([`Session::observe`]) — models with an interpretation: the teacher looks at
+//! 1. **observe** (`Session::observe`) — models with an interpretation: the teacher looks at
 //!    what the contingency model shows for `s_t` and may instruct; the contingency model
 //!    records the perceived signal; `i*(s_t)` is read. A pending RU update from step `t−1`
 //!    is resolved now that `i*(s_t)` is known.
 //! 2. **decide** (arithmetic, over lanes) — the confidences `κ` of the task and instruction
 //!    policies, the Shaping Component's choice, the greedy candidates.
-//! 3. **act** ([`Session::act`]) — ε-greedy draw among the candidates.
-//! 4. **outcome** ([`Session::outcome`]) — the domain's tables, then the teacher's feedback.
+//! 3. **act** (`Session::act`) — ε-greedy draw among the candidates.
+//! 4. **outcome** (`Session::outcome`) — the domain's tables, then the teacher's feedback.
 //! 5. **learn** (arithmetic, over lanes) — TD error, critic, actor change, PU.
-//! 6. **finish** ([`Session::finish_step`]) — RU, episode and session bookkeeping.
+//! 6. **finish** (`Session::finish_step`) — RU, episode and session bookkeeping.
 //!
 //! Random draws, in a session's own [`Stream`]: at the session's start the teacher's
 //! permutation and subsets; at each episode's start the start state (when there is more than
@@ -19,11 +19,14 @@
 //! the action draw (when ε > 0 or the greedy choice is tied) and an erroneous-feedback draw
 //! (when `e_f > 0` and feedback is given).
 //!
-//! [`reference`] runs the phases for one session at a time with `f32`; [`batch`] runs them
+//! [`reference`](mod@reference) runs the phases for one session at a time with `f32`; [`batch`] runs them
 //! for [`WIDTH`](crate::lane::WIDTH) sessions in lockstep with SIMD vectors, refilling a
-//! finished lane with the next pending session. Either spreads its work over `threads`
-//! workers that take sessions from one queue; results are put back in session order, and
-//! curve histograms add up exactly, so thread count and order of work never change a bit.
+//! finished lane with the next pending session (and finishing its last few sessions with the
+//! reference step). Either spreads its work over `threads` workers that take sessions from
+//! one queue; results are put back in session order, and curve histograms add up exactly,
+//! so thread count and order of work never change a bit. [`run`] runs one configuration;
+//! [`run_each`] runs many back to back on the same workers, which go on to the next
+//! configuration as soon as the current one has no session left to hand out.
 
 pub mod batch;
 pub mod reference;
@@ -352,7 +355,7 @@ pub(crate) struct WorkerOutput {
 /// A configuration compiled for stepping: everything the step reads, in the types it uses.
 ///
 /// Made only by [`Plan::new`], which checks the domain's tables: the engines read them, and
-/// the session tables sized from them, without bounds checks (see [`at`]).
+/// the session tables sized from them, without bounds checks (see `at`).
 #[derive(Clone, Debug)]
 pub struct Plan<'a> {
     domain: &'a Domain,
