@@ -90,14 +90,6 @@ fn mask_of(set: LaneSet) -> Wide {
     wide::bytemuck::cast(on)
 }
 
-/// The greedy candidates of `prefs` as action bits, per lane.
-#[inline(always)]
-fn greedy_candidates(prefs: &[Wide]) -> [i32; WIDTH] {
-    candidates(prefs, greedy_value(prefs))
-        .round_int()
-        .to_array()
-}
-
 /// `WIDTH` sessions and the lane registers of the step in flight.
 struct Lanes {
     sessions: [Session; WIDTH],
@@ -148,10 +140,9 @@ impl Lanes {
         });
         // SAFETY: row `s_t` of `p` is `n` values of the table (see `super::at`).
         let task = unsafe { gather_rows(&task_rows, n) };
-        // PERF: each branch takes its candidates from its own preferences, so the 512 bytes
-        // of vectors are never copied (`tics bench`, maze FB).
+        let task_ties = candidates(&task[..n], greedy_value(&task[..n]));
         if self.signalled == 0 {
-            return greedy_candidates(&task[..n]);
+            return task_ties.round_int().to_array();
         }
         // A lane without a signal reads row 0, and its values are not selected.
         let signal_rows = std::array::from_fn(|l| {
@@ -165,15 +156,26 @@ impl Lanes {
         // SAFETY: a shown signal is an action's id, so its row of `p_I` is `n` values of the
         // table, which has `n` rows whenever signals are shown (see `super::at`).
         let signal = unsafe { gather_rows(&signal_rows, n) };
+        let signal_ties = candidates(&signal[..n], greedy_value(&signal[..n]));
         let has_signal = mask_of(self.signalled);
+        // The choice of model only matters through its candidates: where both models have
+        // the same ones, either gives the same action and the same draws.
+        // PERF: so when they agree in every signalled lane, the confidences (2·|A|
+        // exponentials per lane) are not computed (`tics bench`, sorting FB+PU).
+        let disagree = has_signal & !signal_ties.simd_eq(task_ties);
+        if disagree.to_bitmask() == 0 {
+            return task_ties.round_int().to_array();
+        }
         let (kappa_task, kappa_im) = if plan.im_only {
             (Wide::splat(0.0), Wide::splat(0.0))
         } else {
             (confidence(&task[..n]), confidence(&signal[..n]))
         };
         let use_im = instruction_model_acts(plan.im_only, has_signal, kappa_task, kappa_im);
-        let prefs: [Wide; MAX_ACTIONS] = std::array::from_fn(|a| use_im.select(signal[a], task[a]));
-        greedy_candidates(&prefs[..n])
+        use_im
+            .select(signal_ties, task_ties)
+            .round_int()
+            .to_array()
     }
 
     /// Runs the sessions still in lanes to their ends one at a time, as the reference engine
