@@ -172,10 +172,7 @@ impl Lanes {
             (confidence(&task[..n]), confidence(&signal[..n]))
         };
         let use_im = instruction_model_acts(plan.im_only, has_signal, kappa_task, kappa_im);
-        use_im
-            .select(signal_ties, task_ties)
-            .round_int()
-            .to_array()
+        use_im.select(signal_ties, task_ties).round_int().to_array()
     }
 
     /// Runs the sessions still in lanes to their ends one at a time, as the reference engine
