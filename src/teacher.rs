@@ -92,10 +92,7 @@ impl Teacher {
         stream: &mut Stream,
     ) -> Option<u8> {
         let right = self.signal_of[preferred as usize];
-        if !self.rates.instructs
-            || shown == right
-            || (self.rates.instruction_rate < 1.0 && !self.instructable[state as usize])
-        {
+        if !self.rates.instructs || !self.instructable[state as usize] || shown == right {
             return None;
         }
         if self.rates.instruction_error > 0.0 {
@@ -119,8 +116,7 @@ impl Teacher {
         stream: &mut Stream,
     ) -> Option<f32> {
         if !self.rates.evaluates
-            || (self.rates.feedback_rate < 1.0
-                && !self.evaluated[state as usize * self.n_actions + action as usize])
+            || !self.evaluated[state as usize * self.n_actions + action as usize]
         {
             return None;
         }

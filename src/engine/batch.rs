@@ -94,8 +94,7 @@ fn mask_of(set: LaneSet) -> Wide {
 struct Lanes {
     sessions: [Session; WIDTH],
     active: LaneSet,
-    /// Lanes whose state shows a signal: `i*(s_t)` is `shown[l]`.
-    signalled: LaneSet,
+    /// `i*(s_t)` of each active lane, or [`NO_SIGNAL`].
     shown: [u8; WIDTH],
 }
 
@@ -110,7 +109,6 @@ impl Lanes {
         Lanes {
             sessions: std::array::from_fn(|_| Session::new(plan)),
             active: 0,
-            signalled: 0,
             shown: [NO_SIGNAL; WIDTH],
         }
     }
@@ -118,19 +116,21 @@ impl Lanes {
     /// Phase 1 for lane `l`, whose session stands at the start of a step.
     #[inline(always)]
     fn observe(&mut self, plan: &Plan, l: usize) {
-        let shown = self.sessions[l].observe(plan);
-        self.shown[l] = shown;
-        let bit = 1 << l;
-        self.signalled = if shown != NO_SIGNAL {
-            self.signalled | bit
-        } else {
-            self.signalled & !bit
-        };
+        self.shown[l] = self.sessions[l].observe(plan);
+    }
+
+    /// The active lanes whose state shows a signal.
+    #[inline(always)]
+    fn signalled(&self) -> LaneSet {
+        let shows = (0..WIDTH).fold(0, |set, l| {
+            set | LaneSet::from(self.shown[l] != NO_SIGNAL) << l
+        });
+        shows & self.active
     }
 
     /// Phase 2, over lanes: the greedy candidates of the model that acts, as action bits.
     #[inline(always)]
-    fn decide(&self, plan: &Plan) -> [i32; WIDTH] {
+    fn decide(&self, plan: &Plan, signalled: LaneSet) -> [i32; WIDTH] {
         let n = plan.domain.n_actions;
         // An idle lane reads the row of the last state its session was in: it exists, and the
         // lane's result is never used.
@@ -141,12 +141,12 @@ impl Lanes {
         // SAFETY: row `s_t` of `p` is `n` values of the table (see `super::at`).
         let task = unsafe { gather_rows(&task_rows, n) };
         let task_ties = candidates(&task[..n], greedy_value(&task[..n]));
-        if self.signalled == 0 {
+        if signalled == 0 {
             return task_ties.round_int().to_array();
         }
         // A lane without a signal reads row 0, and its values are not selected.
         let signal_rows = std::array::from_fn(|l| {
-            let row = if has(self.signalled, l) {
+            let row = if has(signalled, l) {
                 self.shown[l] as usize
             } else {
                 0
@@ -157,7 +157,7 @@ impl Lanes {
         // table, which has `n` rows whenever signals are shown (see `super::at`).
         let signal = unsafe { gather_rows(&signal_rows, n) };
         let signal_ties = candidates(&signal[..n], greedy_value(&signal[..n]));
-        let has_signal = mask_of(self.signalled);
+        let has_signal = mask_of(signalled);
         // The choice of model only matters through its candidates: where both models have
         // the same ones, either gives the same action and the same draws.
         // PERF: so when they agree in every signalled lane, the confidences (2·|A|
@@ -201,7 +201,6 @@ impl Lanes {
             done(session);
         }
         self.active = 0;
-        self.signalled = 0;
         steps
     }
 
@@ -216,7 +215,8 @@ impl Lanes {
     ) {
         let n = plan.domain.n_actions;
         let pu_model = plan.interpretation == Some(Interpretation::Pu);
-        let ties = self.decide(plan);
+        let signalled = self.signalled();
+        let ties = self.decide(plan, signalled);
 
         // Phases 3, 4 and 6, per lane: the action, the domain's response, the feedback, what
         // phase 5 reads and where it writes; the step's bookkeeping; and phase 1 of the
@@ -232,7 +232,7 @@ impl Lanes {
         let mut here = [0usize; WIDTH];
         let mut pair = [0usize; WIDTH];
         let mut signal_pair = [0usize; WIDTH];
-        let pu_lanes = if pu_model { self.signalled } else { 0 };
+        let pu_lanes = if pu_model { signalled } else { 0 };
         let mut finished: LaneSet = 0;
         for l in 0..WIDTH {
             if !has(self.active, l) {
@@ -317,10 +317,7 @@ impl Lanes {
                     self.sessions[l].begin(plan, index);
                     self.observe(plan, l);
                 }
-                None => {
-                    self.active &= !(1 << l);
-                    self.signalled &= !(1 << l);
-                }
+                None => self.active &= !(1 << l),
             }
         }
     }
@@ -339,12 +336,11 @@ pub(crate) fn work(
     let mut lanes_ = Lanes::new(plan);
     let mut sessions: Vec<SessionResult> = Vec::new();
     let mut lane_steps = 0u64;
-    for l in 0..WIDTH {
-        if let Some(index) = if l == 0 { Some(first) } else { queue.take() } {
-            lanes_.sessions[l].begin(plan, index);
-            lanes_.active |= 1 << l;
-            lanes_.observe(plan, l);
-        }
+    let pending = std::iter::once(first).chain(std::iter::from_fn(|| queue.take()));
+    for (l, index) in pending.take(WIDTH).enumerate() {
+        lanes_.sessions[l].begin(plan, index);
+        lanes_.active |= 1 << l;
+        lanes_.observe(plan, l);
     }
     let mut done = |session: &Session| {
         if let Some(report) = progress {

@@ -227,8 +227,8 @@ struct Slot<'a> {
 /// What the workers that have finished with a configuration handed back so far.
 #[derive(Default)]
 struct Partial {
-    /// Made from the first output that has sessions, so a configuration not yet reached holds
-    /// no memory.
+    /// Made from the first worker's output, so a configuration not yet reached holds no
+    /// memory.
     experiment: Option<Experiment>,
     workers: usize,
     started: Option<Instant>,
@@ -253,19 +253,17 @@ impl<'a> Slot<'a> {
                     .started
                     .map_or(output.started, |t| t.min(output.started)),
             );
-            let steps = output.sessions.iter().map(|s| s.steps_total).sum::<u64>();
             match &mut partial.experiment {
                 Some(experiment) => {
                     experiment.curves.merge(&output.curves);
                     experiment.sessions.extend(output.sessions);
-                    experiment.session_steps += steps;
                     experiment.lane_steps += output.lane_steps;
                 }
                 none => {
                     *none = Some(Experiment {
                         sessions: output.sessions,
                         curves: output.curves,
-                        session_steps: steps,
+                        session_steps: 0,
                         lane_steps: output.lane_steps,
                         wall_seconds: 0.0,
                     })
@@ -277,13 +275,11 @@ impl<'a> Slot<'a> {
             return None;
         }
         let wall = partial.started.map_or(0.0, |t| t.elapsed().as_secs_f64());
-        let mut experiment = partial.experiment.take().unwrap_or_else(|| Experiment {
-            sessions: Vec::new(),
-            curves: CurveAccumulator::new(self.plan.episodes, self.plan.max_steps),
-            session_steps: 0,
-            lane_steps: 0,
-            wall_seconds: 0.0,
-        });
+        let mut experiment = partial
+            .experiment
+            .take()
+            .expect("a configuration has sessions, so some worker ran the first");
+        experiment.session_steps = experiment.sessions.iter().map(|s| s.steps_total).sum();
         experiment.sessions.sort_unstable_by_key(|s| s.session);
         experiment.wall_seconds = wall;
         Some(experiment)

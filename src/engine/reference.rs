@@ -83,13 +83,13 @@ pub(crate) fn work(
     queue: &Queue,
     progress: Option<&(dyn Fn(u64) + Sync)>,
 ) -> Option<WorkerOutput> {
-    let mut index = queue.take()?;
+    let first = queue.take()?;
     let started = Instant::now();
     let mut curves = CurveAccumulator::new(plan.episodes, plan.max_steps);
     let mut session = Session::new(plan);
     let mut sessions = Vec::new();
     let mut lane_steps = 0;
-    loop {
+    for index in std::iter::once(first).chain(std::iter::from_fn(|| queue.take())) {
         session.begin(plan, index);
         while !matches!(step(plan, &mut session, &mut curves), Progress::Finished(_)) {}
         lane_steps += session.steps();
@@ -97,10 +97,6 @@ pub(crate) fn work(
             report(session.steps());
         }
         sessions.push(session.result());
-        match queue.take() {
-            Some(next) => index = next,
-            None => break,
-        }
     }
     Some(WorkerOutput {
         sessions,
