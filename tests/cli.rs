@@ -10,9 +10,20 @@ fn tics(args: &[&str]) -> std::process::Output {
         .unwrap()
 }
 
+/// `tics ARGS`, which must succeed, with its standard output read as JSON.
+fn tics_json(args: &[&str]) -> serde_json::Value {
+    let out = tics(args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
 #[test]
 fn run_json_has_every_figure() {
-    let out = tics(&[
+    let json = tics_json(&[
         "run",
         "--domain",
         "maze",
@@ -26,12 +37,6 @@ fn run_json_has_every_figure() {
         "10",
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let criteria = json["criteria"].as_array().unwrap();
     assert_eq!(criteria.len(), 1);
     let c = &criteria[0];
@@ -74,8 +79,7 @@ fn none_converged_prints_null_and_na() {
         "--stable-episodes",
         "5",
     ];
-    let out = tics(&[&args[..], &["--json"]].concat());
-    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let json = tics_json(&[&args[..], &["--json"]].concat());
     assert_eq!(json["criteria"][0]["not_converged"], 5);
     assert!(json["criteria"][0]["p99"].is_null());
     assert!(json["criteria"][0]["max_signals"].is_null());
@@ -86,7 +90,7 @@ fn none_converged_prints_null_and_na() {
 #[test]
 fn engines_print_the_same_figures() {
     let figures = |engine: &str| {
-        let out = tics(&[
+        let json = tics_json(&[
             "run",
             "--model",
             "RL+FB+RU",
@@ -100,7 +104,6 @@ fn engines_print_the_same_figures() {
             engine,
             "--json",
         ]);
-        let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
         json["criteria"].clone()
     };
     assert_eq!(figures("reference"), figures("batch"));
@@ -142,7 +145,7 @@ fn a_user_map_runs() {
     let dir = tempfile::tempdir().unwrap();
     let map = dir.path().join("corridor.txt");
     std::fs::write(&map, "#######\n#....G#\n#######\n").unwrap();
-    let out = tics(&[
+    let json = tics_json(&[
         "run",
         "--domain",
         "maze",
@@ -158,11 +161,5 @@ fn a_user_map_runs() {
         "5",
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(json["criteria"][0]["not_converged"], 0);
 }
