@@ -63,6 +63,27 @@ pub struct Model {
 }
 
 impl Model {
+    /// Whether the model has an interpretation method, so the teacher instructs it.
+    pub fn interprets(self) -> bool {
+        self.interpretation.is_some()
+    }
+
+    /// Whether the model learns a critic — the task model's with RL, the instruction
+    /// model's with RU — and so uses `α` and `γ`.
+    pub fn has_critic(self) -> bool {
+        self.rl || self.interpretation == Some(Interpretation::Ru)
+    }
+
+    /// Whether `parameter` can influence this model (SPEC §6).
+    pub fn uses(self, parameter: Relevance) -> bool {
+        match parameter {
+            Relevance::Always => true,
+            Relevance::Interpretation => self.interprets(),
+            Relevance::Feedback => self.fb,
+            Relevance::Critic => self.has_critic(),
+        }
+    }
+
     /// The nine models of SPEC §4.5, in the spec's order.
     pub const ALL: [&'static str; 9] = [
         "RL", "FB", "RL+FB", "RL+PU", "FB+PU", "RL+FB+PU", "RL+RU", "FB+RU", "RL+FB+RU",
@@ -162,6 +183,67 @@ impl fmt::Display for Decision {
     }
 }
 
+/// Which part of the learner a parameter needs in order to matter (SPEC §6).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Relevance {
+    /// Every model.
+    Always,
+    /// Models with PU or RU: the teacher instructs them and the shaping component decides.
+    Interpretation,
+    /// Models with FB: the teacher evaluates their actions.
+    Feedback,
+    /// Models with a critic, RL or RU (see [`Model::has_critic`]).
+    Critic,
+}
+
+/// A parameter that some models ignore: its `tics run` name, what it needs in order to
+/// matter, and how to put it back to its default.
+pub struct Conditional {
+    pub name: &'static str,
+    pub needs: Relevance,
+    reset: fn(&mut Config, &Config),
+}
+
+/// The parameters that some models ignore (SPEC §6). Every other parameter matters to every
+/// model.
+pub const CONDITIONAL_PARAMETERS: [Conditional; 7] = [
+    Conditional {
+        name: "decision",
+        needs: Relevance::Interpretation,
+        reset: |c, d| c.decision = d.decision,
+    },
+    Conditional {
+        name: "instruction-rate",
+        needs: Relevance::Interpretation,
+        reset: |c, d| c.instruction_rate = d.instruction_rate,
+    },
+    Conditional {
+        name: "instruction-error",
+        needs: Relevance::Interpretation,
+        reset: |c, d| c.instruction_error = d.instruction_error,
+    },
+    Conditional {
+        name: "feedback-rate",
+        needs: Relevance::Feedback,
+        reset: |c, d| c.feedback_rate = d.feedback_rate,
+    },
+    Conditional {
+        name: "feedback-error",
+        needs: Relevance::Feedback,
+        reset: |c, d| c.feedback_error = d.feedback_error,
+    },
+    Conditional {
+        name: "gamma",
+        needs: Relevance::Critic,
+        reset: |c, d| c.gamma = d.gamma,
+    },
+    Conditional {
+        name: "alpha",
+        needs: Relevance::Critic,
+        reset: |c, d| c.alpha = d.alpha,
+    },
+];
+
 /// Everything that defines one experiment. Defaults are SPEC's.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case", default)]
@@ -246,6 +328,20 @@ impl Config {
         unit("feedback-error", self.feedback_error)?;
         unit("gamma", self.gamma)?;
         unit("epsilon", self.epsilon)?;
+        // Step sizes above 1 overshoot every update and drive the tables to infinity
+        // (SPEC §4 reads them as fractions of the error).
+        let step_size = |name: &str, value: f64| -> Result<(), Error> {
+            if (0.0..=1.0).contains(&value) {
+                Ok(())
+            } else {
+                Err(Error::param(
+                    name,
+                    format!("{value} is not a step size; give a value from 0 to 1"),
+                ))
+            }
+        };
+        step_size("alpha", self.alpha)?;
+        step_size("beta", self.beta)?;
         let positive = |name: &str, value: f64| -> Result<(), Error> {
             if value.is_finite() && value >= 0.0 {
                 Ok(())
@@ -256,8 +352,6 @@ impl Config {
                 ))
             }
         };
-        positive("alpha", self.alpha)?;
-        positive("beta", self.beta)?;
         positive("epsilon-decay", self.epsilon_decay)?;
         let at_least_one = |name: &str, value: u32| -> Result<(), Error> {
             if value >= 1 {
@@ -297,6 +391,30 @@ impl Config {
         Ok(())
     }
 
+    /// The parameters this configuration's model ignores (SPEC §6), by their `tics run`
+    /// names, in [`CONDITIONAL_PARAMETERS`] order.
+    pub fn inert_parameters(&self) -> Vec<&'static str> {
+        CONDITIONAL_PARAMETERS
+            .iter()
+            .filter(|p| !self.model.uses(p.needs))
+            .map(|p| p.name)
+            .collect()
+    }
+
+    /// The configuration as its model sees it (SPEC §6): every parameter the model ignores
+    /// is set to its default, so that two configurations that differ only in such
+    /// parameters are equal, and run the same sessions.
+    pub fn normalized(&self) -> Config {
+        let default = Config::default();
+        let mut config = self.clone();
+        for p in &CONDITIONAL_PARAMETERS {
+            if !self.model.uses(p.needs) {
+                (p.reset)(&mut config, &default);
+            }
+        }
+        config
+    }
+
     /// Builds the domain's tables, reading the map file if one is given.
     pub fn build_domain(&self) -> Result<Domain, Error> {
         match (self.domain, &self.map) {
@@ -323,27 +441,29 @@ impl Config {
     /// model, the teacher's rates, the hyper-parameters and the seed — and leaves out
     /// `sessions`, `episodes` and `stable_episodes`. So session `k` of a 100-session run is
     /// session `k` of a 1000-session run, and a 300-episode session is the start of the
-    /// 1000-episode one; only the measures differ.
+    /// 1000-episode one; only the measures differ. Parameters the model ignores are
+    /// normalised away first ([`Config::normalized`]), so they never change a session.
     pub fn stream_key(&self, domain: &Domain) -> u64 {
+        let this = self.normalized();
         let mut hash = Fnv::new();
         hash.write(domain.fingerprint().as_bytes());
-        hash.write(self.model.to_string().as_bytes());
-        hash.write(self.decision.name().as_bytes());
-        hash.write(&self.max_steps.to_le_bytes());
+        hash.write(this.model.to_string().as_bytes());
+        hash.write(this.decision.name().as_bytes());
+        hash.write(&this.max_steps.to_le_bytes());
         for value in [
-            self.instruction_rate,
-            self.instruction_error,
-            self.feedback_rate,
-            self.feedback_error,
-            self.gamma,
-            self.alpha,
-            self.beta,
-            self.epsilon,
-            self.epsilon_decay,
+            this.instruction_rate,
+            this.instruction_error,
+            this.feedback_rate,
+            this.feedback_error,
+            this.gamma,
+            this.alpha,
+            this.beta,
+            this.epsilon,
+            this.epsilon_decay,
         ] {
             hash.write(&value.to_bits().to_le_bytes());
         }
-        hash.write(&self.seed.to_le_bytes());
+        hash.write(&this.seed.to_le_bytes());
         hash.finish()
     }
 }
@@ -417,6 +537,75 @@ mod tests {
         };
         assert!(bad.validate().unwrap_err().to_string().contains("map"));
         assert!(Config::default().validate().is_ok());
+    }
+
+    #[test]
+    fn a_parameter_enters_the_stream_exactly_when_the_model_uses_it() {
+        let domain = Config::default().build_domain().unwrap();
+        // Every conditional parameter away from its default.
+        let moved = |model: Model| Config {
+            model,
+            decision: Decision::ImOnly,
+            instruction_rate: 0.5,
+            instruction_error: 0.25,
+            feedback_rate: 0.5,
+            feedback_error: 0.25,
+            gamma: 0.5,
+            alpha: 0.5,
+            ..Config::default()
+        };
+        for name in Model::ALL {
+            let model: Model = name.parse().unwrap();
+            let all = moved(model);
+            let inert = all.inert_parameters();
+            for p in &CONDITIONAL_PARAMETERS {
+                let mut back = all.clone();
+                (p.reset)(&mut back, &Config::default());
+                assert_ne!(back, all, "{} has no effect on the config", p.name);
+                let same = back.stream_key(&domain) == all.stream_key(&domain);
+                assert_eq!(same, !model.uses(p.needs), "{name}: {}", p.name);
+                assert_eq!(inert.contains(&p.name), !model.uses(p.needs));
+            }
+            assert_eq!(all.normalized().normalized(), all.normalized());
+            assert_eq!(
+                all.normalized().stream_key(&domain),
+                all.stream_key(&domain)
+            );
+        }
+        // The study's baselines: one RL and one FB whatever the decision rule.
+        let rl: Model = "RL".parse().unwrap();
+        assert_eq!(
+            moved(rl).normalized(),
+            Config {
+                model: rl,
+                gamma: 0.5,
+                alpha: 0.5,
+                ..Config::default()
+            }
+        );
+        let fb_pu: Model = "FB+PU".parse().unwrap();
+        assert_eq!(moved(fb_pu).inert_parameters(), ["gamma", "alpha"]);
+    }
+
+    #[test]
+    fn step_sizes_above_one_are_refused() {
+        for (alpha, beta) in [(5.0, 0.1), (0.1, 1.5), (-0.1, 0.1), (f64::NAN, 0.1)] {
+            let message = Config {
+                alpha,
+                beta,
+                ..Config::default()
+            }
+            .validate()
+            .unwrap_err()
+            .to_string();
+            assert!(message.contains("step size"), "{message}");
+        }
+        let edge = Config {
+            alpha: 1.0,
+            beta: 0.0,
+            ..Config::default()
+        };
+        assert!(edge.validate().is_ok());
     }
 
     #[test]

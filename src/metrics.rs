@@ -87,6 +87,10 @@ pub struct SessionResult {
     pub feedback_total: u64,
     pub instructions_total: u64,
     pub episodes_cut: u32,
+    /// The learner's tables held a value that is not finite when the session ended. Inputs
+    /// that validation accepts never get there; it is counted so that nothing else could
+    /// ever pass silently as a result.
+    pub diverged: bool,
 }
 
 /// Follows one session's episodes.
@@ -121,9 +125,10 @@ impl SessionRecorder {
         self.episodes_cut += u32::from(record.outcome == Outcome::Cut);
     }
 
-    pub fn finish(&self, session: u32) -> SessionResult {
+    pub fn finish(&self, session: u32, diverged: bool) -> SessionResult {
         SessionResult {
             session,
+            diverged,
             convergence: self.trackers.iter().map(Tracker::result).collect(),
             steps_total: self.steps_total,
             feedback_total: self.feedback_total,
@@ -432,6 +437,7 @@ mod tests {
             feedback_total: 0,
             instructions_total: instructions,
             episodes_cut: 0,
+            diverged: false,
         };
         let sessions = vec![
             session(0, Some((100, 30)), 5),

@@ -106,6 +106,7 @@ pub fn sessions_schema() -> SchemaRef {
         Field::new("feedback_total", DataType::UInt64, false),
         Field::new("steps_total", DataType::UInt64, false),
         Field::new("episodes_cut", DataType::UInt32, false),
+        Field::new("diverged", DataType::Boolean, false),
     ]);
     Arc::new(Schema::new(fields))
 }
@@ -220,6 +221,12 @@ pub fn sessions_batch(
     columns.push(u64s(each(&|s, _| Some(s.feedback_total))));
     columns.push(u64s(each(&|s, _| Some(s.steps_total))));
     columns.push(u32s(each(&|s, _| Some(u64::from(s.episodes_cut)))));
+    columns.push(Arc::new(BooleanArray::from_iter(
+        experiment
+            .sessions
+            .iter()
+            .flat_map(|s| criteria.iter().map(|_| Some(s.diverged))),
+    )));
     RecordBatch::try_new(sessions_schema(), columns).map_err(|e| arrow_error(Path::new(""), e))
 }
 

@@ -67,8 +67,17 @@ pub fn candidates<L: Lane>(prefs: &[L], best: L) -> L {
 /// Draws the action from a policy whose greedy candidates are the set bits of `ties`: with
 /// probability `epsilon` a uniform action, otherwise a uniform candidate. One draw decides
 /// both, and no draw is made when neither is random.
+///
+/// A policy with no candidate among the `n_actions` (its preferences are NaN, which only a
+/// diverged session's are) has every action as a candidate. So the action is always below
+/// `n_actions`, which the engines' unchecked table reads rely on.
 #[inline(always)]
 pub fn choose_action(ties: u32, n_actions: u32, epsilon: f64, stream: &mut Stream) -> u8 {
+    let all = (1u32 << n_actions) - 1;
+    let ties = match ties & all {
+        0 => all,
+        ties => ties,
+    };
     let candidates = ties.count_ones();
     if epsilon <= 0.0 && candidates == 1 {
         return ties.trailing_zeros() as u8;
@@ -144,6 +153,24 @@ mod tests {
         let before = stream.clone().draw();
         assert_eq!(choose_action(0b1000, 8, 0.0, &mut stream), 3);
         assert_eq!(stream.draw(), before);
+    }
+
+    #[test]
+    fn no_candidate_means_any_action() {
+        let mut stream = Stream::for_session(3, 0);
+        let mut seen = [0u32; 4];
+        for _ in 0..4000 {
+            seen[choose_action(0, 4, 0.0, &mut stream) as usize] += 1;
+        }
+        // Binomial(4000, 1/4): sd ≈ 27.4; ±6 sd.
+        for count in seen {
+            assert!((count as f64 - 1000.0).abs() < 165.0, "{seen:?}");
+        }
+        for ties in [0, 0b1_0000, 1 << 31] {
+            for epsilon in [0.0, 0.5] {
+                assert!(choose_action(ties, 4, epsilon, &mut stream) < 4);
+            }
+        }
     }
 
     #[test]

@@ -160,6 +160,7 @@ fn schemas_are_pinned() {
         ("feedback_total", UInt64, false),
         ("steps_total", UInt64, false),
         ("episodes_cut", UInt32, false),
+        ("diverged", Boolean, false),
     ]);
     let mut curves = config;
     curves.push(("stable_episodes", UInt32, false));
@@ -252,6 +253,8 @@ fn parquet_round_trip_keeps_the_experiment() {
     );
     let cut = arr("episodes_cut");
     let cut = cut.as_any().downcast_ref::<UInt32Array>().unwrap();
+    let diverged = arr("diverged");
+    let diverged = diverged.as_any().downcast_ref::<BooleanArray>().unwrap();
     let map = arr("map");
     assert_eq!(map.null_count(), b.num_rows());
     let mut row = 0;
@@ -270,6 +273,7 @@ fn parquet_round_trip_keeps_the_experiment() {
             assert_eq!(feedback_total[row], s.feedback_total);
             assert_eq!(steps_total[row], s.steps_total);
             assert_eq!(cut.value(row), s.episodes_cut);
+            assert_eq!(diverged.value(row), s.diverged);
             row += 1;
         }
     }

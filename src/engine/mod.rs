@@ -98,6 +98,11 @@ impl Experiment {
         summarize(&domain.criteria, &self.sessions)
     }
 
+    /// Sessions whose learner ended with a value that is not finite.
+    pub fn diverged(&self) -> u32 {
+        self.sessions.iter().filter(|s| s.diverged).count() as u32
+    }
+
     pub fn lane_utilisation(&self) -> f64 {
         if self.lane_steps == 0 {
             1.0
@@ -377,6 +382,7 @@ impl<'a> Plan<'a> {
     /// by [`crate::domain`] does.
     pub fn new(config: &Config, domain: &'a Domain) -> Self {
         check_tables(domain);
+        let config = &config.normalized();
         let interpretation = config.model.interpretation;
         Plan {
             domain,
@@ -745,7 +751,10 @@ impl Session {
 
     /// The finished session's results.
     fn result(&self) -> SessionResult {
-        self.recorder.finish(self.index)
+        let finite = [&self.v, &self.p, &self.v_signal, &self.p_signal]
+            .iter()
+            .all(|table| table.iter().all(|x| x.is_finite()));
+        self.recorder.finish(self.index, !finite)
     }
 
     /// Steps taken in this session so far.
@@ -782,6 +791,58 @@ mod tests {
         }
         assert!((100..=101).contains(&explore_steps(0.1, 0.001)));
         assert_eq!(explore_steps(0.1, 0.0), u64::MAX);
+    }
+
+    /// Step sizes that validation refuses drive preferences to NaN, where no action is a
+    /// greedy candidate: the corner the unchecked reads must survive. Both engines must act
+    /// within the domain, agree, and report the sessions as diverged.
+    #[test]
+    fn nan_preferences_act_uniformly_and_count_as_diverged() {
+        let config = Config {
+            domain: crate::config::DomainKind::Maze,
+            model: "RL".parse().unwrap(),
+            alpha: 5.0,
+            beta: 5.0,
+            sessions: 20,
+            episodes: 200,
+            stable_episodes: 10,
+            ..Config::default()
+        };
+        assert!(config.validate().is_err());
+        let domain = config.build_domain().unwrap();
+        let plan = Plan::new(&config, &domain);
+        let run = |engine: EngineKind| {
+            let queue = Queue::new(config.sessions);
+            let output = match engine {
+                EngineKind::Reference => reference::work(&plan, &queue, None),
+                EngineKind::Batch => batch::work(&plan, &queue, None),
+            };
+            let mut sessions = output.unwrap().sessions;
+            sessions.sort_unstable_by_key(|s| s.session);
+            sessions
+        };
+        let (reference, batch) = (run(EngineKind::Reference), run(EngineKind::Batch));
+        assert_eq!(reference, batch);
+        assert_eq!(reference.len(), 20);
+        assert!(reference.iter().all(|s| s.diverged), "{reference:?}");
+        assert!(reference
+            .iter()
+            .all(|s| s.steps_total <= u64::from(config.episodes * config.max_steps)));
+    }
+
+    #[test]
+    fn ordinary_sessions_do_not_diverge() {
+        let config = Config {
+            model: "RL+FB+RU".parse().unwrap(),
+            feedback_error: 0.5,
+            sessions: 16,
+            episodes: 100,
+            stable_episodes: 10,
+            ..Config::default()
+        };
+        let domain = config.build_domain().unwrap();
+        let experiment = run(&config, &domain, &RunOptions::new(EngineKind::Batch)).unwrap();
+        assert_eq!(experiment.diverged(), 0);
     }
 
     #[test]

@@ -40,6 +40,7 @@ SESSIONS_SCHEMA = pa.schema(CONFIG_FIELDS + [
     ("feedback_total", pa.uint64()),
     ("steps_total", pa.uint64()),
     ("episodes_cut", pa.uint32()),
+    ("diverged", pa.bool_()),
 ])
 CURVES_SCHEMA = pa.schema(CONFIG_FIELDS + [
     ("stable_episodes", pa.uint32()),
@@ -111,6 +112,7 @@ def sessions_rows(spec):
                 "feedback_total": 1000,
                 "steps_total": 5000,
                 "episodes_cut": 0 if converged else 2,
+                "diverged": False,
             })
     return rows
 
