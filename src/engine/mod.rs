@@ -461,9 +461,15 @@ fn explore_steps(epsilon: f64, decay: f64) -> u64 {
 ///
 /// # Safety
 /// `i < table.len()`. The step only forms indices from states, actions and signals of the
-/// plan's domain (signals are actions' ids), which [`Plan::new`] checked to be in range of
-/// the domain's tables; a [`Session`]'s tables are sized from the same domain when it is
-/// made, are never resized, and a session is only stepped with the plan it was made from.
+/// plan's domain, and each is in range by construction:
+/// * states come from the domain's `starts` and `next` tables, which [`Plan::new`] checked;
+/// * actions come from [`choose_action`], which returns an action below `|A|` whatever its
+///   candidates — even none, as with NaN preferences (the engine test
+///   `nan_preferences_act_uniformly_and_count_as_diverged` drives both engines there);
+/// * signals are actions' ids under the teacher's permutation of `0..|A|`.
+///
+/// A [`Session`]'s tables are sized from the same domain when it is made, are never
+/// resized, and a session is only stepped with the plan it was made from.
 #[inline(always)]
 unsafe fn at<T: Copy>(table: &[T], i: usize) -> T {
     debug_assert!(i < table.len());
