@@ -10,7 +10,11 @@ fn main() -> std::process::ExitCode {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(error) => {
             eprintln!("error: {error:#}");
-            std::process::ExitCode::FAILURE
+            // A parameter the user must change exits 2, as clap's usage errors do.
+            let input = error
+                .chain()
+                .any(|e| matches!(e.downcast_ref(), Some(tics::Error::Param { .. })));
+            std::process::ExitCode::from(if input { 2 } else { 1 })
         }
     }
 }

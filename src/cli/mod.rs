@@ -1,6 +1,7 @@
 //! Command-line definitions and dispatch, one file per subcommand.
 
 mod bench;
+mod memory;
 mod progress;
 mod report;
 mod run;

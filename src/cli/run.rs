@@ -109,6 +109,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     } else {
         args.threads
     };
+    super::memory::ensure_fits(&[(&config, &domain)], args.engine, threads)?;
     // The bar's length is a guess (sessions × episodes × the horizon); it only paces the bar.
     let estimate = u64::from(config.sessions)
         * u64::from(config.episodes)

@@ -146,6 +146,7 @@ pub fn execute(plan: &Plan) -> anyhow::Result<()> {
             (&point.config, &domains[&key])
         })
         .collect();
+    super::memory::ensure_fits(&jobs, EngineKind::Batch, plan.threads)?;
     let options = RunOptions {
         engine: EngineKind::Batch,
         threads: plan.threads,

@@ -29,6 +29,7 @@
 //! configuration as soon as the current one has no session left to hand out.
 
 pub mod batch;
+pub mod memory;
 pub mod reference;
 
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};

@@ -1,0 +1,35 @@
+//! The shell's half of knowing a run's memory before it starts: the machine's available
+//! memory, compared with the core's estimate ([`tics::engine::memory`]).
+
+use anyhow::Context;
+
+use tics::config::Config;
+use tics::domain::Domain;
+use tics::engine::{memory, EngineKind};
+
+/// Refuses `jobs` when their estimated peak memory exceeds what the machine has available;
+/// where that cannot be read (no `/proc/meminfo`), nothing is refused.
+pub fn ensure_fits(
+    jobs: &[(&Config, &Domain)],
+    engine: EngineKind,
+    threads: usize,
+) -> anyhow::Result<()> {
+    let Some(available) = available() else {
+        return Ok(());
+    };
+    memory::estimate(jobs, engine, threads)
+        .check(available)
+        .context("checking the memory the run needs against MemAvailable in /proc/meminfo")
+}
+
+/// `MemAvailable` of `/proc/meminfo`, in bytes: what the kernel can give without swapping.
+fn available() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let mut words = line.split_whitespace().skip(1);
+    let value: u64 = words.next()?.parse().ok()?;
+    match words.next() {
+        Some("kB") => value.checked_mul(1024),
+        _ => None,
+    }
+}
