@@ -4,6 +4,11 @@
 //! (the goal included, though no step starts there); actions are North, East, South, West;
 //! moving into a wall or off the grid stays put. Each step costs −0.01, reaching the goal
 //! gives +1 and ends the episode. Episodes start in a uniformly drawn free non-goal cell.
+//!
+//! A map is identified by its parsed grid, not its file's bytes (SPEC §6): line endings (LF or
+//! CRLF), spaces and tabs at the end of a line, and blank lines at the end of the file make no
+//! difference. Its canonical text, the rows joined by `\n`, is what enters the random stream
+//! ([`Domain::fingerprint`]) and what [`Domain::map_text`] gives back.
 
 use super::{Criterion, Domain, Outcome};
 use crate::Error;
@@ -40,6 +45,9 @@ pub const SIMPLIFIED: &str = "\
 ##########
 ";
 
+/// What a maze's fingerprint starts with; the canonical grid text follows.
+pub(super) const FINGERPRINT_PREFIX: &str = "maze/v1\n";
+
 pub fn standard() -> Result<Domain, Error> {
     compile("maze", STANDARD)
 }
@@ -57,6 +65,8 @@ pub fn parse(source_name: &str, text: &str) -> Result<Domain, Error> {
 struct Grid {
     free: Vec<Vec<bool>>,
     goal: (usize, usize),
+    /// The rows as read, without line endings or trailing whitespace, joined by `\n`.
+    canonical: String,
 }
 
 fn map_error(
@@ -74,7 +84,12 @@ fn map_error(
 }
 
 fn read_grid(source_name: &str, text: &str) -> Result<Grid, Error> {
-    let lines: Vec<&str> = text.lines().map(|l| l.trim_end_matches('\r')).collect();
+    // `lines` splits at `\n` and drops a `\r` before it; what is left at a line's end (a lone
+    // `\r`, spaces, tabs) is invisible in an editor, so it is not part of the grid either.
+    let lines: Vec<&str> = text
+        .lines()
+        .map(|l| l.trim_end_matches([' ', '\t', '\r']))
+        .collect();
     let used = lines
         .iter()
         .rposition(|l| !l.is_empty())
@@ -90,6 +105,13 @@ fn read_grid(source_name: &str, text: &str) -> Result<Grid, Error> {
     let mut free = Vec::with_capacity(used);
     let mut goal = None;
     for (row, line) in lines[..used].iter().enumerate() {
+        if line.is_empty() {
+            return Err(map_error(
+                source_name,
+                Some((row, 0)),
+                "an empty line inside the map; remove it (blank lines may only end the file)",
+            ));
+        }
         let mut cells = Vec::with_capacity(width);
         for (col, ch) in line.chars().enumerate() {
             match ch {
@@ -105,6 +127,13 @@ fn read_grid(source_name: &str, text: &str) -> Result<Grid, Error> {
                     }
                     goal = Some((row, col));
                     cells.push(true);
+                }
+                ' ' | '\t' => {
+                    return Err(map_error(
+                        source_name,
+                        Some((row, col)),
+                        "spaces inside a row are not allowed; use `.` for a free cell",
+                    ))
                 }
                 other => {
                     return Err(map_error(
@@ -126,7 +155,11 @@ fn read_grid(source_name: &str, text: &str) -> Result<Grid, Error> {
     }
     let goal =
         goal.ok_or_else(|| map_error(source_name, None, "no goal: mark one free cell with `G`"))?;
-    Ok(Grid { free, goal })
+    Ok(Grid {
+        free,
+        goal,
+        canonical: lines[..used].join("\n"),
+    })
 }
 
 fn compile(source_name: &str, text: &str) -> Result<Domain, Error> {
@@ -190,7 +223,7 @@ fn compile(source_name: &str, text: &str) -> Result<Domain, Error> {
                 max_steps: horizon,
             }]
         },
-        format!("maze/v1\n{}", text.trim_end()),
+        format!("{FINGERPRINT_PREFIX}{}", grid.canonical),
     );
     if let Some(s) = domain
         .starts
@@ -301,5 +334,51 @@ mod tests {
         let m = message("\n\n");
         assert!(m.contains("empty"), "{m}");
         assert!(m.starts_with("map m.txt"), "{m}");
+    }
+
+    #[test]
+    fn spaces_and_blank_lines_inside_the_map_are_refused_with_their_place() {
+        let m = message("#G.#\n#. #\n");
+        assert!(
+            m.contains("line 2, column 3") && m.contains("spaces inside a row are not allowed"),
+            "{m}"
+        );
+        let m = message("\t#G.#\n");
+        assert!(m.contains("line 1, column 1") && m.contains("`.`"), "{m}");
+        let m = message("#G.#\n\n#..#\n");
+        assert!(
+            m.contains("line 2, column 1") && m.contains("empty line"),
+            "{m}"
+        );
+    }
+
+    #[test]
+    fn line_endings_and_trailing_whitespace_do_not_change_the_map() {
+        let plain = parse("plain", STANDARD).unwrap();
+        let crlf = STANDARD.replace('\n', "\r\n");
+        let spaced = STANDARD.replace('\n', " \t \n");
+        let unterminated = STANDARD.trim_end().to_string();
+        let padded = format!("{STANDARD}\n  \n\r\n");
+        for text in [crlf, spaced, unterminated, padded] {
+            let other = parse("other", &text).unwrap();
+            assert_eq!(other.fingerprint(), plain.fingerprint(), "{text:?}");
+            assert_eq!(other.next, plain.next);
+            assert_eq!(other.starts, plain.starts);
+            assert_eq!(other.teacher, plain.teacher);
+        }
+        let walled = parse("walled", &STANDARD.replacen("#.#.", "###.", 1)).unwrap();
+        assert_ne!(walled.fingerprint(), plain.fingerprint());
+    }
+
+    #[test]
+    fn the_shipped_maps_keep_their_fingerprint() {
+        // The fingerprint was `maze/v1\n` and the file's text without its final newline; the
+        // shipped maps are already canonical, so their random streams are unchanged.
+        for (text, maze) in [(STANDARD, standard()), (SIMPLIFIED, simplified())] {
+            let maze = maze.unwrap();
+            assert_eq!(maze.fingerprint(), format!("maze/v1\n{}", text.trim_end()));
+            assert_eq!(maze.map_text(), Some(text.trim_end()));
+        }
+        assert_eq!(crate::domain::sorting::build().map_text(), None);
     }
 }

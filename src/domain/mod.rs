@@ -88,8 +88,8 @@ pub struct Domain {
     /// The teacher's preferred action `π_T*(s)`: the first action on a shortest path.
     pub teacher: Vec<u8>,
     pub criteria: Vec<Criterion>,
-    /// What makes these tables these tables (the map's text, or the domain's version); it
-    /// enters every session's random stream.
+    /// What makes these tables these tables (a maze's canonical grid text, or the domain's
+    /// version); it enters every session's random stream.
     source: String,
 }
 
@@ -186,6 +186,12 @@ impl Domain {
     /// A short text that identifies the tables, for random streams and provenance.
     pub fn fingerprint(&self) -> &str {
         &self.source
+    }
+
+    /// A maze's grid as canonical text — rows joined by `\n`, no line-end whitespace, no final
+    /// newline — so that a dataset can record the map itself; `None` for other domains.
+    pub fn map_text(&self) -> Option<&str> {
+        self.source.strip_prefix(maze::FINGERPRINT_PREFIX)
     }
 }
 
