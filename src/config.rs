@@ -422,10 +422,7 @@ impl Config {
             (DomainKind::Maze, None) => maze::standard(),
             (DomainKind::MazeSimplified, None) => maze::simplified(),
             (DomainKind::Maze, Some(path)) => {
-                let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-                    path: path.clone(),
-                    source,
-                })?;
+                let text = std::fs::read_to_string(path).map_err(|e| Error::read(path, e))?;
                 maze::parse(&path.display().to_string(), &text)
             }
             (kind, Some(_)) => Err(Error::param(

@@ -1,7 +1,9 @@
 //! The library's one error type.
 //!
 //! Every message names the problem and, where there is one, the fix, so that the CLI can show
-//! it as it is. Errors are raised while validating input, before any simulation starts.
+//! it as it is. Most errors are raised while validating input, before any simulation starts;
+//! [`Error::is_input`] tells those, which the user must fix, from failures while running,
+//! and [`Error::exit_code`] turns that into the process's exit status (2 or 1).
 
 use std::path::PathBuf;
 
@@ -36,7 +38,14 @@ pub enum Error {
     /// another sweep, or holding files that are not what `tics sweep` writes.
     #[error("{path}: {message}")]
     Dataset { path: PathBuf, message: String },
-    /// A file that could not be read or written.
+    /// A file the user named (a map file, a sweep file) that does not exist or cannot be read.
+    #[error("cannot read {path}: {source}; check the path")]
+    Read {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A file that could not be read or written while running.
     #[error("{path}: {source}")]
     Io {
         path: PathBuf,
@@ -45,7 +54,47 @@ pub enum Error {
     },
 }
 
+/// The exit status of a run whose input the user must fix (the status clap gives a usage
+/// error).
+pub const EXIT_INPUT: u8 = 2;
+
+/// The exit status of a run that failed while running, its input being fine.
+pub const EXIT_FAILURE: u8 = 1;
+
 impl Error {
+    /// Whether the user must fix the input: a flag's value, a map, a sweep file, the paths
+    /// given. Only I/O failures while running are not, and of those only the ones a working
+    /// file system can give for paths that are fine: a path that runs through a regular file
+    /// (`--out` naming a file, or a directory under one) is the user's to fix.
+    pub fn is_input(&self) -> bool {
+        match self {
+            Error::Map { .. }
+            | Error::Param { .. }
+            | Error::Model(_)
+            | Error::Sweep { .. }
+            | Error::Dataset { .. }
+            | Error::Read { .. } => true,
+            Error::Io { source, .. } => source.kind() == std::io::ErrorKind::NotADirectory,
+        }
+    }
+
+    /// [`EXIT_INPUT`] for an input error, [`EXIT_FAILURE`] for a failure while running.
+    pub fn exit_code(&self) -> u8 {
+        if self.is_input() {
+            EXIT_INPUT
+        } else {
+            EXIT_FAILURE
+        }
+    }
+
+    /// A file the user named could not be read.
+    pub(crate) fn read(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Read {
+            path: path.into(),
+            source,
+        }
+    }
+
     pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io {
             path: path.into(),
@@ -64,6 +113,34 @@ impl Error {
         Error::Param {
             name: name.to_string(),
             message: message.into(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::ErrorKind;
+
+    #[test]
+    fn input_errors_exit_2_and_running_failures_1() {
+        let input = [
+            Error::param("alpha", "too big"),
+            Error::Model("PU".into()),
+            Error::dataset("out", "holds another sweep"),
+            Error::read("map.txt", ErrorKind::NotFound.into()),
+            Error::io("out/x", ErrorKind::NotADirectory.into()),
+        ];
+        for e in &input {
+            assert_eq!(e.exit_code(), EXIT_INPUT, "{e}");
+        }
+        for kind in [
+            ErrorKind::StorageFull,
+            ErrorKind::PermissionDenied,
+            ErrorKind::ReadOnlyFilesystem,
+        ] {
+            let e = Error::io("out/x", kind.into());
+            assert_eq!(e.exit_code(), EXIT_FAILURE, "{e}");
         }
     }
 }

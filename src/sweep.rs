@@ -102,7 +102,7 @@ impl Sweep {
     /// Reads and validates a sweep file; relative map paths are taken from the file's
     /// directory.
     pub fn load(path: &Path) -> Result<Sweep, Error> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = std::fs::read_to_string(path).map_err(|e| Error::read(path, e))?;
         let base = path.parent().unwrap_or_else(|| Path::new(""));
         parse(&path.display().to_string(), &text, base)
     }

@@ -1,5 +1,11 @@
 //! `tics run`: one configuration, its convergence figures and its speed.
+//!
+//! A parameter given on the command line that the model ignores (SPEC §6) is warned about on
+//! stderr, not refused: the run is the one the user meant, minus a setting that cannot
+//! matter to it.
 
+use std::fmt::Write as _;
+use std::io::Write as _;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -8,7 +14,8 @@ use clap::Args;
 use serde::Serialize;
 
 use tics::config::{Config, Decision, DomainKind, Model};
-use tics::engine::{self, EngineKind, RunOptions};
+use tics::domain::Domain;
+use tics::engine::{self, EngineKind, Experiment, RunOptions};
 use tics::metrics::CriterionSummary;
 
 use super::progress;
@@ -98,12 +105,45 @@ struct Report {
     lane_utilisation: f64,
     engine: EngineKind,
     threads: usize,
+    /// Sessions whose learner ended with a value that is not finite.
+    diverged: u32,
 }
 
-pub fn run(args: RunArgs) -> anyhow::Result<()> {
+impl Report {
+    fn new(
+        experiment: &Experiment,
+        domain: &Domain,
+        wall: f64,
+        engine: EngineKind,
+        threads: usize,
+    ) -> Report {
+        Report {
+            criteria: experiment.summary(domain),
+            session_steps: experiment.session_steps,
+            wall_seconds: wall,
+            session_steps_per_second: experiment.session_steps as f64 / wall.max(1e-9),
+            lane_utilisation: experiment.lane_utilisation(),
+            engine,
+            threads,
+            diverged: experiment.diverged(),
+        }
+    }
+}
+
+/// Runs `args`; `given` holds the ids of the arguments given on the command line (clap's ids,
+/// the field names), as opposed to defaulted.
+pub fn run(args: RunArgs, given: &[String]) -> anyhow::Result<()> {
     let config = args.config();
     config.validate().context("checking the configuration")?;
     let domain = config.build_domain().context("building the domain")?;
+    for name in config.inert_parameters() {
+        if given.iter().any(|id| id.replace('_', "-") == name) {
+            eprintln!(
+                "warning: --{name} has no effect on model {} (SPEC §6); it is ignored",
+                config.model
+            );
+        }
+    }
     let threads = if args.threads == 0 {
         std::thread::available_parallelism().map_or(1, |n| n.get())
     } else {
@@ -126,20 +166,18 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let experiment = engine::run(&config, &domain, &options).context("running the sessions")?;
     let wall = started.elapsed().as_secs_f64();
     bar.finish_and_clear();
-    let summary = Report {
-        criteria: experiment.summary(&domain),
-        session_steps: experiment.session_steps,
-        wall_seconds: wall,
-        session_steps_per_second: experiment.session_steps as f64 / wall.max(1e-9),
-        lane_utilisation: experiment.lane_utilisation(),
-        engine: args.engine,
-        threads,
-    };
-    if args.json {
-        println!("{}", serde_json::to_string(&summary)?);
+    let summary = Report::new(&experiment, &domain, wall, args.engine, threads);
+    let text = if args.json {
+        format!("{}\n", serde_json::to_string(&summary)?)
     } else {
-        print_table(&config, &domain.name, &summary);
-    }
+        table(&config, &domain.name, &summary)
+    };
+    // A report that cannot be written is a failure while running (exit status 1), not a panic.
+    let mut stdout = std::io::stdout().lock();
+    stdout
+        .write_all(text.as_bytes())
+        .and_then(|()| stdout.flush())
+        .context("writing the report to stdout")?;
     Ok(())
 }
 
@@ -151,12 +189,18 @@ fn count(value: Option<u64>) -> String {
     value.map_or_else(|| "NA".to_string(), |v| v.to_string())
 }
 
-fn print_table(config: &Config, domain: &str, report: &Report) {
-    println!(
+/// The human-readable report: a header, one row per criterion, a line of diverged sessions
+/// when there are any, and the speed.
+fn table(config: &Config, domain: &str, report: &Report) -> String {
+    let mut out = String::new();
+    // Writing to a String cannot fail.
+    let _ = writeln!(
+        out,
         "{domain} {} {}, {} sessions × {} episodes, seed {}",
         config.model, config.decision, config.sessions, config.episodes, config.seed
     );
-    println!(
+    let _ = writeln!(
+        out,
         "{:<9} {:>8} {:>13} {:>10} {:>10} {:>10} {:>12} {:>16} {:>11}",
         "criterion",
         "sessions",
@@ -169,7 +213,8 @@ fn print_table(config: &Config, domain: &str, report: &Report) {
         "max signals"
     );
     for c in &report.criteria {
-        println!(
+        let _ = writeln!(
+            out,
             "{:<9} {:>8} {:>13} {:>10} {:>10} {:>10} {:>12} {:>16} {:>11}",
             c.criterion,
             c.sessions,
@@ -182,7 +227,15 @@ fn print_table(config: &Config, domain: &str, report: &Report) {
             count(c.max_signals)
         );
     }
-    println!(
+    if report.diverged > 0 {
+        let _ = writeln!(
+            out,
+            "diverged: {} of {} sessions ended with a value of the learner that is not finite",
+            report.diverged, config.sessions
+        );
+    }
+    let _ = writeln!(
+        out,
         "{} session-steps in {:.2} s: {:.1} M session-steps/s ({} engine, {} threads, lane utilisation {:.1}%)",
         report.session_steps,
         report.wall_seconds,
@@ -194,4 +247,41 @@ fn print_table(config: &Config, domain: &str, report: &Report) {
         report.threads,
         report.lane_utilisation * 100.0
     );
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Validation keeps a learner's values finite (α, β in [0, 1]), so no run `tics run`
+    /// accepts diverges; the test marks sessions of a real run as diverged to see the line the
+    /// table gains.
+    #[test]
+    fn the_table_shows_diverged_sessions_only_when_there_are_some() {
+        let config = Config {
+            domain: DomainKind::Maze,
+            model: "RL".parse().unwrap(),
+            sessions: 20,
+            episodes: 50,
+            stable_episodes: 10,
+            ..Config::default()
+        };
+        let domain = config.build_domain().unwrap();
+        let mut experiment =
+            engine::run(&config, &domain, &RunOptions::new(EngineKind::Batch)).unwrap();
+        let table_of = |experiment: &Experiment| {
+            let report = Report::new(experiment, &domain, 1.0, EngineKind::Batch, 1);
+            (report.diverged, table(&config, &domain.name, &report))
+        };
+        let (diverged, text) = table_of(&experiment);
+        assert_eq!(diverged, 0);
+        assert!(!text.contains("diverged"), "{text}");
+        for session in experiment.sessions.iter_mut().step_by(7) {
+            session.diverged = true;
+        }
+        let (diverged, text) = table_of(&experiment);
+        assert_eq!(diverged, 3);
+        assert!(text.contains("\ndiverged: 3 of 20 sessions"), "{text}");
+    }
 }
