@@ -30,6 +30,8 @@
 
 pub mod batch;
 pub mod reference;
+#[cfg(test)]
+mod scenarios;
 
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::sync::{Condvar, Mutex};
