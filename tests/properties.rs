@@ -24,7 +24,8 @@ use tics::metrics::EpisodeRecord;
 /// The runner's seed when `PROPTEST_RNG_SEED` is not set.
 const RUNNER_SEED: u64 = 0x7105_2026;
 
-/// Cases of each engine property: each runs a configuration four times or so.
+/// Cases of each engine property: a case runs a small configuration one to five times, so
+/// the whole file takes about half a second in release mode.
 const ENGINE_CASES: u32 = 96;
 
 /// Cases of each parser property: a parse takes microseconds.
