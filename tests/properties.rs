@@ -306,15 +306,10 @@ fn full_feedback_is_one_feedback_per_step() {
         for s in &experiment.sessions {
             prop_assert_eq!(s.feedback_total, s.steps_total, "session {}", s.session);
         }
-        // Per episode too: the feedback summed over sessions is the steps summed over them.
-        let curves = &experiment.curves;
-        for (e, row) in curves.hist.outer_iter().enumerate() {
-            let steps: u64 = row
-                .iter()
-                .enumerate()
-                .map(|(n, &count)| n as u64 * u64::from(count))
-                .sum();
-            prop_assert_eq!(curves.feedback[e], steps, "episode {}", e);
+        // Per episode too: the mean feedback over sessions is the mean steps, to the bit
+        // (both are an integer sum over the same session count).
+        for point in experiment.curves.curves() {
+            prop_assert_eq!(point.mean_feedback, point.mean, "episode {}", point.episode);
         }
         Ok(())
     });
