@@ -73,12 +73,14 @@ def format_human(x):
 def swept_parameters(frame):
     """Per experiment, the candidate parameters that take more than one value, in order.
 
-    Works on either dataset (both carry the configuration columns).
+    Works on either dataset (both carry the configuration columns). Nulls (a parameter the
+    model ignores) do not count as a value.
     """
     counts = (
         frame.lazy()
         .group_by("experiment")
-        .agg(pl.col(PARAMETERS).n_unique())
+        # A model that ignores a parameter has it null: that is no value of its own.
+        .agg(pl.col(PARAMETERS).drop_nulls().n_unique())
         .collect()
     )
     return {
@@ -194,19 +196,21 @@ def to_markdown(table):
     for (experiment,), rows in table.group_by("experiment", maintain_order=True):
         parameter = rows["parameter"][0]
         percentile = format_value(rows["percentile"][0])
-        values = list(dict.fromkeys(rows["value"].to_list()))
+        # A null value is a model that ignores the parameter: its figure fills every column.
+        values = [v for v in dict.fromkeys(rows["value"].to_list()) if v is not None]
         columns = [format_value(v) for v in values] if parameter else [f"p{percentile}"]
         cells = {}
         for r in rows.iter_rows(named=True):
             key = tuple(r[k] for k in ROW_KEY)
-            cells.setdefault(key, {}).setdefault(r["value"], []).append(_cell(r))
+            for v in (values if r["value"] is None and parameter else [r["value"]]):
+                cells.setdefault(key, {}).setdefault(v, []).append(_cell(r))
         figures = [
             list(key) + [" / ".join(by_value.get(v, ["-"])) for v in values]
             for key, by_value in cells.items()
         ]
         loads = [
             [r[k] for k in ROW_KEY]
-            + ([format_value(r["value"])] if parameter else [])
+            + ([_blank(r["value"], format_value) or "-"] if parameter else [])
             + [_blank(r[k]) or "NA" for k in ("max_feedback", "max_instructions", "max_signals")]
             for r in rows.iter_rows(named=True)
         ]

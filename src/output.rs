@@ -22,18 +22,22 @@
 use std::collections::HashMap;
 use std::fs::{self, File};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
+use std::sync::Mutex;
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use arrow::array::{
     ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt32Array, UInt64Array,
 };
 use arrow::datatypes::{DataType, Field, Schema, SchemaRef};
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
 
+use crate::config::CONDITIONAL_PARAMETERS;
 use crate::domain::Domain;
 use crate::engine::Experiment;
 use crate::sweep::{Point, Sweep};
@@ -54,20 +58,31 @@ pub const MANIFEST: &str = "sweep.toml";
 /// The crate's version, as written to `tics.version`.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 
+/// The version of the results: bumped whenever the same configuration and seed give other
+/// numbers (an engine or measure change) or the files change meaning, independently of the
+/// crate's version. Every file records it (`tics.results_version`); a resumed sweep redoes a
+/// file of another version, and `tics report` refuses to merge files of several versions.
+///
+/// Version 2: parameters a model ignores are normalised away (SPEC §6), which changed the
+/// sessions of such configurations, and are written as null.
+pub const RESULTS_VERSION: u32 = 2;
+
 /// The git commit the binary was built from, when `build.rs` could find one.
 pub const COMMIT: Option<&str> = option_env!("TICS_COMMIT");
 
-/// The configuration columns both datasets start with, `config_index` … `seed`.
+/// The configuration columns both datasets start with, `config_index` … `seed`. The
+/// parameters some models ignore ([`crate::config::CONDITIONAL_PARAMETERS`]) are nullable:
+/// they are null in the rows of a model that ignores them (SPEC §6).
 fn config_fields() -> Vec<Field> {
     let mut fields = vec![
         Field::new("config_index", DataType::UInt32, false),
         Field::new("domain", DataType::Utf8, false),
         Field::new("map", DataType::Utf8, true),
         Field::new("model", DataType::Utf8, false),
-        Field::new("decision", DataType::Utf8, false),
+        Field::new("decision", DataType::Utf8, true),
     ];
     for name in FLOAT_PARAMETERS {
-        fields.push(Field::new(name, DataType::Float64, false));
+        fields.push(Field::new(name, DataType::Float64, is_conditional(name)));
     }
     fields.extend([
         Field::new("sessions", DataType::UInt32, false),
@@ -76,6 +91,13 @@ fn config_fields() -> Vec<Field> {
         Field::new("seed", DataType::UInt64, false),
     ]);
     fields
+}
+
+/// Whether the dataset column `column` is a parameter that some model ignores.
+fn is_conditional(column: &str) -> bool {
+    CONDITIONAL_PARAMETERS
+        .iter()
+        .any(|p| p.name.replace('-', "_") == column)
 }
 
 /// The floating-point parameters, in column order.
@@ -134,18 +156,26 @@ pub fn curves_schema() -> SchemaRef {
     Arc::new(Schema::new(fields))
 }
 
-/// The configuration columns for `rows` rows.
+/// The configuration columns for `rows` rows: the recorded configuration
+/// ([`Point::recorded_config`]), null where its model ignores a parameter.
 fn config_columns(point: &Point, rows: usize) -> Vec<ArrayRef> {
-    let c = &point.config;
+    let c = point.recorded_config();
+    let inert: Vec<String> = c
+        .inert_parameters()
+        .iter()
+        .map(|p| p.replace('-', "_"))
+        .collect();
+    let used = |column: &str| !inert.iter().any(|p| p == column);
     let map = c.map.as_ref().map(|m| m.display().to_string());
+    let decision = used("decision").then(|| c.decision.name());
     let mut columns: Vec<ArrayRef> = vec![
         Arc::new(UInt32Array::from(vec![point.config_index; rows])),
         Arc::new(StringArray::from(vec![c.domain.name(); rows])),
         Arc::new(StringArray::from(vec![map.as_deref(); rows])),
         Arc::new(StringArray::from(vec![c.model.to_string(); rows])),
-        Arc::new(StringArray::from(vec![c.decision.name(); rows])),
+        Arc::new(StringArray::from(vec![decision; rows])),
     ];
-    for value in [
+    let values = [
         c.instruction_rate,
         c.instruction_error,
         c.feedback_rate,
@@ -155,8 +185,13 @@ fn config_columns(point: &Point, rows: usize) -> Vec<ArrayRef> {
         c.beta,
         c.epsilon,
         c.epsilon_decay,
-    ] {
-        columns.push(Arc::new(Float64Array::from(vec![value; rows])));
+    ];
+    for (name, value) in FLOAT_PARAMETERS.iter().zip(values) {
+        columns.push(Arc::new(Float64Array::from(vec![
+            used(name)
+                .then_some(value);
+            rows
+        ])));
     }
     columns.extend([
         Arc::new(UInt32Array::from(vec![c.sessions; rows])) as ArrayRef,
@@ -262,9 +297,88 @@ pub fn curves_batch(point: &Point, experiment: &Experiment) -> Result<RecordBatc
     RecordBatch::try_new(curves_schema(), columns).map_err(|e| arrow_error(Path::new(""), e))
 }
 
+/// Which of a configuration's two files.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Kind {
+    /// `DIR/sessions`: a row per (session, criterion).
+    Sessions,
+    /// `DIR/curves`: a row per episode.
+    Curves,
+}
+
+impl Kind {
+    pub const BOTH: [Kind; 2] = [Kind::Sessions, Kind::Curves];
+
+    /// The dataset's directory under the results directory.
+    pub fn dir(self) -> &'static str {
+        match self {
+            Kind::Sessions => "sessions",
+            Kind::Curves => "curves",
+        }
+    }
+}
+
+/// What a configuration's files must say about themselves to count as its results: the
+/// recorded configuration, the stream key, the results version and the row counts. Files
+/// are matched by this, never by their name or the sweep file's text.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Identity {
+    pub sweep_name: String,
+    /// [`Point::recorded_config`] as JSON, as `tics.config` holds it.
+    pub config: String,
+    /// [`crate::config::Config::stream_key`], as `tics.stream_key` holds it (16 hex digits).
+    pub stream_key: String,
+    /// The domain's criteria, in order, as `tics.criteria` holds them (`sort4,sort5`).
+    pub criteria: String,
+    /// sessions × criteria.
+    pub sessions_rows: u64,
+    /// One per episode.
+    pub curves_rows: u64,
+}
+
+impl Identity {
+    pub fn of(sweep: &Sweep, point: &Point, domain: &Domain) -> Identity {
+        let config = point.recorded_config();
+        Identity {
+            sweep_name: sweep.name.clone(),
+            config: serde_json::to_string(&config).unwrap_or_default(),
+            stream_key: format!("{:016x}", point.config.stream_key(domain)),
+            criteria: domain
+                .criteria
+                .iter()
+                .map(|c| c.name.as_str())
+                .collect::<Vec<_>>()
+                .join(","),
+            sessions_rows: u64::from(config.sessions) * domain.criteria.len() as u64,
+            curves_rows: u64::from(config.episodes),
+        }
+    }
+
+    pub fn rows(&self, kind: Kind) -> u64 {
+        match kind {
+            Kind::Sessions => self.sessions_rows,
+            Kind::Curves => self.curves_rows,
+        }
+    }
+
+    /// Files with equal keys hold equal results but for `config_index`, wherever they lie.
+    pub fn key(&self) -> String {
+        format!("{RESULTS_VERSION}\n{}\n{}", self.config, self.stream_key)
+    }
+}
+
 /// The key-value metadata of a configuration's files.
-pub fn provenance(sweep: &Sweep, point: &Point, wall_seconds: f64) -> Vec<KeyValue> {
-    let mut kv = vec![KeyValue::new("tics.version".into(), VERSION.to_string())];
+pub fn provenance(
+    sweep: &Sweep,
+    point: &Point,
+    identity: &Identity,
+    domain: &Domain,
+    wall_seconds: f64,
+) -> Vec<KeyValue> {
+    let mut kv = vec![
+        KeyValue::new("tics.version".into(), VERSION.to_string()),
+        KeyValue::new("tics.results_version".into(), RESULTS_VERSION.to_string()),
+    ];
     if let Some(commit) = COMMIT {
         kv.push(KeyValue::new("tics.commit".into(), commit.to_string()));
     }
@@ -272,10 +386,16 @@ pub fn provenance(sweep: &Sweep, point: &Point, wall_seconds: f64) -> Vec<KeyVal
         KeyValue::new("tics.sweep".into(), sweep.text.clone()),
         KeyValue::new("tics.sweep_name".into(), sweep.name.clone()),
         KeyValue::new("tics.seed".into(), sweep.seed.to_string()),
+        KeyValue::new("tics.experiment".into(), point.experiment.clone()),
+        KeyValue::new("tics.config_index".into(), point.config_index.to_string()),
+        KeyValue::new("tics.config".into(), identity.config.clone()),
         KeyValue::new(
-            "tics.config".into(),
-            serde_json::to_string(&point.config).unwrap_or_default(),
+            "tics.inert".into(),
+            point.config.inert_parameters().join(","),
         ),
+        KeyValue::new("tics.stream_key".into(), identity.stream_key.clone()),
+        KeyValue::new("tics.criteria".into(), identity.criteria.clone()),
+        KeyValue::new("tics.domain".into(), domain.fingerprint().to_string()),
         KeyValue::new("tics.wall_seconds".into(), format!("{wall_seconds:.3}")),
     ]);
     kv
@@ -294,25 +414,84 @@ fn writer_properties(path: &Path, metadata: Vec<KeyValue>) -> Result<WriterPrope
         .build())
 }
 
-/// The hidden temporary file `path` is written to before it is renamed into place.
+/// Numbers this process's temporary files, so that no two writers — threads here, or other
+/// processes, whose pid differs — ever share one.
+static TEMPORARIES: AtomicU64 = AtomicU64::new(0);
+
+/// The temporary files this process is writing now, removed by
+/// [`remove_temporaries_in_progress`] when the process is stopped.
+static IN_PROGRESS: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+/// A fresh hidden temporary file beside `path`: `.NAME.<pid>-<n>.tmp`.
 pub fn temporary_path(path: &Path) -> PathBuf {
     let name = path
         .file_name()
         .map_or_else(String::new, |n| n.to_string_lossy().into_owned());
-    path.with_file_name(format!(".{name}.tmp"))
+    let n = TEMPORARIES.fetch_add(1, Ordering::Relaxed);
+    path.with_file_name(format!(".{name}.{}-{n}.tmp", std::process::id()))
 }
 
-/// Writes `batch` to `path` so that `path` either does not exist or is complete: a
-/// temporary file in the same directory, fsync, rename, fsync of the directory.
+/// The process that writes temporary file `name`, if `name` is one of [`temporary_path`]'s.
+fn temporary_owner(name: &str) -> Option<u32> {
+    let stem = name.strip_prefix('.')?.strip_suffix(".tmp")?;
+    let (_, tail) = stem.rsplit_once('.')?;
+    let (pid, n) = tail.split_once('-')?;
+    n.parse::<u64>().ok()?;
+    pid.parse().ok()
+}
+
+/// Whether process `pid` still runs. Without `/proc` nothing can be told, and a
+/// temporary file is kept rather than pulled from under a live writer.
+fn process_alive(pid: u32) -> bool {
+    let proc = Path::new("/proc");
+    !proc.is_dir() || proc.join(pid.to_string()).exists()
+}
+
+/// Removes the temporary files this process is writing (on Ctrl-C, before it exits).
+pub fn remove_temporaries_in_progress() {
+    let list = IN_PROGRESS.lock().unwrap_or_else(|e| e.into_inner());
+    for path in list.iter() {
+        let _ = fs::remove_file(path);
+    }
+}
+
+/// A temporary file listed in [`IN_PROGRESS`] while it lives, and removed if the write fails.
+struct Temporary(PathBuf);
+
+impl Temporary {
+    fn new(path: PathBuf) -> Temporary {
+        IN_PROGRESS
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push(path.clone());
+        Temporary(path)
+    }
+}
+
+impl Drop for Temporary {
+    fn drop(&mut self) {
+        // After a successful rename there is nothing left to remove.
+        let _ = fs::remove_file(&self.0);
+        IN_PROGRESS
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .retain(|p| p != &self.0);
+    }
+}
+
+/// Writes `batches` to `path` so that `path` either does not exist or is complete: a
+/// temporary file of its own in the same directory, fsync, rename, fsync of the directory.
+/// Two writers of the same path both publish complete files, the last one staying.
 pub fn write_parquet(
     path: &Path,
-    batch: &RecordBatch,
+    batches: &[RecordBatch],
     metadata: Vec<KeyValue>,
 ) -> Result<(), Error> {
     let dir = path.parent().unwrap_or_else(|| Path::new("."));
     fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let tmp = temporary_path(path);
-    let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+    let tmp = Temporary::new(temporary_path(path));
+    // Errors name the file being published, which is what the user knows.
+    let file = File::create(&tmp.0).map_err(|e| Error::io(path, e))?;
     // The provenance goes in the footer's key-value metadata (DuckDB's
     // `parquet_kv_metadata`, pyarrow's `ParquetFile(..).metadata.metadata`) and on the
     // embedded Arrow schema (`pyarrow.parquet.read_schema(..).metadata`, arrow-rs).
@@ -321,19 +500,37 @@ pub fn write_parquet(
         .filter_map(|kv| kv.value.clone().map(|v| (kv.key.clone(), v)))
         .collect();
     let props = writer_properties(path, metadata)?;
-    let schema = Arc::new(batch.schema().as_ref().clone().with_metadata(provenance));
-    let batch = batch
-        .clone()
-        .with_schema(schema.clone())
-        .map_err(|e| arrow_error(&tmp, e))?;
-    let mut writer =
-        ArrowWriter::try_new(file, schema, Some(props)).map_err(|e| arrow_error(&tmp, e))?;
-    writer.write(&batch).map_err(|e| arrow_error(&tmp, e))?;
-    let file = writer.into_inner().map_err(|e| arrow_error(&tmp, e))?;
-    file.sync_all().map_err(|e| Error::io(&tmp, e))?;
+    let Some(first) = batches.first() else {
+        return Err(arrow_error(path, "no data to write"));
+    };
+    let schema = Arc::new(first.schema().as_ref().clone().with_metadata(provenance));
+    let mut writer = ArrowWriter::try_new(file, schema.clone(), Some(props))
+        .map_err(|e| write_error(path, e))?;
+    for batch in batches {
+        let batch = batch
+            .clone()
+            .with_schema(schema.clone())
+            .map_err(|e| arrow_error(&tmp.0, e))?;
+        writer.write(&batch).map_err(|e| write_error(path, e))?;
+    }
+    let file = writer.into_inner().map_err(|e| write_error(path, e))?;
+    file.sync_all().map_err(|e| Error::io(path, e))?;
     drop(file);
-    fs::rename(&tmp, path).map_err(|e| Error::io(path, e))?;
+    fs::rename(&tmp.0, path).map_err(|e| Error::io(path, e))?;
     sync_dir(dir)
+}
+
+/// A failed write: the parquet writer wraps the I/O error, which is what it is.
+fn write_error(path: &Path, e: parquet::errors::ParquetError) -> Error {
+    match e {
+        parquet::errors::ParquetError::External(inner) => {
+            match inner.downcast::<std::io::Error>() {
+                Ok(io) => Error::io(path, *io),
+                Err(other) => arrow_error(path, other),
+            }
+        }
+        other => Error::io(path, std::io::Error::other(other.to_string())),
+    }
 }
 
 /// Makes a rename in `dir` durable (a no-op where directories cannot be opened).
@@ -342,6 +539,108 @@ fn sync_dir(dir: &Path) -> Result<(), Error> {
         Ok(d) => d.sync_all().or(Ok(())),
         Err(_) => Ok(()),
     }
+}
+
+/// What a Parquet file's footer says about it.
+#[derive(Clone, Debug)]
+pub struct FileInfo {
+    pub rows: u64,
+    /// The footer's key-value metadata.
+    pub metadata: HashMap<String, String>,
+}
+
+impl FileInfo {
+    /// The results version the file was written with: `None` for a file that `tics` did not
+    /// write, 1 for a `tics` file from before versions were recorded.
+    pub fn results_version(&self) -> Option<u32> {
+        match self.metadata.get("tics.results_version") {
+            Some(v) => v.parse().ok(),
+            None => self.metadata.contains_key("tics.version").then_some(1),
+        }
+    }
+
+    pub fn get(&self, key: &str) -> &str {
+        self.metadata.get(key).map_or("", String::as_str)
+    }
+}
+
+/// Reads the footer of `path`. A zero-byte, truncated or non-Parquet file gives the reason.
+pub fn inspect(path: &Path) -> Result<FileInfo, String> {
+    let file = File::open(path).map_err(|e| format!("cannot be opened: {e}"))?;
+    let size = file.metadata().map_or(0, |m| m.len());
+    if size == 0 {
+        return Err("is empty (zero bytes)".to_string());
+    }
+    let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| {
+        format!("is not a complete Parquet file ({size} bytes; truncated or foreign): {e}")
+    })?;
+    let meta = builder.metadata().file_metadata();
+    let metadata = meta
+        .key_value_metadata()
+        .map(|kv| {
+            kv.iter()
+                .filter_map(|kv| kv.value.clone().map(|v| (kv.key.clone(), v)))
+                .collect()
+        })
+        .unwrap_or_default();
+    Ok(FileInfo {
+        rows: u64::try_from(meta.num_rows()).unwrap_or(0),
+        metadata,
+    })
+}
+
+/// Whether a file holds the results it should.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    /// The results of the expected configuration, complete.
+    Valid,
+    /// Unreadable, truncated, foreign or with the wrong number of rows.
+    Bad(String),
+    /// Complete results of another configuration, or of another results version.
+    Superseded(String),
+}
+
+/// Judges `info` (or the reason it could not be read) as the `kind` file of `identity`.
+pub fn judge(info: &Result<FileInfo, String>, identity: &Identity, kind: Kind) -> Verdict {
+    let info = match info {
+        Ok(info) => info,
+        Err(why) => return Verdict::Bad(why.clone()),
+    };
+    let Some(version) = info.results_version() else {
+        return Verdict::Bad("was not written by `tics sweep` (no tics.* provenance)".to_string());
+    };
+    if version != RESULTS_VERSION {
+        return Verdict::Superseded(format!(
+            "was written with results version {version}; this tics writes version {RESULTS_VERSION}"
+        ));
+    }
+    if info.get("tics.sweep_name") != identity.sweep_name {
+        return Verdict::Superseded(format!(
+            "belongs to sweep `{}`",
+            info.get("tics.sweep_name")
+        ));
+    }
+    if info.get("tics.config") != identity.config {
+        return Verdict::Superseded(format!(
+            "holds another configuration: {}",
+            info.get("tics.config")
+        ));
+    }
+    if info.get("tics.stream_key") != identity.stream_key {
+        return Verdict::Superseded(format!(
+            "was simulated on other tables (stream key {}, now {}): the map changed",
+            info.get("tics.stream_key"),
+            identity.stream_key
+        ));
+    }
+    let expected = identity.rows(kind);
+    if info.rows != expected {
+        return Verdict::Bad(format!(
+            "has {} rows where the configuration gives {expected}",
+            info.rows
+        ));
+    }
+    Verdict::Valid
 }
 
 /// A sweep's results directory.
@@ -355,10 +654,19 @@ pub struct ResultsDir {
 pub enum Claim {
     /// A new (or empty) directory, now marked as the sweep's.
     Fresh,
-    /// The sweep's own directory: finished configurations are kept.
-    Resume,
+    /// The sweep's own directory (same name and seed): finished configurations are kept.
+    /// `edited` when the sweep's text differs from the one recorded, which is replaced.
+    Resume { edited: bool },
     /// `--force`: the previous contents were moved to `moved_to`, nothing was deleted.
     MovedAside { moved_to: PathBuf },
+}
+
+/// The name and seed a sweep text gives itself, read without checking the rest.
+fn identity_of(text: &str) -> Option<(String, u64)> {
+    let table: toml::Table = text.parse().ok()?;
+    let name = table.get("name")?.as_str()?.to_string();
+    let seed = u64::try_from(table.get("seed")?.as_integer()?).ok()?;
+    Some((name, seed))
 }
 
 impl ResultsDir {
@@ -366,79 +674,280 @@ impl ResultsDir {
         ResultsDir { root: root.into() }
     }
 
-    pub fn sessions_path(&self, point: &Point) -> PathBuf {
+    pub fn path(&self, kind: Kind, point: &Point) -> PathBuf {
         self.root
-            .join("sessions")
+            .join(kind.dir())
             .join(format!("experiment={}", point.experiment))
             .join(format!("{}.parquet", point.id()))
+    }
+
+    pub fn sessions_path(&self, point: &Point) -> PathBuf {
+        self.path(Kind::Sessions, point)
     }
 
     pub fn curves_path(&self, point: &Point) -> PathBuf {
-        self.root
-            .join("curves")
-            .join(format!("experiment={}", point.experiment))
-            .join(format!("{}.parquet", point.id()))
+        self.path(Kind::Curves, point)
     }
 
-    /// Whether the point's files are both in place (each is complete by construction).
-    pub fn is_done(&self, point: &Point) -> bool {
-        self.sessions_path(point).is_file() && self.curves_path(point).is_file()
+    /// Every published file of `kind`: `DIR/KIND/experiment=*/*.parquet`, sorted.
+    pub fn files(&self, kind: Kind) -> Result<Vec<PathBuf>, Error> {
+        let root = self.root.join(kind.dir());
+        let mut files = Vec::new();
+        let parts = match fs::read_dir(&root) {
+            Ok(parts) => parts,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(files),
+            Err(e) => return Err(Error::io(&root, e)),
+        };
+        for part in parts {
+            let part = part.map_err(|e| Error::io(&root, e))?.path();
+            let is_partition = part
+                .file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with("experiment="));
+            if !is_partition || !part.is_dir() {
+                continue;
+            }
+            for file in fs::read_dir(&part).map_err(|e| Error::io(&part, e))? {
+                let file = file.map_err(|e| Error::io(&part, e))?.path();
+                let name = file
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default();
+                // Hidden names are the writers' temporary files.
+                if !name.starts_with('.') && name.ends_with(".parquet") {
+                    files.push(file);
+                }
+            }
+        }
+        files.sort();
+        Ok(files)
+    }
+
+    /// Removes the temporary files left by writers that no longer run (a killed sweep),
+    /// leaving those of live processes alone; returns what it removed.
+    pub fn remove_stale_temporaries(&self) -> Vec<PathBuf> {
+        let mut dirs = vec![self.root.clone()];
+        for kind in Kind::BOTH {
+            if let Ok(parts) = fs::read_dir(self.root.join(kind.dir())) {
+                dirs.extend(parts.filter_map(|p| p.ok().map(|p| p.path())));
+            }
+        }
+        let mut removed = Vec::new();
+        for dir in dirs {
+            let Ok(entries) = fs::read_dir(&dir) else {
+                continue;
+            };
+            for entry in entries.filter_map(Result::ok) {
+                let name = entry.file_name().to_string_lossy().into_owned();
+                let stale = match temporary_owner(&name) {
+                    Some(pid) => !process_alive(pid),
+                    // A temporary name of an older tics, which had no pid in it.
+                    None => name.starts_with('.') && name.ends_with(".parquet.tmp"),
+                };
+                if stale && fs::remove_file(entry.path()).is_ok() {
+                    removed.push(entry.path());
+                }
+            }
+        }
+        removed
+    }
+
+    /// Moves `path` (a file under the directory) to `DIR/superseded/<stamp>/`, at the same
+    /// relative place, never over another file; `None` when it was gone already (another
+    /// process moved it).
+    pub fn move_aside(&self, path: &Path, stamp: &str) -> Result<Option<PathBuf>, Error> {
+        let relative = path.strip_prefix(&self.root).unwrap_or(path);
+        let base = self.root.join("superseded").join(stamp).join(relative);
+        let dir = base.parent().unwrap_or(&self.root);
+        fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        let mut target = base.clone();
+        for n in 1.. {
+            match fs::hard_link(path, &target) {
+                Ok(()) => break,
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    target = base.with_extension(format!("{n}.parquet"));
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+                Err(e) => return Err(Error::io(path, e)),
+            }
+        }
+        match fs::remove_file(path) {
+            Ok(()) => {}
+            // Another process moved the same file at the same moment: one copy is kept.
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(Error::io(path, e)),
+        }
+        sync_dir(dir)?;
+        Ok(Some(target))
+    }
+
+    /// Writes the results in `from` as the `kind` file of `point`: the same rows with
+    /// `point`'s `config_index`, and the provenance of `sweep` and `point`. Used when a
+    /// configuration moved in the grid, or appears twice in it.
+    pub fn copy_as(
+        &self,
+        from: &Path,
+        kind: Kind,
+        sweep: &Sweep,
+        point: &Point,
+    ) -> Result<(), Error> {
+        let bad = |e: &dyn std::fmt::Display| Error::dataset(from, format!("cannot read: {e}"));
+        let file = File::open(from).map_err(|e| Error::io(from, e))?;
+        let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| bad(&e))?;
+        let mut metadata: Vec<KeyValue> = builder
+            .metadata()
+            .file_metadata()
+            .key_value_metadata()
+            .cloned()
+            .unwrap_or_default();
+        for kv in &mut metadata {
+            let value = match kv.key.as_str() {
+                "tics.sweep" => sweep.text.clone(),
+                "tics.experiment" => point.experiment.clone(),
+                "tics.config_index" => point.config_index.to_string(),
+                _ => continue,
+            };
+            kv.value = Some(value);
+        }
+        let mut batches = Vec::new();
+        for batch in builder.build().map_err(|e| bad(&e))? {
+            let batch = batch.map_err(|e| bad(&e))?;
+            let mut columns = batch.columns().to_vec();
+            columns[0] = Arc::new(UInt32Array::from(vec![
+                point.config_index;
+                batch.num_rows()
+            ]));
+            let schema = match kind {
+                Kind::Sessions => sessions_schema(),
+                Kind::Curves => curves_schema(),
+            };
+            batches.push(RecordBatch::try_new(schema, columns).map_err(|e| bad(&e))?);
+        }
+        write_parquet(&self.path(kind, point), &batches, metadata)
     }
 
     /// Makes the directory the sweep's, refusing one that holds anything else.
     ///
-    /// Nothing a user computed is ever deleted: a directory owned by another sweep (other
-    /// text, hence other name or seed), or one with files but no manifest, is refused; with
-    /// `force` it is renamed to `DIR.old-<UTC time>` and a fresh one is started.
+    /// A directory belongs to a sweep by name and seed, not by text: an edited sweep file
+    /// resumes (its text replaces the recorded one) and each configuration is then judged
+    /// by its own files. Nothing a user computed is ever deleted: a directory owned by
+    /// another sweep, or one with files but no manifest, is refused; with `force` it is
+    /// renamed to `DIR.old-<UTC time>` and a fresh one is started.
+    ///
+    /// Processes started at once may all claim a new directory: the manifest is linked into
+    /// place from a temporary file of each one's own, which fails for all but the first,
+    /// and the others then check that the winner's manifest names their sweep.
     pub fn claim(&self, sweep: &Sweep, force: bool) -> Result<Claim, Error> {
         let manifest = self.root.join(MANIFEST);
-        let owner = match fs::read_to_string(&manifest) {
-            Ok(text) => Some(text),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
-            Err(e) => return Err(Error::io(&manifest, e)),
-        };
-        let empty = match fs::read_dir(&self.root) {
-            Ok(mut entries) => entries.next().is_none(),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => true,
-            Err(e) => return Err(Error::io(&self.root, e)),
-        };
-        if owner.as_deref() == Some(sweep.text.as_str()) {
-            return Ok(Claim::Resume);
+        if self.root.exists() && !self.root.is_dir() {
+            return Err(Error::dataset(
+                &self.root,
+                "is a file, not a directory; give --out a directory (new or this sweep's)",
+            ));
         }
         let mut claim = Claim::Fresh;
-        if !empty {
-            if !force {
-                let why = match &owner {
-                    Some(text) => {
-                        let other = crate::sweep::parse("the manifest", text, Path::new(""))
-                            .map(|s| format!("sweep `{}` (seed {})", s.name, s.seed))
-                            .unwrap_or_else(|_| "another sweep".to_string());
-                        format!(
-                            "holds the results of {other}, not of sweep `{}` (seed {}) as written in {}",
-                            sweep.name, sweep.seed, sweep.source
-                        )
+        match self.owner()? {
+            Some(text) => match identity_of(&text) {
+                Some((name, seed)) if name == sweep.name && seed == sweep.seed => {
+                    let edited = text != sweep.text;
+                    if edited {
+                        self.write_manifest(&sweep.text, &manifest, true)?;
                     }
-                    None => format!("is not empty and has no {MANIFEST}, so it is not a sweep's results directory"),
-                };
-                return Err(Error::dataset(
-                    &self.root,
-                    format!("{why}; choose another directory with --out, or pass --force to move the old contents aside (nothing is deleted)"),
-                ));
+                    return Ok(Claim::Resume { edited });
+                }
+                other => {
+                    let other = other.map_or_else(
+                        || "another sweep".to_string(),
+                        |(n, s)| format!("sweep `{n}` (seed {s})"),
+                    );
+                    let why = format!(
+                        "holds the results of {other}, not of sweep `{}` (seed {}) as written in {}",
+                        sweep.name, sweep.seed, sweep.source
+                    );
+                    claim = self.refuse_or_move(why, force)?;
+                }
+            },
+            None if !self.is_empty()? => {
+                claim = self.refuse_or_move(
+                    format!("is not empty and has no {MANIFEST}, so it is not a sweep's results directory"),
+                    force,
+                )?;
             }
-            let moved_to = self.aside_path();
-            fs::rename(&self.root, &moved_to).map_err(|e| Error::io(&moved_to, e))?;
-            claim = Claim::MovedAside { moved_to };
+            None => {}
         }
         fs::create_dir_all(&self.root).map_err(|e| Error::io(&self.root, e))?;
-        // Shards started at once may race here; the pid keeps their temporary files apart,
-        // and both write the same text.
-        let tmp = self
-            .root
-            .join(format!(".{MANIFEST}.{}.tmp", std::process::id()));
-        fs::write(&tmp, &sweep.text).map_err(|e| Error::io(&tmp, e))?;
-        fs::rename(&tmp, &manifest).map_err(|e| Error::io(&manifest, e))?;
+        if self.write_manifest(&sweep.text, &manifest, false)? {
+            return Ok(claim);
+        }
+        // Another process claimed the directory first: it must be for this sweep.
+        match self.owner()?.as_deref().and_then(identity_of) {
+            Some((name, seed)) if name == sweep.name && seed == sweep.seed => {
+                Ok(Claim::Resume { edited: false })
+            }
+            _ => Err(Error::dataset(
+                &self.root,
+                format!(
+                    "was claimed at the same moment by another sweep than `{}` (seed {}); give each sweep its own --out",
+                    sweep.name, sweep.seed
+                ),
+            )),
+        }
+    }
+
+    /// The manifest's text, if there is one.
+    fn owner(&self) -> Result<Option<String>, Error> {
+        let manifest = self.root.join(MANIFEST);
+        match fs::read_to_string(&manifest) {
+            Ok(text) => Ok(Some(text)),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+            Err(e) => Err(Error::io(&manifest, e)),
+        }
+    }
+
+    /// Whether the directory holds nothing but temporary files (it may not exist).
+    fn is_empty(&self) -> Result<bool, Error> {
+        match fs::read_dir(&self.root) {
+            Ok(entries) => Ok(entries.filter_map(Result::ok).all(|e| {
+                let name = e.file_name().to_string_lossy().into_owned();
+                name.starts_with('.') && name.ends_with(".tmp")
+            })),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(true),
+            Err(e) => Err(Error::io(&self.root, e)),
+        }
+    }
+
+    fn refuse_or_move(&self, why: String, force: bool) -> Result<Claim, Error> {
+        if !force {
+            return Err(Error::dataset(
+                &self.root,
+                format!("{why}; choose another directory with --out, or pass --force to move the old contents aside (nothing is deleted)"),
+            ));
+        }
+        let moved_to = self.aside_path();
+        fs::rename(&self.root, &moved_to).map_err(|e| Error::io(&moved_to, e))?;
+        Ok(Claim::MovedAside { moved_to })
+    }
+
+    /// Writes the manifest through a temporary file of this process's own: replacing it
+    /// (`replace`) by rename, or else linking it into place only if there is none yet.
+    /// `false` when another process's manifest was there first.
+    fn write_manifest(&self, text: &str, manifest: &Path, replace: bool) -> Result<bool, Error> {
+        let tmp = Temporary::new(temporary_path(manifest));
+        fs::write(&tmp.0, text).map_err(|e| Error::io(&tmp.0, e))?;
+        File::open(&tmp.0)
+            .and_then(|f| f.sync_all())
+            .map_err(|e| Error::io(&tmp.0, e))?;
+        let placed = if replace {
+            fs::rename(&tmp.0, manifest).map_err(|e| Error::io(manifest, e))?;
+            true
+        } else {
+            match fs::hard_link(&tmp.0, manifest) {
+                Ok(()) => true,
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => false,
+                Err(e) => return Err(Error::io(manifest, e)),
+            }
+        };
         sync_dir(&self.root)?;
-        Ok(claim)
+        Ok(placed)
     }
 
     /// A name for the old contents that does not exist yet: `DIR.old-20240131T120000Z`.
@@ -454,6 +963,11 @@ impl ResultsDir {
         }
         candidate
     }
+}
+
+/// The name of a `DIR/superseded/<stamp>` directory for files moved aside now.
+pub fn superseded_stamp() -> String {
+    format!("{}-{}", utc_stamp(SystemTime::now()), std::process::id())
 }
 
 /// `YYYYMMDDTHHMMSSZ` for `time`, without a date library.

@@ -18,7 +18,7 @@
 
 use std::collections::HashMap;
 use std::fmt::Write as _;
-use std::fs::{self, File};
+use std::fs::File;
 use std::path::{Path, PathBuf};
 
 use arrow::array::{Array, BooleanArray, Float64Array, StringArray, UInt32Array, UInt64Array};
@@ -26,7 +26,8 @@ use arrow::record_batch::RecordBatch;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
 use crate::metrics::{paper_cell, percentile};
-use crate::output::FLOAT_PARAMETERS;
+use crate::output::{self, Kind, ResultsDir, FLOAT_PARAMETERS, MANIFEST, RESULTS_VERSION};
+use crate::sweep::Sweep;
 use crate::Error;
 
 /// The integer parameters that may be an experiment's swept one, after the
@@ -72,7 +73,8 @@ pub struct CriterionStats {
     pub max_signals: Option<u64>,
 }
 
-/// A parameter's value, printed as Rust's `{}` prints it (`1`, `0.3`).
+/// A parameter's value, printed as Rust's `{}` prints it (`1`, `0.3`); a parameter the
+/// configuration's model ignores has none (null in the dataset).
 #[derive(Clone, Copy, Debug)]
 pub enum Value {
     Float(f64),
@@ -107,9 +109,10 @@ pub struct ConfigRecord {
     pub domain: String,
     pub map: Option<String>,
     pub model: String,
-    pub decision: String,
-    /// [`FLOAT_PARAMETERS`], in order.
-    pub floats: [f64; FLOAT_PARAMETERS.len()],
+    /// `None` for a model without interpretation, which ignores it.
+    pub decision: Option<String>,
+    /// [`FLOAT_PARAMETERS`], in order; `None` where the model ignores the parameter.
+    pub floats: [Option<f64>; FLOAT_PARAMETERS.len()],
     pub sessions: u32,
     pub episodes: u32,
     pub max_steps: u32,
@@ -119,14 +122,18 @@ pub struct ConfigRecord {
 }
 
 impl ConfigRecord {
-    /// The value of candidate `i` ([`swept_name`]).
-    pub fn parameter(&self, i: usize) -> Value {
+    /// The value of candidate `i` ([`swept_name`]), `None` when the model ignores it.
+    pub fn parameter(&self, i: usize) -> Option<Value> {
         match i {
-            i if i < FLOAT_PARAMETERS.len() => Value::Float(self.floats[i]),
-            i if i == FLOAT_PARAMETERS.len() => Value::Int(self.episodes),
-            i if i == FLOAT_PARAMETERS.len() + 1 => Value::Int(self.max_steps),
-            _ => Value::Int(self.stable_episodes),
+            i if i < FLOAT_PARAMETERS.len() => self.floats[i].map(Value::Float),
+            i if i == FLOAT_PARAMETERS.len() => Some(Value::Int(self.episodes)),
+            i if i == FLOAT_PARAMETERS.len() + 1 => Some(Value::Int(self.max_steps)),
+            _ => Some(Value::Int(self.stable_episodes)),
         }
+    }
+
+    fn decision_label(&self) -> String {
+        self.decision.clone().unwrap_or_else(|| "-".to_string())
     }
 
     fn domain_label(&self) -> String {
@@ -134,43 +141,140 @@ impl ConfigRecord {
     }
 }
 
-/// Reads every configuration under `dir/sessions`, sorted by experiment name, then
-/// `config_index`.
-pub fn read_sessions(dir: &Path) -> Result<Vec<ConfigRecord>, Error> {
-    let root = dir.join("sessions");
+/// How `tics report` treats files it cannot trust.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Options {
+    /// Skip bad files (unreadable, truncated, foreign, wrong rows) with a warning instead of
+    /// refusing the report.
+    pub skip_bad: bool,
+    /// Merge files written with different results versions.
+    pub allow_mixed: bool,
+}
+
+/// A report and what the reader should know about the files behind it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Rendered {
+    pub text: String,
+    /// Skipped files, mixed versions, configurations missing from the directory.
+    pub warnings: Vec<String>,
+}
+
+/// The sessions files under `dir`, each checked ([`crate::output::inspect`], its rows,
+/// its provenance against the directory's sweep), with the curves files' footers and row
+/// counts; sorted by experiment name, then `config_index`. Bad files are refused, naming
+/// them, unless `options.skip_bad`; files of several results versions are refused unless
+/// `options.allow_mixed`. The warnings say what was skipped and which configurations of the
+/// sweep are missing.
+pub fn read_sessions(
+    dir: &Path,
+    options: Options,
+) -> Result<(Vec<ConfigRecord>, Vec<String>), Error> {
+    let results = ResultsDir::new(dir);
+    if !dir.join("sessions").is_dir() {
+        return Err(Error::dataset(
+            dir,
+            "has no `sessions` dataset; run `tics sweep` into it first",
+        ));
+    }
+    // The directory's sweep, when it has its manifest: to check each file's provenance and
+    // to say what is missing.
+    let grid = std::fs::read_to_string(dir.join(MANIFEST))
+        .ok()
+        .and_then(|text| Sweep::grid(MANIFEST, &text).ok());
+    let mut bad: Vec<(PathBuf, String)> = Vec::new();
+    let mut versions: Vec<(u32, PathBuf)> = Vec::new();
     let mut records = Vec::new();
-    let parts = match fs::read_dir(&root) {
-        Ok(parts) => parts,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+    for path in results.files(Kind::Sessions)? {
+        match read_checked(&path, grid.as_ref()) {
+            Ok((record, version)) => {
+                versions.push((version, path));
+                records.push(record);
+            }
+            Err(why) => bad.push((path, why)),
+        }
+    }
+    let episodes: HashMap<(String, u32), u32> = records
+        .iter()
+        .map(|r| ((r.experiment.clone(), r.config_index), r.episodes))
+        .collect();
+    for path in results.files(Kind::Curves)? {
+        let key = (experiment_of(&path), index_of(&path).unwrap_or(u32::MAX));
+        let verdict = match output::inspect(&path) {
+            Err(why) => Some(why),
+            Ok(info) => match (info.results_version(), episodes.get(&key)) {
+                (None, _) => {
+                    Some("was not written by `tics sweep` (no tics.* provenance)".to_string())
+                }
+                (Some(_), Some(&n)) if info.rows != u64::from(n) => Some(format!(
+                    "has {} rows where the configuration has {n} episodes",
+                    info.rows
+                )),
+                (Some(v), _) => {
+                    versions.push((v, path.clone()));
+                    None
+                }
+            },
+        };
+        if let Some(why) = verdict {
+            bad.push((path, why));
+        }
+    }
+    let mut warnings = Vec::new();
+    if !bad.is_empty() {
+        let list = bad
+            .iter()
+            .map(|(p, why)| format!("{} {why}", p.display()))
+            .collect::<Vec<_>>();
+        if !options.skip_bad {
             return Err(Error::dataset(
                 dir,
-                "has no `sessions` dataset; run `tics sweep` into it first",
-            ))
+                format!(
+                    "{} bad files: {}; rerun `tics sweep` on the directory to redo them, or pass --skip-bad to report without them",
+                    bad.len(),
+                    list.join("; ")
+                ),
+            ));
         }
-        Err(e) => return Err(Error::io(&root, e)),
-    };
-    for part in parts {
-        let part = part.map_err(|e| Error::io(&root, e))?.path();
-        let name = part
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let Some(experiment) = name.strip_prefix("experiment=") else {
-            continue;
-        };
-        let mut files: Vec<PathBuf> = fs::read_dir(&part)
-            .map_err(|e| Error::io(&part, e))?
-            .filter_map(|f| f.ok().map(|f| f.path()))
-            .filter(|p| {
-                let n = p.file_name().map(|n| n.to_string_lossy().into_owned());
-                // Hidden names are the writer's temporary files.
-                n.is_some_and(|n| !n.starts_with('.') && n.ends_with(".parquet"))
+        let skipped: Vec<&PathBuf> = bad.iter().map(|(p, _)| p).collect();
+        records.retain(|r| {
+            !skipped.iter().any(|p| {
+                experiment_of(p) == r.experiment
+                    && index_of(p) == Some(r.config_index)
+                    && p.starts_with(dir.join("sessions"))
             })
-            .collect();
-        files.sort();
-        for file in files {
-            records.push(read_file(experiment, &file)?);
+        });
+        warnings.extend(
+            list.into_iter()
+                .map(|l| format!("skipped (--skip-bad): {l}")),
+        );
+    }
+    let mut distinct: Vec<u32> = versions.iter().map(|(v, _)| *v).collect();
+    distinct.sort_unstable();
+    distinct.dedup();
+    if distinct.len() > 1 {
+        let by_version = distinct
+            .iter()
+            .map(|v| {
+                let files: Vec<String> = versions
+                    .iter()
+                    .filter(|(w, _)| w == v)
+                    .map(|(_, p)| p.display().to_string())
+                    .collect();
+                format!("version {v}: {}", files.join(", "))
+            })
+            .collect::<Vec<_>>()
+            .join("; ");
+        if !options.allow_mixed {
+            return Err(Error::dataset(
+                dir,
+                format!(
+                    "holds files of several results versions, whose numbers are not comparable ({by_version}); rerun `tics sweep` on it to bring every file to version {RESULTS_VERSION}, or pass --allow-mixed to merge them anyway"
+                ),
+            ));
         }
+        warnings.push(format!(
+            "--allow-mixed: merging results versions ({by_version})"
+        ));
     }
     if records.is_empty() {
         return Err(Error::dataset(
@@ -178,10 +282,97 @@ pub fn read_sessions(dir: &Path) -> Result<Vec<ConfigRecord>, Error> {
             "holds no finished configuration yet; run `tics sweep` into it first",
         ));
     }
+    if let Some(sweep) = &grid {
+        let missing: Vec<String> = sweep
+            .points
+            .iter()
+            .filter(|p| {
+                !records
+                    .iter()
+                    .any(|r| r.experiment == p.experiment && r.config_index == p.config_index)
+            })
+            .map(|p| format!("{}/{}", p.experiment, p.id()))
+            .collect();
+        if !missing.is_empty() {
+            const SHOWN: usize = 20;
+            let more = missing.len().saturating_sub(SHOWN);
+            let tail = if more > 0 {
+                format!(" and {more} more")
+            } else {
+                String::new()
+            };
+            warnings.push(format!(
+                "partial results: {} of the sweep's {} configurations are not in {} (not run yet, another shard's, or skipped): {}{tail}",
+                missing.len(),
+                sweep.points.len(),
+                dir.display(),
+                missing[..missing.len().min(SHOWN)].join(", ")
+            ));
+        }
+    }
     records.sort_by(|a, b| {
         (a.experiment.as_str(), a.config_index).cmp(&(b.experiment.as_str(), b.config_index))
     });
-    Ok(records)
+    Ok((records, warnings))
+}
+
+/// The experiment of a file, from its Hive directory `experiment=NAME`.
+fn experiment_of(path: &Path) -> String {
+    path.parent()
+        .and_then(|p| p.file_name())
+        .map(|n| n.to_string_lossy().into_owned())
+        .and_then(|n| n.strip_prefix("experiment=").map(str::to_string))
+        .unwrap_or_default()
+}
+
+/// The `config_index` in a file's name `config-0007.parquet`.
+fn index_of(path: &Path) -> Option<u32> {
+    path.file_stem()?
+        .to_str()?
+        .strip_prefix("config-")?
+        .parse()
+        .ok()
+}
+
+/// Reads a sessions file and checks it: footer, provenance (a `tics` file, of the
+/// directory's sweep, of the configuration its name says), rows (every criterion has
+/// `sessions` rows). Gives the record and its results version, or why it is bad.
+fn read_checked(path: &Path, grid: Option<&Sweep>) -> Result<(ConfigRecord, u32), String> {
+    let info = output::inspect(path)?;
+    let version = info
+        .results_version()
+        .ok_or("was not written by `tics sweep` (no tics.* provenance)")?;
+    if let Some(sweep) = grid {
+        let name = info.get("tics.sweep_name");
+        if name != sweep.name {
+            return Err(format!(
+                "belongs to sweep `{name}`, not to this directory's `{}`",
+                sweep.name
+            ));
+        }
+    }
+    let experiment = experiment_of(path);
+    let record = read_file(&experiment, path).map_err(|e| match e {
+        Error::Dataset { message, .. } => message,
+        other => other.to_string(),
+    })?;
+    if index_of(path) != Some(record.config_index) {
+        return Err(format!(
+            "holds config_index {} but is named otherwise",
+            record.config_index
+        ));
+    }
+    if let Some(c) = record
+        .criteria
+        .iter()
+        .find(|c| c.sessions != record.sessions)
+    {
+        return Err(format!(
+            "has {} rows for criterion {} where the configuration has {} sessions",
+            c.sessions, c.criterion, record.sessions
+        ));
+    }
+    Ok((record, version))
 }
 
 fn column<'a, T: 'static>(batch: &'a RecordBatch, name: &str, path: &Path) -> Result<&'a T, Error> {
@@ -225,9 +416,11 @@ fn read_file(experiment: &str, path: &Path) -> Result<ConfigRecord, Error> {
                 let u32_at = |name| column::<UInt32Array>(&batch, name, path).map(|c| c.value(0));
                 let text = |name| column::<StringArray>(&batch, name, path);
                 let map = text("map")?;
-                let mut floats = [0.0; 9];
+                let decision = text("decision")?;
+                let mut floats = [None; 9];
                 for (f, name) in floats.iter_mut().zip(FLOAT_PARAMETERS) {
-                    *f = column::<Float64Array>(&batch, name, path)?.value(0);
+                    let values = column::<Float64Array>(&batch, name, path)?;
+                    *f = values.is_valid(0).then(|| values.value(0));
                 }
                 record.insert(ConfigRecord {
                     experiment: experiment.to_string(),
@@ -235,7 +428,7 @@ fn read_file(experiment: &str, path: &Path) -> Result<ConfigRecord, Error> {
                     domain: text("domain")?.value(0).to_string(),
                     map: map.is_valid(0).then(|| map.value(0).to_string()),
                     model: text("model")?.value(0).to_string(),
-                    decision: text("decision")?.value(0).to_string(),
+                    decision: decision.is_valid(0).then(|| decision.value(0).to_string()),
                     floats,
                     sessions: u32_at("sessions")?,
                     episodes: u32_at("episodes")?,
@@ -291,23 +484,29 @@ fn read_file(experiment: &str, path: &Path) -> Result<ConfigRecord, Error> {
 
 /// The candidate index ([`swept_name`]) of the experiment's swept parameter, and every parameter that
 /// varies in it.
+///
+/// A parameter varies when it takes two values; a model that ignores it (null) takes
+/// none, so the FB baseline beside FB+PU does not make `decision` or the instruction rates
+/// vary.
 fn varying(configs: &[&ConfigRecord]) -> Vec<usize> {
     (0..SWEPT_COUNT)
         .filter(|&i| {
-            configs
-                .iter()
-                .any(|c| c.parameter(i) != configs[0].parameter(i))
+            let mut values = configs.iter().filter_map(|c| c.parameter(i));
+            values
+                .next()
+                .is_some_and(|first| values.any(|v| v != first))
         })
         .collect()
 }
 
 /// The report of the results in `dir`, `q` being the percentile (the paper's is 99).
-pub fn render(dir: &Path, format: Format, q: f64) -> Result<String, Error> {
-    let records = read_sessions(dir)?;
-    Ok(match format {
+pub fn render(dir: &Path, format: Format, q: f64, options: Options) -> Result<Rendered, Error> {
+    let (records, warnings) = read_sessions(dir, options)?;
+    let text = match format {
         Format::Csv => csv(&records, q),
         Format::Table | Format::Markdown => tables(&records, format, q),
-    })
+    };
+    Ok(Rendered { text, warnings })
 }
 
 /// Groups records by experiment, keeping `records`' order.
@@ -334,7 +533,8 @@ pub fn csv(records: &[ConfigRecord], q: f64) -> String {
         let swept = varying(&configs).first().copied();
         for c in &configs {
             let (parameter, value) = swept.map_or((String::new(), String::new()), |i| {
-                (swept_name(i).to_string(), c.parameter(i).to_string())
+                let value = c.parameter(i).map_or_else(String::new, |v| v.to_string());
+                (swept_name(i).to_string(), value)
             });
             for s in &c.criteria {
                 let steps = percentile(&s.steps, q).map_or_else(String::new, |v| format!("{v:.2}"));
@@ -343,7 +543,7 @@ pub fn csv(records: &[ConfigRecord], q: f64) -> String {
                     "{experiment},{},{},{},{},{parameter},{value},{},{},{q},{steps},{},{},{}",
                     c.domain,
                     s.criterion,
-                    c.decision,
+                    c.decision.as_deref().unwrap_or(""),
                     c.model,
                     s.sessions,
                     s.not_converged,
@@ -383,23 +583,36 @@ fn tables(records: &[ConfigRecord], format: Format, q: f64) -> String {
         let vary = varying(&configs);
         let swept = vary.first().copied();
         let extra: Vec<usize> = vary.iter().skip(1).copied().collect();
-        let several_decisions = configs.iter().any(|c| c.decision != configs[0].decision);
+        let mut decisions: Vec<&str> = configs
+            .iter()
+            .filter_map(|c| c.decision.as_deref())
+            .collect();
+        decisions.sort_unstable();
+        decisions.dedup();
+        let several_decisions = decisions.len() > 1;
         let extra_label = |c: &ConfigRecord| {
             extra
                 .iter()
-                .map(|&i| format!("{}={}", swept_name(i), c.parameter(i)))
+                .map(|&i| {
+                    let value = c
+                        .parameter(i)
+                        .map_or_else(|| "-".to_string(), |v| v.to_string());
+                    format!("{}={value}", swept_name(i))
+                })
                 .collect::<Vec<_>>()
                 .join(" ")
         };
         let domain_rank = ranks(&configs, ConfigRecord::domain_label);
-        let decision_rank = ranks(&configs, |c| c.decision.clone());
+        let decision_rank = ranks(&configs, ConfigRecord::decision_label);
         let model_rank = ranks(&configs, |c| c.model.clone());
         let extra_rank = ranks(&configs, extra_label);
         let mut columns: Vec<Value> = Vec::new();
         if let Some(i) = swept {
             for c in &configs {
-                if !columns.contains(&c.parameter(i)) {
-                    columns.push(c.parameter(i));
+                if let Some(v) = c.parameter(i) {
+                    if !columns.contains(&v) {
+                        columns.push(v);
+                    }
                 }
             }
         }
@@ -412,16 +625,16 @@ fn tables(records: &[ConfigRecord], format: Format, q: f64) -> String {
         let mut rows: Vec<Row> = Vec::new();
         let mut load: Vec<Row> = Vec::new();
         for c in &configs {
-            let column = swept.map_or(0, |i| {
-                columns
-                    .iter()
-                    .position(|v| *v == c.parameter(i))
-                    .unwrap_or(0)
-            });
+            // A model that ignores the swept parameter has the same figure in every column.
+            let cells_of: Vec<usize> = match swept.map(|i| c.parameter(i)) {
+                Some(Some(v)) => vec![columns.iter().position(|w| *w == v).unwrap_or(0)],
+                Some(None) => (0..columns.len()).collect(),
+                None => vec![0],
+            };
             for (k, s) in c.criteria.iter().enumerate() {
                 let mut label = vec![c.domain_label(), s.criterion.clone()];
                 if several_decisions {
-                    label.push(c.decision.clone());
+                    label.push(c.decision_label());
                 }
                 label.push(c.model.clone());
                 if !extra.is_empty() {
@@ -430,18 +643,28 @@ fn tables(records: &[ConfigRecord], format: Format, q: f64) -> String {
                 let key = (
                     domain_rank[&c.domain_label()],
                     k,
-                    decision_rank[&c.decision],
+                    if several_decisions {
+                        decision_rank[&c.decision_label()]
+                    } else {
+                        0
+                    },
                     model_rank[&c.model],
                     extra_rank[&extra_label(c)],
                 );
                 let cell = paper_cell(percentile(&s.steps, q), s.not_converged);
-                match rows.iter_mut().find(|(k2, _, _)| *k2 == key) {
-                    Some((_, _, cells)) => cells[column] = cell,
+                let row = match rows.iter().position(|(k2, _, _)| *k2 == key) {
+                    Some(row) => row,
                     None => {
-                        let mut cells = vec![String::new(); columns.len().max(1)];
-                        cells[column] = cell;
-                        rows.push((key, label.clone(), cells));
+                        rows.push((
+                            key,
+                            label.clone(),
+                            vec![String::new(); columns.len().max(1)],
+                        ));
+                        rows.len() - 1
                     }
+                };
+                for &column in &cells_of {
+                    rows[row].2[column] = cell.clone();
                 }
                 if swept.is_none() {
                     load.push((

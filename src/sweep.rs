@@ -89,12 +89,25 @@ pub struct Point {
     /// The keys given as lists in this point's experiment, with this point's value, in key
     /// order (values as `tics.config` writes them, e.g. `FB+PU`, `0.5`).
     pub swept: Vec<(String, String)>,
+    /// The map file as the dataset records it: relative to the sweep file's directory,
+    /// whatever the working directory and however the path was typed, so that shards
+    /// started from different directories record one map alike.
+    pub map: Option<String>,
 }
 
 impl Point {
     /// The stem of the point's file names: `config-0007`.
     pub fn id(&self) -> String {
         format!("config-{:04}", self.config_index)
+    }
+
+    /// The configuration as the dataset records and compares it: normalised (SPEC §6), with
+    /// [`Point::map`] for its map. Two points with equal recorded configurations run the same
+    /// sessions, so a sweep computes them once.
+    pub fn recorded_config(&self) -> Config {
+        let mut config = self.config.normalized();
+        config.map = self.map.as_ref().map(PathBuf::from);
+        config
     }
 }
 
@@ -110,6 +123,12 @@ impl Sweep {
     /// The built-in paper sweep; it has no map files, so no directory is involved.
     pub fn paper() -> Result<Sweep, Error> {
         parse(PAPER_SOURCE, PAPER, Path::new(""))
+    }
+
+    /// The grid of a sweep text without reading its map files, which may be elsewhere: what
+    /// `tics report` needs to name the configurations a results directory still lacks.
+    pub fn grid(source: &str, text: &str) -> Result<Sweep, Error> {
+        parse_with(source, text, Path::new(""), false)
     }
 
     /// The points that belong to `shard`, in grid order.
@@ -180,7 +199,16 @@ pub fn is_valid_name(name: &str) -> bool {
 /// Parses and validates a sweep's `text`. `source` names it in errors; relative `map`
 /// paths are joined to `base`.
 pub fn parse(source: &str, text: &str, base: &Path) -> Result<Sweep, Error> {
-    let p = Parser { source, text };
+    parse_with(source, text, base, true)
+}
+
+/// [`parse`], building (so checking) each point's domain only when `load_maps`.
+fn parse_with(source: &str, text: &str, base: &Path, load_maps: bool) -> Result<Sweep, Error> {
+    let p = Parser {
+        source,
+        text,
+        load_maps,
+    };
     let root = DeTable::parse(text).map_err(|e| {
         p.error(
             e.span().map(|s| s.start),
@@ -349,6 +377,7 @@ struct DomainCheck(HashSet<(DomainKind, Option<PathBuf>)>);
 struct Parser<'a> {
     source: &'a str,
     text: &'a str,
+    load_maps: bool,
 }
 
 impl Parser<'_> {
@@ -464,6 +493,10 @@ impl Parser<'_> {
                 },
             )?;
         config.seed = ctx.seed;
+        let recorded_map = config
+            .map
+            .as_ref()
+            .map(|typed| recorded_map(ctx.base, typed));
         if let Some(map) = &config.map {
             if map.is_relative() {
                 config.map = Some(ctx.base.join(map));
@@ -483,7 +516,7 @@ impl Parser<'_> {
             };
             self.error(Some(at), format!("experiment `{experiment}`: {e}"))
         })?;
-        if domains.0.insert((config.domain, config.map.clone())) {
+        if self.load_maps && domains.0.insert((config.domain, config.map.clone())) {
             config.build_domain().map_err(|e| {
                 let key = if config.map.is_some() {
                     "map"
@@ -520,8 +553,66 @@ impl Parser<'_> {
             experiment: experiment.to_string(),
             config,
             swept,
+            map: recorded_map,
         })
     }
+}
+
+/// The path of map `typed` relative to the sweep file's directory `base`: both are made
+/// absolute and symlink-free first, so `./maps/../maps/a.map`, `maps/a.map` and an absolute
+/// path to it all give `maps/a.map`. When either cannot be resolved (the map is missing,
+/// which validation reports), the typed path is only tidied lexically.
+fn recorded_map(base: &Path, typed: &Path) -> String {
+    let dir = if base.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        base
+    };
+    let resolved = match (
+        std::fs::canonicalize(dir),
+        std::fs::canonicalize(dir.join(typed)),
+    ) {
+        (Ok(dir), Ok(map)) => relative(&map, &dir),
+        _ => lexical(typed),
+    };
+    // `/` on every system, so the recorded text does not depend on where a shard ran.
+    resolved
+        .components()
+        .map(|c| c.as_os_str().to_string_lossy().into_owned())
+        .collect::<Vec<_>>()
+        .join("/")
+        .replace("//", "/")
+}
+
+/// `path` relative to `base`, both absolute: up to their common ancestor, then down.
+fn relative(path: &Path, base: &Path) -> PathBuf {
+    let path: Vec<_> = path.components().collect();
+    let base: Vec<_> = base.components().collect();
+    let common = path.iter().zip(&base).take_while(|(a, b)| a == b).count();
+    let mut out = PathBuf::new();
+    for _ in common..base.len() {
+        out.push("..");
+    }
+    for c in &path[common..] {
+        out.push(c);
+    }
+    out
+}
+
+/// `path` without `.` components and with `dir/..` pairs folded.
+fn lexical(path: &Path) -> PathBuf {
+    use std::path::Component;
+    let mut out: Vec<Component> = Vec::new();
+    for c in path.components() {
+        match c {
+            Component::CurDir => {}
+            Component::ParentDir if matches!(out.last(), Some(Component::Normal(_))) => {
+                out.pop();
+            }
+            other => out.push(other),
+        }
+    }
+    out.iter().collect()
 }
 
 fn quoted(keys: &[String]) -> String {

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Args;
 
-use tics::report::{self, Format};
+use tics::report::{self, Format, Options};
 
 #[derive(Debug, Args)]
 pub struct ReportArgs {
@@ -16,6 +16,14 @@ pub struct ReportArgs {
     /// The percentile of steps to convergence in the cells (the paper's is 99).
     #[arg(long, default_value_t = 99.0, value_parser = parse_percentile)]
     percentile: f64,
+    /// Report without the files that cannot be trusted (unreadable, truncated, foreign, with
+    /// the wrong number of rows), each named in a warning; without it they stop the report.
+    #[arg(long)]
+    skip_bad: bool,
+    /// Merge files written with different results versions of tics (their numbers may not be
+    /// comparable); without it such a mix is refused, naming the files.
+    #[arg(long)]
+    allow_mixed: bool,
 }
 
 fn parse_percentile(text: &str) -> Result<f64, String> {
@@ -28,13 +36,25 @@ fn parse_percentile(text: &str) -> Result<f64, String> {
 }
 
 pub fn run(args: ReportArgs) -> anyhow::Result<()> {
-    print(&args.dir, args.format, args.percentile)
+    let options = Options {
+        skip_bad: args.skip_bad,
+        allow_mixed: args.allow_mixed,
+    };
+    print(&args.dir, args.format, args.percentile, options)
 }
 
-/// Prints the report of `dir` on stdout.
-pub fn print(dir: &std::path::Path, format: Format, q: f64) -> anyhow::Result<()> {
-    let text = report::render(dir, format, q)
+/// Prints the report of `dir` on stdout, and what was skipped or is missing on stderr.
+pub fn print(
+    dir: &std::path::Path,
+    format: Format,
+    q: f64,
+    options: Options,
+) -> anyhow::Result<()> {
+    let rendered = report::render(dir, format, q, options)
         .with_context(|| format!("reporting on {}", dir.display()))?;
-    print!("{text}");
+    for warning in &rendered.warnings {
+        eprintln!("warning: {warning}");
+    }
+    print!("{}", rendered.text);
     Ok(())
 }

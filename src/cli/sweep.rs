@@ -14,8 +14,8 @@ use tics::config::DomainKind;
 use tics::domain::Domain;
 use tics::engine::{self, EngineKind, RunOptions};
 use tics::metrics::paper_cell;
-use tics::output::{self, Claim, ResultsDir};
-use tics::report::Format;
+use tics::output::{self, Claim, FileInfo, Identity, Kind, ResultsDir, Verdict};
+use tics::report::{Format, Options};
 use tics::sweep::{Point, Shard, Sweep};
 
 use super::{progress, report};
@@ -89,16 +89,16 @@ pub fn execute(plan: &Plan) -> anyhow::Result<()> {
             slot.insert(domain);
         }
     }
+    let domain_of = |point: &Point| &domains[&(point.config.domain, point.config.map.clone())];
     let dir = ResultsDir::new(&plan.out);
     let claim = dir
         .claim(sweep, plan.force)
         .context("preparing the results directory")?;
+    let stale = dir.remove_stale_temporaries();
+    interrupt::install(&plan.out);
     let shard_points: Vec<&Point> = sweep.shard(plan.shard).collect();
-    let todo: Vec<&Point> = shard_points
-        .iter()
-        .copied()
-        .filter(|p| !dir.is_done(p))
-        .collect();
+    let state = survey(&dir, sweep, plan.shard, &shard_points, &domain_of)
+        .context("checking the results already in the directory")?;
     let shard_note = if plan.shard == Shard::ALL {
         String::new()
     } else {
@@ -112,15 +112,25 @@ pub fn execute(plan: &Plan) -> anyhow::Result<()> {
             shard_points.len(),
             plan.out.display()
         ),
-        Claim::Resume => eprintln!(
-            "sweep `{}` (seed {}): resuming in {}{shard_note}: {} of {} configurations already done, {} to run",
-            sweep.name,
-            sweep.seed,
-            plan.out.display(),
-            shard_points.len() - todo.len(),
-            shard_points.len(),
-            todo.len()
-        ),
+        Claim::Resume { edited } => {
+            if *edited {
+                eprintln!(
+                    "sweep `{}` (seed {}): the sweep file differs from the one recorded in {}; each configuration is matched by its parameters, not by the text",
+                    sweep.name,
+                    sweep.seed,
+                    plan.out.display()
+                );
+            }
+            eprintln!(
+                "sweep `{}` (seed {}): resuming in {}{shard_note}: {} of {} configurations already done, {} to run",
+                sweep.name,
+                sweep.seed,
+                plan.out.display(),
+                shard_points.len() - state.compute.len(),
+                shard_points.len(),
+                state.compute.len()
+            );
+        }
         Claim::MovedAside { moved_to } => eprintln!(
             "--force: moved the previous contents of {} to {} (delete it yourself once you no longer need it); sweep `{}` (seed {}): {} configurations{shard_note}",
             plan.out.display(),
@@ -130,8 +140,52 @@ pub fn execute(plan: &Plan) -> anyhow::Result<()> {
             shard_points.len()
         ),
     }
+    if !stale.is_empty() {
+        eprintln!(
+            "removed {} temporary files left by a stopped run",
+            stale.len()
+        );
+    }
+    for note in &state.notes {
+        eprintln!("{note}");
+    }
+    for point in &shard_points {
+        if !state
+            .compute
+            .iter()
+            .any(|p| p.config_index == point.config_index)
+        {
+            interrupt::kept(point);
+        }
+    }
 
-    let bar = progress::configurations(todo.len() as u64);
+    // Each distinct recorded configuration runs once, and is written under every point
+    // that names it.
+    let mut groups: Vec<Vec<&Point>> = Vec::new();
+    let mut group_of: HashMap<String, usize> = HashMap::new();
+    for point in &state.compute {
+        let key = Identity::of(sweep, point, domain_of(point)).key();
+        let n = *group_of.entry(key).or_insert_with(|| {
+            groups.push(Vec::new());
+            groups.len() - 1
+        });
+        groups[n].push(point);
+    }
+    if groups.len() < state.compute.len() {
+        eprintln!(
+            "{} configurations to run are {} distinct ones: each is simulated once and written under every configuration that names it",
+            state.compute.len(),
+            groups.len()
+        );
+    }
+    let normalized: Vec<_> = groups.iter().map(|g| g[0].config.normalized()).collect();
+    let jobs: Vec<_> = groups
+        .iter()
+        .zip(&normalized)
+        .map(|(g, config)| (config, domain_of(g[0])))
+        .collect();
+
+    let bar = progress::configurations(state.compute.len() as u64);
     let started = Instant::now();
     let steps_done = AtomicU64::new(0);
     let speed = |steps: u64| {
@@ -139,70 +193,321 @@ pub fn execute(plan: &Plan) -> anyhow::Result<()> {
         let rate = total as f64 / started.elapsed().as_secs_f64().max(1e-9);
         bar.set_message(format!("{:.1} M session-steps/s", rate / 1e6));
     };
-    let jobs: Vec<_> = todo
-        .iter()
-        .map(|point| {
-            let key = (point.config.domain, point.config.map.clone());
-            (&point.config, &domains[&key])
-        })
-        .collect();
     let options = RunOptions {
         engine: EngineKind::Batch,
         threads: plan.threads,
         progress: Some(&speed),
     };
+    let written = AtomicU64::new(0);
     // Configurations follow one another on the same workers; each is written as soon as its
     // last session ends, while the workers go on with the next ones.
-    engine::run_each(&jobs, &options, |n, experiment| {
-        let point = todo[n];
+    let outcome = engine::run_each(&jobs, &options, |n, experiment| {
         let domain = jobs[n].1;
-        let metadata = output::provenance(sweep, point, experiment.wall_seconds);
-        // Curves first: the sessions file is what the report reads, so it appears last.
-        let curves = output::curves_batch(point, &experiment)?;
-        output::write_parquet(&dir.curves_path(point), &curves, metadata.clone())?;
-        let sessions = output::sessions_batch(point, domain, &experiment)?;
-        output::write_parquet(&dir.sessions_path(point), &sessions, metadata)?;
-        let figures: Vec<String> = experiment
-            .summary(domain)
-            .iter()
-            .map(|c| format!("{} {}", c.criterion, paper_cell(c.p99, c.not_converged)))
-            .collect();
-        let swept: Vec<String> = point
-            .swept
-            .iter()
-            .filter(|(k, _)| k != "domain" && k != "model")
-            .map(|(k, v)| format!(" {k}={v}"))
-            .collect();
-        let line = format!(
-            "[{}/{}] {} {} {} {}{}: p99 {} ({:.1} s)",
-            n + 1,
-            todo.len(),
-            point.experiment,
-            point.id(),
-            domain.name,
-            point.config.model,
-            swept.concat(),
-            figures.join(", "),
-            experiment.wall_seconds
-        );
-        bar.suspend(|| eprintln!("{line}"));
-        bar.inc(1);
+        for &point in &groups[n] {
+            let identity = Identity::of(sweep, point, domain);
+            let metadata =
+                output::provenance(sweep, point, &identity, domain, experiment.wall_seconds);
+            // Curves first: the sessions file is what the report reads, so it appears last.
+            let curves = output::curves_batch(point, &experiment)?;
+            output::write_parquet(&dir.curves_path(point), &[curves], metadata.clone())?;
+            let sessions = output::sessions_batch(point, domain, &experiment)?;
+            output::write_parquet(&dir.sessions_path(point), &[sessions], metadata)?;
+            let done = written.fetch_add(1, Ordering::Relaxed) + 1;
+            interrupt::kept(point);
+            let figures: Vec<String> = experiment
+                .summary(domain)
+                .iter()
+                .map(|c| format!("{} {}", c.criterion, paper_cell(c.p99, c.not_converged)))
+                .collect();
+            let swept: Vec<String> = point
+                .swept
+                .iter()
+                .filter(|(k, _)| k != "domain" && k != "model")
+                .map(|(k, v)| format!(" {k}={v}"))
+                .collect();
+            let line = format!(
+                "[{done}/{}] {} {} {} {}{}: p99 {} ({:.1} s)",
+                state.compute.len(),
+                point.experiment,
+                point.id(),
+                domain.name,
+                point.config.model,
+                swept.concat(),
+                figures.join(", "),
+                experiment.wall_seconds
+            );
+            bar.suspend(|| eprintln!("{line}"));
+            bar.inc(1);
+        }
         Ok::<(), anyhow::Error>(())
-    })
-    .context("running the sweep")?;
+    });
     bar.finish_and_clear();
+    if let Err(e) = outcome {
+        let kept =
+            shard_points.len() - state.compute.len() + written.load(Ordering::Relaxed) as usize;
+        eprintln!(
+            "stopped: {kept} of {} configurations{shard_note} are complete in {} and stay valid; run the same command again to finish",
+            shard_points.len(),
+            plan.out.display()
+        );
+        return Err(e.context("running the sweep"));
+    }
     let total = steps_done.load(Ordering::Relaxed);
     let wall = started.elapsed().as_secs_f64();
     eprintln!(
         "ran {} configurations in {:.1} s ({:.1} M session-steps/s); results in {}",
-        todo.len(),
+        state.compute.len(),
         wall,
         total as f64 / wall.max(1e-9) / 1e6,
         plan.out.display()
     );
-    let missing = sweep.points.iter().filter(|p| !dir.is_done(p)).count();
+    let missing = sweep
+        .points
+        .iter()
+        .filter(|p| !dir.sessions_path(p).is_file() || !dir.curves_path(p).is_file())
+        .count();
     if missing > 0 {
         eprintln!("{missing} configurations of the sweep are not in {} yet (other shards); the report covers those that are", plan.out.display());
     }
-    report::print(&plan.out, Format::Table, 99.0)
+    report::print(&plan.out, Format::Table, 99.0, Options::default())
+}
+
+/// What a sweep still has to do in its directory.
+struct Survey<'p> {
+    /// The points to simulate, in grid order.
+    compute: Vec<&'p Point>,
+    /// What was found and done about it, one line each.
+    notes: Vec<String>,
+}
+
+/// Judges the files of every point of this shard by what they hold ([`output::judge`]):
+/// valid files are kept; a point whose files are missing but whose results lie elsewhere in
+/// the directory (its configuration moved in the grid, or appears twice) gets a copy with its
+/// own `config_index`; files that are bad, of another configuration or of another results
+/// version, and files at places no point of the sweep writes to any more, are moved to
+/// `DIR/superseded/<time>/`, never deleted. A file belongs to the shard of the index in its
+/// name, so shards sharing a directory never move each other's files.
+fn survey<'p>(
+    dir: &ResultsDir,
+    sweep: &Sweep,
+    shard: Shard,
+    points: &[&'p Point],
+    domain_of: &dyn Fn(&Point) -> &'p Domain,
+) -> Result<Survey<'p>, tics::Error> {
+    let stamp = output::superseded_stamp();
+    let aside_dir = dir.root.join("superseded").join(&stamp);
+    let mut inventory: HashMap<PathBuf, (Kind, Result<FileInfo, String>)> = HashMap::new();
+    let mut by_key: HashMap<(Kind, String), Vec<PathBuf>> = HashMap::new();
+    for kind in Kind::BOTH {
+        for path in dir.files(kind)? {
+            let info = output::inspect(&path);
+            if let Ok(info) = &info {
+                let key = format!(
+                    "{}\n{}\n{}",
+                    info.results_version().unwrap_or(0),
+                    info.get("tics.config"),
+                    info.get("tics.stream_key")
+                );
+                by_key.entry((kind, key)).or_default().push(path.clone());
+            }
+            inventory.insert(path, (kind, info));
+        }
+    }
+    let mut notes = Vec::new();
+    let mut compute = Vec::new();
+    let mut aside: Vec<(PathBuf, String)> = Vec::new();
+    let mut copies: Vec<(&Point, Kind, PathBuf)> = Vec::new();
+    let mut owned: Vec<PathBuf> = Vec::new();
+    for &point in points {
+        let identity = Identity::of(sweep, point, domain_of(point));
+        let mut sources = Vec::new();
+        for kind in Kind::BOTH {
+            let path = dir.path(kind, point);
+            owned.push(path.clone());
+            let verdict = inventory
+                .get(&path)
+                .map(|(_, info)| output::judge(info, &identity, kind));
+            match verdict {
+                Some(Verdict::Valid) => {
+                    sources.push(None);
+                    continue;
+                }
+                Some(Verdict::Bad(why)) | Some(Verdict::Superseded(why)) => {
+                    aside.push((
+                        path,
+                        format!("{} ({}): {why}", point.id(), point.experiment),
+                    ));
+                }
+                None => {}
+            }
+            let elsewhere = by_key
+                .get(&(kind, identity.key()))
+                .into_iter()
+                .flatten()
+                .find(|p| {
+                    inventory.get(*p).is_some_and(|(_, info)| {
+                        output::judge(info, &identity, kind) == Verdict::Valid
+                    })
+                });
+            match elsewhere {
+                Some(from) => sources.push(Some(from.clone())),
+                None => break,
+            }
+        }
+        if sources.len() < 2 {
+            compute.push(point);
+            continue;
+        }
+        for (kind, source) in Kind::BOTH.into_iter().zip(sources) {
+            if let Some(from) = source {
+                copies.push((point, kind, from));
+            }
+        }
+    }
+    // Copies are taken before anything is moved, since a source may be moved aside below.
+    let mut failed: Vec<u32> = Vec::new();
+    for (point, kind, from) in &copies {
+        if failed.contains(&point.config_index) {
+            continue;
+        }
+        let target = dir.path(*kind, point);
+        if let Some(i) = aside.iter().position(|(p, _)| *p == target) {
+            let (path, why) = aside.remove(i);
+            if let Some(to) = dir.move_aside(&path, &stamp)? {
+                notes.push(format!("{why}; moved to {}", to.display()));
+            }
+        }
+        match dir.copy_as(from, *kind, sweep, point) {
+            Ok(()) => notes.push(format!(
+                "{} ({}): the same configuration as {}, whose {} file is reused",
+                point.id(),
+                point.experiment,
+                from.display(),
+                kind.dir()
+            )),
+            Err(e) => {
+                notes.push(format!(
+                    "{} ({}): could not reuse {} ({e}); it is simulated",
+                    point.id(),
+                    point.experiment,
+                    from.display()
+                ));
+                failed.push(point.config_index);
+            }
+        }
+    }
+    for index in failed {
+        if let Some(point) = points.iter().find(|p| p.config_index == index) {
+            compute.push(point);
+        }
+    }
+    compute.sort_by_key(|p| p.config_index);
+    for (path, _) in &inventory {
+        if owned.contains(path) || !shard.contains(index_in_name(path)) {
+            continue;
+        }
+        aside.push((
+            path.clone(),
+            format!(
+                "{}: no configuration of the sweep is written here any more",
+                path.display()
+            ),
+        ));
+    }
+    aside.sort();
+    for (path, why) in aside {
+        if let Some(to) = dir.move_aside(&path, &stamp)? {
+            let redo = if owned.contains(&path) {
+                "; recomputed"
+            } else {
+                ""
+            };
+            notes.push(format!("{why}; moved to {}{redo}", to.display()));
+        }
+    }
+    if aside_dir.is_dir() {
+        notes.push(format!(
+            "files moved aside are in {} (nothing was deleted)",
+            aside_dir.display()
+        ));
+    }
+    Ok(Survey { compute, notes })
+}
+
+/// The `config_index` in a file name `config-0007.parquet`; 0 for a name of another form, so
+/// that exactly one shard (the first) looks after it.
+fn index_in_name(path: &Path) -> u32 {
+    path.file_stem()
+        .and_then(|s| s.to_str())
+        .and_then(|s| s.strip_prefix("config-"))
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0)
+}
+
+/// Ctrl-C during a sweep: the first stops the process within a poll interval, after saying
+/// which configurations are complete (their files are published whole, so they are kept)
+/// and removing this process's temporary files; a second one, should the first hang, kills
+/// at once.
+mod interrupt {
+    use std::path::{Path, PathBuf};
+    use std::sync::atomic::{AtomicU32, Ordering};
+    use std::sync::Mutex;
+    use std::time::Duration;
+
+    use tics::output;
+    use tics::sweep::Point;
+
+    /// Ctrl-C presses so far; the signal handler only counts, which is all it may safely do.
+    static PRESSES: AtomicU32 = AtomicU32::new(0);
+
+    /// The complete configurations, as `experiment/config-0007`.
+    static KEPT: Mutex<Vec<String>> = Mutex::new(Vec::new());
+
+    /// How often the watcher looks for a press: well under the second a user waits.
+    const POLL: Duration = Duration::from_millis(50);
+
+    extern "C" fn on_sigint(_: libc::c_int) {
+        if PRESSES.fetch_add(1, Ordering::SeqCst) >= 1 {
+            // The second press: exit now, without running anything that is not
+            // async-signal-safe.
+            unsafe { libc::_exit(130) };
+        }
+    }
+
+    /// Notes that `point`'s files are complete.
+    pub fn kept(point: &Point) {
+        KEPT.lock().unwrap_or_else(|e| e.into_inner()).push(format!(
+            "{}/{}",
+            point.experiment,
+            point.id()
+        ));
+    }
+
+    /// Installs the handler and its watcher for a sweep into `out`.
+    pub fn install(out: &Path) {
+        let handler: extern "C" fn(libc::c_int) = on_sigint;
+        // SAFETY: the handler only touches an atomic and calls `_exit`, both
+        // async-signal-safe; `signal` is given a valid function pointer.
+        unsafe { libc::signal(libc::SIGINT, handler as libc::sighandler_t) };
+        let out: PathBuf = out.to_path_buf();
+        std::thread::spawn(move || loop {
+            std::thread::sleep(POLL);
+            if PRESSES.load(Ordering::SeqCst) == 0 {
+                continue;
+            }
+            output::remove_temporaries_in_progress();
+            let kept = KEPT.lock().unwrap_or_else(|e| e.into_inner()).clone();
+            let list = if kept.is_empty() {
+                "none".to_string()
+            } else {
+                kept.join(", ")
+            };
+            eprintln!(
+                "\ninterrupted: {} configurations are complete in {} and kept ({list}); the others were in flight and are dropped. Run the same command again to finish.",
+                kept.len(),
+                out.display()
+            );
+            std::process::exit(130);
+        });
+    }
 }
