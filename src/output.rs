@@ -15,9 +15,13 @@
 //! uninterrupted run. What does vary, the wall time, is kept in the key-value metadata with
 //! the rest of the provenance (`tics.version`, `tics.commit`, `tics.sweep`, `tics.config`…).
 //!
-//! Files appear atomically: each is written to a hidden `.NAME.tmp` next to it, synced, then
-//! renamed, so a file that exists is complete. A configuration is done when both its files
-//! exist ([`ResultsDir::is_done`]).
+//! Files appear atomically: each is written to a hidden temporary file of its writer's own
+//! next to it (`.NAME.<pid>-<n>.tmp`), synced, then renamed, so a file that exists is complete
+//! and concurrent writers never share a temporary file. A file is trusted only after
+//! [`inspect`] and [`judge`] have read its footer, counted its rows and compared its provenance
+//! ([`Identity`]: normalised configuration, stream key, [`RESULTS_VERSION`]) with what it
+//! should hold; the rules of resuming, reusing and moving files aside are in
+//! `sweeps/README.md`.
 
 use std::collections::HashMap;
 use std::fs::{self, File};

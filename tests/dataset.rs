@@ -132,13 +132,14 @@ fn schemas_are_pinned() {
         ("domain", Utf8, false),
         ("map", Utf8, true),
         ("model", Utf8, false),
-        ("decision", Utf8, false),
-        ("instruction_rate", Float64, false),
-        ("instruction_error", Float64, false),
-        ("feedback_rate", Float64, false),
-        ("feedback_error", Float64, false),
-        ("gamma", Float64, false),
-        ("alpha", Float64, false),
+        // Null where the model ignores the parameter (SPEC §6).
+        ("decision", Utf8, true),
+        ("instruction_rate", Float64, true),
+        ("instruction_error", Float64, true),
+        ("feedback_rate", Float64, true),
+        ("feedback_error", Float64, true),
+        ("gamma", Float64, true),
+        ("alpha", Float64, true),
         ("beta", Float64, false),
         ("epsilon", Float64, false),
         ("epsilon_decay", Float64, false),
@@ -202,20 +203,27 @@ fn parquet_round_trip_keeps_the_experiment() {
     let experiment =
         engine::run(&point.config, &domain, &RunOptions::new(EngineKind::Batch)).unwrap();
     let results = ResultsDir::new(dir.path());
-    let metadata = output::provenance(&sweep, point, 1.5);
+    let identity = output::Identity::of(&sweep, point, &domain);
+    let metadata = output::provenance(&sweep, point, &identity, &domain, 1.5);
     output::write_parquet(
         &results.sessions_path(point),
-        &output::sessions_batch(point, &domain, &experiment).unwrap(),
+        &[output::sessions_batch(point, &domain, &experiment).unwrap()],
         metadata.clone(),
     )
     .unwrap();
     output::write_parquet(
         &results.curves_path(point),
-        &output::curves_batch(point, &experiment).unwrap(),
+        &[output::curves_batch(point, &experiment).unwrap()],
         metadata,
     )
     .unwrap();
-    assert!(results.is_done(point));
+    for kind in output::Kind::BOTH {
+        let info = output::inspect(&results.path(kind, point));
+        assert_eq!(
+            output::judge(&info, &identity, kind),
+            output::Verdict::Valid
+        );
+    }
     assert!(hidden_files(dir.path()).is_empty());
 
     let (batches, meta) = read(&results.sessions_path(point));
@@ -356,7 +364,15 @@ fn an_interrupted_sweep_resumes_to_identical_files() {
     let resumed = work.path().join("resumed");
     let sessions = resumed.join("sessions/experiment=zeta/config-0002.parquet");
     std::fs::remove_file(&sessions).unwrap();
-    std::fs::write(output::temporary_path(&sessions), b"PAR1 half a file").unwrap();
+    // A temporary file of a process that no longer runs (pid 2^22 + 1 is above Linux's
+    // pid_max default), and one of an older tics without a pid in its name.
+    let stale = sessions.with_file_name(".config-0002.parquet.4194305-0.tmp");
+    std::fs::write(&stale, b"PAR1 half a file").unwrap();
+    std::fs::write(
+        sessions.with_file_name(".config-0002.parquet.tmp"),
+        b"PAR1 half",
+    )
+    .unwrap();
     std::fs::remove_file(resumed.join("curves/experiment=alpha/config-0004.parquet")).unwrap();
     let second = tics(work.path(), &["sweep", "tiny.toml", "--out", "resumed"]);
     let stderr = String::from_utf8_lossy(&second.stderr);
@@ -452,7 +468,15 @@ fn the_report_csv_matches_engine_run_and_summarize() {
     std::fs::write(work.path().join("tiny.toml"), TINY).unwrap();
     let out = tics(work.path(), &["sweep", "tiny.toml", "--out", "dir"]);
     assert!(out.status.success());
-    let csv = report::render(&work.path().join("dir"), Format::Csv, 99.0).unwrap();
+    let rendered = report::render(
+        &work.path().join("dir"),
+        Format::Csv,
+        99.0,
+        report::Options::default(),
+    )
+    .unwrap();
+    assert!(rendered.warnings.is_empty(), "{:?}", rendered.warnings);
+    let csv = rendered.text;
     let cli = tics(work.path(), &["report", "dir", "--format", "csv"]);
     assert_eq!(String::from_utf8(cli.stdout).unwrap(), csv);
 
@@ -476,7 +500,12 @@ fn the_report_csv_matches_engine_run_and_summarize() {
                 p.experiment,
                 p.config.domain,
                 s.criterion,
-                p.config.decision,
+                // Models without PU or RU ignore the decision rule: null, an empty cell.
+                if p.config.model.interprets() {
+                    p.config.decision.name()
+                } else {
+                    ""
+                },
                 p.config.model,
                 s.sessions,
                 s.not_converged,
@@ -492,11 +521,18 @@ fn the_report_csv_matches_engine_run_and_summarize() {
         .lines()
         .nth(1)
         .unwrap()
-        .starts_with("alpha,sorting,sort4,arbitrate,FB,feedback_rate,1,5,"));
+        .starts_with("alpha,sorting,sort4,,FB,feedback_rate,1,5,"));
     assert!(csv.contains(",feedback_rate,0.3,"));
 
     // The tables show the same cells.
-    let table = report::render(&work.path().join("dir"), Format::Table, 99.0).unwrap();
+    let table = report::render(
+        &work.path().join("dir"),
+        Format::Table,
+        99.0,
+        report::Options::default(),
+    )
+    .unwrap()
+    .text;
     assert!(
         table.contains("feedback_rate=0.3") && table.contains("interaction load"),
         "{table}"
@@ -517,4 +553,220 @@ fn sweep_refuses_before_simulating() {
     assert!(!work.path().join("results").exists());
     let sweep = Sweep::load(&work.path().join("bad.toml"));
     assert!(sweep.is_err());
+}
+
+/// Runs `tics sweep FILE --out DIR` in `work`, which must succeed; its stderr.
+fn sweep_into(work: &Path, file: &str, dir: &str) -> String {
+    let out = tics(work, &["sweep", file, "--out", dir]);
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "{stderr}");
+    stderr
+}
+
+#[test]
+fn resume_compares_meaning_not_text() {
+    let work = tempfile::tempdir().unwrap();
+    let w = work.path();
+    std::fs::write(w.join("tiny.toml"), TINY).unwrap();
+    sweep_into(w, "tiny.toml", "dir");
+
+    // Comments and whitespace: everything resumes, nothing runs.
+    std::fs::write(
+        w.join("tiny.toml"),
+        format!(
+            "# a comment\n{}\n\n",
+            TINY.replace("seed = 5", "seed   =   5 # same")
+        ),
+    )
+    .unwrap();
+    let stderr = sweep_into(w, "tiny.toml", "dir");
+    assert!(
+        stderr.contains("8 of 8 configurations already done, 0 to run"),
+        "{stderr}"
+    );
+
+    // A value appended in the middle experiment's list, and an experiment appended: the
+    // points of `alpha` keep their indices, only the new points run.
+    let extended = TINY.replace("feedback-rate = [1, 0.3]", "feedback-rate = [1, 0.3, 0.6]")
+        + "[[experiment]]\nname = \"omega\"\nmodel = [\"RL+PU\"]\n";
+    std::fs::write(w.join("tiny.toml"), &extended).unwrap();
+    let stderr = sweep_into(w, "tiny.toml", "dir");
+    assert!(
+        stderr.contains("8 of 11 configurations already done, 3 to run"),
+        "{stderr}"
+    );
+    std::fs::write(w.join("fresh.toml"), &extended).unwrap();
+    sweep_into(w, "fresh.toml", "fresh");
+    assert_same_results_rows(&w.join("fresh"), &w.join("dir"));
+
+    // A value inserted before others moves points: they are copied, not simulated again.
+    let inserted = extended.replace(
+        "domain = [\"sorting\", \"maze\"]",
+        "domain = [\"maze-simplified\", \"sorting\", \"maze\"]",
+    );
+    std::fs::write(w.join("tiny.toml"), &inserted).unwrap();
+    let stderr = sweep_into(w, "tiny.toml", "dir");
+    assert!(stderr.contains("2 to run"), "{stderr}");
+    assert!(stderr.contains("is reused"), "{stderr}");
+    assert!(stderr.contains("moved to"), "{stderr}");
+    std::fs::write(w.join("fresh2.toml"), &inserted).unwrap();
+    sweep_into(w, "fresh2.toml", "fresh2");
+    assert_same_results_rows(&w.join("fresh2"), &w.join("dir"));
+
+    // A configuration's parameters changed: it alone is recomputed, its old files kept aside.
+    let changed = inserted.replace("model = [\"RL+PU\"]", "model = [\"RL+PU\"]\nbeta = 0.3");
+    std::fs::write(w.join("tiny.toml"), &changed).unwrap();
+    let stderr = sweep_into(w, "tiny.toml", "dir");
+    assert!(stderr.contains("holds another configuration"), "{stderr}");
+    assert!(stderr.contains("1 to run"), "{stderr}");
+    assert!(w.join("dir/superseded").is_dir());
+    let aside: Vec<_> = parquet_files(&w.join("dir/superseded"));
+    assert!(!aside.is_empty());
+}
+
+/// The published files of two directories hold the same rows.
+fn assert_same_results_rows(expected: &Path, actual: &Path) {
+    let published = |root: &Path| -> Vec<PathBuf> {
+        parquet_files(root)
+            .into_iter()
+            .filter(|p| !p.starts_with("superseded"))
+            .collect()
+    };
+    let files = published(expected);
+    assert_eq!(files, published(actual));
+    for f in &files {
+        assert_eq!(
+            read(&expected.join(f)).0,
+            read(&actual.join(f)).0,
+            "{}",
+            f.display()
+        );
+    }
+}
+
+#[test]
+fn bad_files_are_redone_on_resume_and_named_by_the_report() {
+    let work = tempfile::tempdir().unwrap();
+    let w = work.path();
+    std::fs::write(w.join("tiny.toml"), TINY).unwrap();
+    sweep_into(w, "tiny.toml", "full");
+    sweep_into(w, "tiny.toml", "dir");
+    let dir = w.join("dir");
+    let zero = dir.join("sessions/experiment=zeta/config-0001.parquet");
+    let truncated = dir.join("curves/experiment=zeta/config-0002.parquet");
+    let foreign = dir.join("sessions/experiment=alpha/config-0005.parquet");
+    std::fs::write(&zero, b"").unwrap();
+    let bytes = std::fs::read(&truncated).unwrap();
+    std::fs::write(&truncated, &bytes[..bytes.len() / 2]).unwrap();
+    // A real Parquet file, of the right shape, that tics did not write: no provenance.
+    let (batches, _) = read(&dir.join("sessions/experiment=alpha/config-0004.parquet"));
+    let file = File::create(&foreign).unwrap();
+    let mut writer = parquet::arrow::ArrowWriter::try_new(file, batches[0].schema(), None).unwrap();
+    writer.write(&batches[0]).unwrap();
+    writer.close().unwrap();
+
+    let report = tics(w, &["report", "dir"]);
+    let stderr = String::from_utf8_lossy(&report.stderr);
+    assert!(!report.status.success());
+    for f in [&zero, &truncated, &foreign] {
+        let name = f.strip_prefix(w).unwrap().display().to_string();
+        assert!(stderr.contains(&name), "{name}: {stderr}");
+    }
+    assert!(stderr.contains("--skip-bad"), "{stderr}");
+    let skipped = tics(w, &["report", "dir", "--skip-bad"]);
+    let warnings = String::from_utf8_lossy(&skipped.stderr);
+    assert!(skipped.status.success(), "{warnings}");
+    assert!(warnings.contains("skipped (--skip-bad)"), "{warnings}");
+    assert!(warnings.contains("zeta/config-0001"), "{warnings}");
+
+    let stderr = sweep_into(w, "tiny.toml", "dir");
+    assert!(stderr.contains("zero bytes"), "{stderr}");
+    assert!(stderr.contains("not a complete Parquet file"), "{stderr}");
+    assert!(
+        stderr.contains("was not written by `tics sweep`"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("3 to run"), "{stderr}");
+    assert_same_results_rows(&w.join("full"), &dir);
+
+    // A file of another results version is not merged without --allow-mixed.
+    let old = dir.join("sessions/experiment=zeta/config-0003.parquet");
+    let (batches, meta) = read(&old);
+    let kv: Vec<parquet::file::metadata::KeyValue> = meta
+        .into_iter()
+        .map(|(k, v)| {
+            let v = if k == "tics.results_version" {
+                "1".to_string()
+            } else {
+                v
+            };
+            parquet::file::metadata::KeyValue::new(k, v)
+        })
+        .collect();
+    output::write_parquet(&old, &batches, kv).unwrap();
+    let mixed = tics(w, &["report", "dir"]);
+    let stderr = String::from_utf8_lossy(&mixed.stderr);
+    assert!(!mixed.status.success());
+    assert!(
+        stderr.contains("version 1: ") && stderr.contains("config-0003"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("--allow-mixed"), "{stderr}");
+    assert!(tics(w, &["report", "dir", "--allow-mixed"])
+        .status
+        .success());
+    let stderr = sweep_into(w, "tiny.toml", "dir");
+    assert!(stderr.contains("results version 1"), "{stderr}");
+    assert_same_results_rows(&w.join("full"), &dir);
+
+    // A partial directory: the report covers what is there and names what is missing.
+    std::fs::remove_file(dir.join("sessions/experiment=alpha/config-0006.parquet")).unwrap();
+    let partial = tics(w, &["report", "dir"]);
+    let stderr = String::from_utf8_lossy(&partial.stderr);
+    assert!(partial.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("1 of the sweep's 8 configurations"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("alpha/config-0006"), "{stderr}");
+}
+
+#[test]
+fn a_map_is_recorded_relative_to_the_sweep_file() {
+    let work = tempfile::tempdir().unwrap();
+    let w = work.path();
+    std::fs::create_dir_all(w.join("sweeps/maps")).unwrap();
+    std::fs::create_dir_all(w.join("elsewhere")).unwrap();
+    std::fs::write(
+        w.join("sweeps/maps/small.map"),
+        "#####\n#..G#\n#...#\n#####\n",
+    )
+    .unwrap();
+    let text = "name = \"m\"\nseed = 1\n[[experiment]]\nname = \"e\"\ndomain = \"maze\"\nmap = \"./maps/../maps/small.map\"\nmodel = \"FB\"\nsessions = 4\nepisodes = 10\nstable-episodes = 2\n";
+    std::fs::write(w.join("sweeps/m.toml"), text).unwrap();
+    // Run from another directory, with the sweep file given by a relative path.
+    sweep_into(&w.join("elsewhere"), "../sweeps/m.toml", "../out");
+    let (batches, meta) = read(&w.join("out/sessions/experiment=e/config-0000.parquet"));
+    let map = batches[0]
+        .column_by_name("map")
+        .unwrap()
+        .as_any()
+        .downcast_ref::<StringArray>()
+        .unwrap()
+        .value(0)
+        .to_string();
+    assert_eq!(map, "maps/small.map");
+    assert!(
+        meta["tics.config"].contains("\"map\":\"maps/small.map\""),
+        "{}",
+        meta["tics.config"]
+    );
+    assert!(
+        meta["tics.domain"].contains("#..G#"),
+        "{}",
+        meta["tics.domain"]
+    );
+    // The FB model ignores the decision rule and the instruction rates: null.
+    let decision = batches[0].column_by_name("decision").unwrap();
+    assert_eq!(decision.null_count(), decision.len());
 }

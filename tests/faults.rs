@@ -97,7 +97,7 @@ fn sigkill_at_several_moments_then_rerun_gives_the_uninterrupted_rows() {
 fn ctrl_c_stops_says_what_was_kept_and_the_rerun_finishes() {
     let work = tempfile::tempdir().unwrap();
     reference(work.path());
-    let mut child = start(work.path(), "stopped");
+    let child = start(work.path(), "stopped");
     // Wait until the first configuration is published, then press Ctrl-C.
     let first = work
         .path()

@@ -364,9 +364,29 @@ fn survey<'p>(
             }
         }
     }
-    // Copies are taken before anything is moved, since a source may be moved aside below.
+    // Every source is first hard-linked to a temporary name of this process: moving files
+    // aside and writing copies below then never changes what a later copy reads (a source
+    // may be the target of an earlier copy, when points moved in the grid).
     let mut failed: Vec<u32> = Vec::new();
-    for (point, kind, from) in &copies {
+    let mut staged = Vec::new();
+    for (point, _, from) in &copies {
+        let link = output::temporary_path(from);
+        match std::fs::hard_link(from, &link) {
+            Ok(()) => staged.push(Some(link)),
+            Err(e) => {
+                notes.push(format!(
+                    "{} ({}): could not reuse {} ({e}); it is simulated",
+                    point.id(),
+                    point.experiment,
+                    from.display()
+                ));
+                failed.push(point.config_index);
+                staged.push(None);
+            }
+        }
+    }
+    for ((point, kind, from), link) in copies.iter().zip(&staged) {
+        let Some(link) = link else { continue };
         if failed.contains(&point.config_index) {
             continue;
         }
@@ -377,7 +397,7 @@ fn survey<'p>(
                 notes.push(format!("{why}; moved to {}", to.display()));
             }
         }
-        match dir.copy_as(from, *kind, sweep, point) {
+        match dir.copy_as(link, *kind, sweep, point) {
             Ok(()) => notes.push(format!(
                 "{} ({}): the same configuration as {}, whose {} file is reused",
                 point.id(),
@@ -396,6 +416,11 @@ fn survey<'p>(
             }
         }
     }
+    for link in staged.into_iter().flatten() {
+        let _ = std::fs::remove_file(link);
+    }
+    failed.sort_unstable();
+    failed.dedup();
     for index in failed {
         if let Some(point) = points.iter().find(|p| p.config_index == index) {
             compute.push(point);
