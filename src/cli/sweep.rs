@@ -321,9 +321,10 @@ fn survey<'p>(
     for &point in points {
         let identity = Identity::of(sweep, point, domain_of(point));
         let mut sources = Vec::new();
+        // Both paths are the point's, even when the loop stops at the first.
+        owned.extend(Kind::BOTH.map(|kind| dir.path(kind, point)));
         for kind in Kind::BOTH {
             let path = dir.path(kind, point);
-            owned.push(path.clone());
             let verdict = inventory
                 .get(&path)
                 .map(|(_, info)| output::judge(info, &identity, kind));
