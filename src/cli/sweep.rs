@@ -429,7 +429,7 @@ fn survey<'p>(
         }
     }
     compute.sort_by_key(|p| p.config_index);
-    for (path, _) in &inventory {
+    for path in inventory.keys() {
         if owned.contains(path) || !shard.contains(index_in_name(path)) {
             continue;
         }
