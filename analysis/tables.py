@@ -179,7 +179,9 @@ def _cell(row):
 
 def _markdown_table(header, rows):
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    # A null cell is a parameter the model ignores (the FB baseline has no decision): `-`,
+    # as `tics report` writes it.
+    lines += ["| " + " | ".join("-" if c is None else c for c in row) + " |" for row in rows]
     return "\n".join(lines)
 
 

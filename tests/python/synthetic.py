@@ -87,9 +87,22 @@ def instructions_of(steps):
     return steps // 3 + 1
 
 
+# What each conditional parameter needs in the model to matter; without it the dataset writes
+# null, as `tics sweep` does (SPEC §6).
+INERT_UNLESS = {
+    "decision": ("PU", "RU"), "instruction_rate": ("PU", "RU"), "instruction_error": ("PU", "RU"),
+    "feedback_rate": ("FB",), "feedback_error": ("FB",), "gamma": ("RL", "RU"),
+    "alpha": ("RL", "RU"),
+}
+
+
 def config_columns(spec):
     config = {**DEFAULTS, **{k: v for k, v in spec.items() if k not in ("experiment", "results")}}
     config["sessions"] = len(next(iter(spec["results"].values())))
+    parts = config["model"].split("+")
+    for name, needs in INERT_UNLESS.items():
+        if not any(p in parts for p in needs):
+            config[name] = None
     return config
 
 

@@ -11,10 +11,11 @@ import pyarrow.parquet as pq
 import pytest
 
 import tables
-from synthetic import CURVES_SCHEMA, SESSIONS_SCHEMA
+from synthetic import CURVES_SCHEMA, INERT_UNLESS, SESSIONS_SCHEMA
 
 SCHEMAS = {"sessions": SESSIONS_SCHEMA, "curves": CURVES_SCHEMA}
 NULLABLE = {"map", "convergence_episode", "steps_to_convergence", "feedback_to_convergence"}
+# Parameters a model ignores are null (SPEC §6), and only those.
 METADATA_KEYS = ["tics.version", "tics.sweep", "tics.sweep_name", "tics.seed", "tics.config",
                  "tics.wall_seconds"]
 POLARS_TYPES = {
@@ -49,7 +50,12 @@ def test_pyarrow_reads_partitions_and_types(dataset, table):
 def test_sessions_nulls_where_not_converged(dataset):
     data = pl.from_arrow(read_pyarrow(dataset, "sessions"))
     for column in data.columns:
-        if column not in NULLABLE:
+        if column in INERT_UNLESS:
+            uses = data["model"].map_elements(
+                lambda m, needs=INERT_UNLESS[column]: any(p in m.split("+") for p in needs),
+                return_dtype=pl.Boolean)
+            assert (data[column].is_null() == ~uses).all(), column
+        elif column not in NULLABLE:
             assert data[column].null_count() == 0, column
     for column in NULLABLE - {"map"}:
         assert (data[column].is_null() == ~data["converged"]).all(), column

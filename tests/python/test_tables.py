@@ -16,9 +16,9 @@ EXPECTED_P90 = """\
 experiment,domain,criterion,decision,model,parameter,value,sessions,not_converged,percentile,steps,max_feedback,max_instructions,max_signals
 ideal,sorting,sort4,arbitrate,FB+PU,,,5,0,90,7.60,5,4,9
 ideal,sorting,sort5,arbitrate,FB+PU,,,5,2,90,8.60,4,4,8
-ideal,maze,horizon,im-only,RL,,,5,5,90,,,,
-long,maze-simplified,horizon,arbitrate,FB,episodes,30,2,0,90,56000.00,30000,20001,50001
-long,maze-simplified,horizon,arbitrate,FB,episodes,40,2,0,90,190.00,100,67,167
+ideal,maze,horizon,,RL,,,5,5,90,,,,
+long,maze-simplified,horizon,,FB,episodes,30,2,0,90,56000.00,30000,20001,50001
+long,maze-simplified,horizon,,FB,episodes,40,2,0,90,190.00,100,67,167
 sparse,sorting,sort4,arbitrate,FB+PU,instruction_rate,1,3,0,90,5.80,3,3,6
 sparse,sorting,sort5,arbitrate,FB+PU,instruction_rate,1,3,0,90,2.80,1,2,3
 sparse,sorting,sort4,arbitrate,FB+PU,instruction_rate,0.5,3,1,90,11.80,6,5,11
@@ -83,7 +83,7 @@ def test_percentile_agrees_with_numpy():
 def test_none_converged_gives_empty_cells(sessions):
     row = next(line for line in csv_of(sessions, 99).splitlines()
                if line.startswith("ideal,maze,"))
-    assert row == "ideal,maze,horizon,im-only,RL,,,5,5,99,,,,"
+    assert row == "ideal,maze,horizon,,RL,,,5,5,99,,,,"
 
 
 def test_parameter_is_first_swept_column(sessions):
@@ -136,8 +136,8 @@ def test_markdown_layout(sessions):
     text = tables.to_markdown(tables.summary(sessions))
     assert "| domain | criterion | decision | model | 1 | 0.5 | 0 |" in text
     assert "| sorting | sort4 | arbitrate | FB+PU | 6 | 12 (1) | NA |" in text
-    assert "| maze-simplified | horizon | arbitrate | FB | 6.0e4 | 199 |" in text
-    assert "| maze | horizon | im-only | RL | NA | NA | NA |" in text
+    assert "| maze-simplified | horizon | - | FB | 6.0e4 | 199 |" in text
+    assert "| maze | horizon | - | RL | NA | NA | NA |" in text
     assert text.index("## ideal") < text.index("## long") < text.index("## sparse")
 
 
