@@ -39,18 +39,20 @@ pub enum Error {
     #[error("{path}: {message}")]
     Dataset { path: PathBuf, message: String },
     /// A file the user named (a map file, a sweep file) that does not exist or cannot be read.
-    #[error("cannot read {path}: {source}; check the path")]
+    ///
+    /// The operating system's reason is part of the message and not a `source`, so that a
+    /// chain of causes (`{:#}`) does not say it twice.
+    #[error("cannot read {path}: {cause}; check the path")]
     Read {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        cause: std::io::Error,
     },
-    /// A file that could not be read or written while running.
-    #[error("{path}: {source}")]
+    /// A file that could not be read or written while running (the reason is in the message,
+    /// as for [`Error::Read`]).
+    #[error("{path}: {cause}")]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        cause: std::io::Error,
     },
 }
 
@@ -74,7 +76,7 @@ impl Error {
             | Error::Sweep { .. }
             | Error::Dataset { .. }
             | Error::Read { .. } => true,
-            Error::Io { source, .. } => source.kind() == std::io::ErrorKind::NotADirectory,
+            Error::Io { cause, .. } => cause.kind() == std::io::ErrorKind::NotADirectory,
         }
     }
 
@@ -88,17 +90,17 @@ impl Error {
     }
 
     /// A file the user named could not be read.
-    pub(crate) fn read(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+    pub(crate) fn read(path: impl Into<PathBuf>, cause: std::io::Error) -> Self {
         Error::Read {
             path: path.into(),
-            source,
+            cause,
         }
     }
 
-    pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+    pub(crate) fn io(path: impl Into<PathBuf>, cause: std::io::Error) -> Self {
         Error::Io {
             path: path.into(),
-            source,
+            cause,
         }
     }
 
