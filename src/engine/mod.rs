@@ -839,19 +839,37 @@ mod tests {
             .all(|s| s.steps_total <= u64::from(config.episodes * config.max_steps)));
     }
 
+    /// Issue 9's property: under erroneous teaching (e_f = e_i = 0.5, where nothing learns
+    /// from feedback) and the largest step sizes validation accepts, no model's tables leave
+    /// the finite numbers over at least 10^6 session-steps.
     #[test]
-    fn ordinary_sessions_do_not_diverge() {
-        let config = Config {
-            model: "RL+FB+RU".parse().unwrap(),
-            feedback_error: 0.5,
-            sessions: 16,
-            episodes: 100,
-            stable_episodes: 10,
-            ..Config::default()
-        };
-        let domain = config.build_domain().unwrap();
-        let experiment = run(&config, &domain, &RunOptions::new(EngineKind::Batch)).unwrap();
-        assert_eq!(experiment.diverged(), 0);
+    fn a_million_noisy_steps_stay_finite_for_every_model() {
+        for name in crate::config::Model::ALL {
+            let mut sessions = 16;
+            loop {
+                let config = Config {
+                    domain: crate::config::DomainKind::Maze,
+                    model: name.parse().unwrap(),
+                    feedback_error: 0.5,
+                    instruction_error: 0.5,
+                    alpha: 1.0,
+                    beta: 1.0,
+                    gamma: 1.0,
+                    sessions,
+                    episodes: 1000,
+                    stable_episodes: 10,
+                    ..Config::default()
+                };
+                let domain = config.build_domain().unwrap();
+                let options = RunOptions::new(EngineKind::Batch);
+                let experiment = run(&config, &domain, &options).unwrap();
+                assert_eq!(experiment.diverged(), 0, "{name}");
+                if experiment.session_steps >= 1_000_000 {
+                    break;
+                }
+                sessions *= 4;
+            }
+        }
     }
 
     #[test]
