@@ -760,9 +760,10 @@ impl Session {
 
     /// The finished session's results.
     fn result(&self) -> SessionResult {
+        // PERF: a fold without early exit, so the check vectorises.
         let finite = [&self.v, &self.p, &self.v_signal, &self.p_signal]
             .iter()
-            .all(|table| table.iter().all(|x| x.is_finite()));
+            .all(|table| table.iter().fold(true, |ok, x| ok & x.is_finite()));
         self.recorder.finish(self.index, !finite)
     }
 
