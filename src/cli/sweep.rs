@@ -371,17 +371,20 @@ fn survey<'p>(
     // may be the target of an earlier copy, when points moved in the grid).
     let mut failed: Vec<u32> = Vec::new();
     let mut staged = Vec::new();
+    let not_reused = |point: &Point, from: &Path, e: &dyn std::fmt::Display| {
+        format!(
+            "{} ({}): could not reuse {} ({e}); it is simulated",
+            point.id(),
+            point.experiment,
+            from.display()
+        )
+    };
     for (point, _, from) in &copies {
         let link = output::temporary_path(from);
         match std::fs::hard_link(from, &link) {
             Ok(()) => staged.push(Some(link)),
             Err(e) => {
-                notes.push(format!(
-                    "{} ({}): could not reuse {} ({e}); it is simulated",
-                    point.id(),
-                    point.experiment,
-                    from.display()
-                ));
+                notes.push(not_reused(point, from, &e));
                 failed.push(point.config_index);
                 staged.push(None);
             }
@@ -408,12 +411,7 @@ fn survey<'p>(
                 kind.dir()
             )),
             Err(e) => {
-                notes.push(format!(
-                    "{} ({}): could not reuse {} ({e}); it is simulated",
-                    point.id(),
-                    point.experiment,
-                    from.display()
-                ));
+                notes.push(not_reused(point, from, &e));
                 failed.push(point.config_index);
             }
         }
