@@ -12,7 +12,7 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Through
 use tics::config::{Config, DomainKind};
 use tics::engine::{self, EngineKind, RunOptions};
 use tics::lane::{Wide, WIDTH};
-use tics::shaping::confidence;
+use tics::learner::shaping::confidence;
 
 const CONFIGS: [(&str, DomainKind, &str); 4] = [
     ("sorting FB+PU", DomainKind::Sorting, "FB+PU"),

@@ -131,8 +131,8 @@ impl Teacher {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::contingency::NO_SIGNAL;
     use crate::domain::sorting;
+    use crate::learner::contingency::NO_SIGNAL;
 
     fn rates(p_i: f64, e_i: f64, p_f: f64, e_f: f64) -> Rates {
         Rates {

@@ -13,10 +13,11 @@ use arrow::datatypes::DataType;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
 use tics::engine::{self, EngineKind, RunOptions};
-use tics::metrics::summarize;
-use tics::output::{self, ResultsDir};
-use tics::report::{self, Format};
-use tics::sweep::{self, Sweep};
+use tics::measure::summarize;
+use tics::shell::dataset;
+use tics::shell::report::{self, Format};
+use tics::shell::store::{self, ResultsDir};
+use tics::shell::sweep::{self, Sweep};
 
 /// Tiny, so that the whole file runs in well under a second; experiments are not in name
 /// order, to check the CSV's sort.
@@ -190,8 +191,8 @@ fn schemas_are_pinned() {
             .map(|(n, t, x)| (n.to_string(), t, x))
             .collect()
     };
-    assert_eq!(fields(output::sessions_schema()), owned(sessions));
-    assert_eq!(fields(output::curves_schema()), owned(curves));
+    assert_eq!(fields(dataset::sessions_schema()), owned(sessions));
+    assert_eq!(fields(dataset::curves_schema()), owned(curves));
 }
 
 #[test]
@@ -203,33 +204,30 @@ fn parquet_round_trip_keeps_the_experiment() {
     let experiment =
         engine::run(&point.config, &domain, &RunOptions::new(EngineKind::Batch)).unwrap();
     let results = ResultsDir::new(dir.path());
-    let identity = output::Identity::of(&sweep, point, &domain);
-    let metadata = output::provenance(&sweep, point, &identity, &domain, 1.5);
-    output::write_parquet(
+    let identity = store::Identity::of(&sweep, point, &domain);
+    let metadata = store::provenance(&sweep, point, &identity, &domain, 1.5);
+    store::write_parquet(
         &results.sessions_path(point),
-        &[output::sessions_batch(point, &domain, &experiment).unwrap()],
+        &[dataset::sessions_batch(point, &domain, &experiment).unwrap()],
         metadata.clone(),
     )
     .unwrap();
-    output::write_parquet(
+    store::write_parquet(
         &results.curves_path(point),
-        &[output::curves_batch(point, &experiment).unwrap()],
+        &[dataset::curves_batch(point, &experiment).unwrap()],
         metadata,
     )
     .unwrap();
-    for kind in output::Kind::BOTH {
-        let info = output::inspect(&results.path(kind, point));
-        assert_eq!(
-            output::judge(&info, &identity, kind),
-            output::Verdict::Valid
-        );
+    for kind in dataset::Kind::BOTH {
+        let info = store::inspect(&results.path(kind, point));
+        assert_eq!(store::judge(&info, &identity, kind), store::Verdict::Valid);
     }
     assert!(hidden_files(dir.path()).is_empty());
 
     let (batches, meta) = read(&results.sessions_path(point));
     assert_eq!(batches.len(), 1);
     let b = &batches[0];
-    assert_eq!(b.schema().fields(), output::sessions_schema().fields());
+    assert_eq!(b.schema().fields(), dataset::sessions_schema().fields());
     let criteria = &domain.criteria;
     assert_eq!(b.num_rows(), experiment.sessions.len() * criteria.len());
     let col = |name: &str| b.column_by_name(name).unwrap().clone();
@@ -295,7 +293,7 @@ fn parquet_round_trip_keeps_the_experiment() {
 
     let (batches, _) = read(&results.curves_path(point));
     let b = &batches[0];
-    assert_eq!(b.schema().fields(), output::curves_schema().fields());
+    assert_eq!(b.schema().fields(), dataset::curves_schema().fields());
     let curves = experiment.curves.curves();
     assert_eq!(b.num_rows(), curves.len());
     let f = |name: &str| -> Arc<dyn Array> { b.column_by_name(name).unwrap().clone() };
@@ -703,7 +701,7 @@ fn bad_files_are_redone_on_resume_and_named_by_the_report() {
             parquet::file::metadata::KeyValue::new(k, v)
         })
         .collect();
-    output::write_parquet(&old, &batches, kv).unwrap();
+    store::write_parquet(&old, &batches, kv).unwrap();
     let mixed = tics(w, &["report", "dir"]);
     let stderr = String::from_utf8_lossy(&mixed.stderr);
     assert!(!mixed.status.success());

@@ -6,7 +6,7 @@
 
 use tics::config::{Config, Decision, DomainKind};
 use tics::engine::{self, EngineKind, RunOptions};
-use tics::metrics::CriterionSummary;
+use tics::measure::CriterionSummary;
 
 fn summary(domain: DomainKind, model: &str, decision: Decision) -> Vec<CriterionSummary> {
     let config = Config {

@@ -19,7 +19,7 @@ use proptest::test_runner::{RngSeed, TestCaseError, TestRunner};
 use tics::config::{Config, Decision, DomainKind, Model};
 use tics::domain::{maze, Domain, Outcome};
 use tics::engine::{self, reference, EngineKind, Experiment, RunOptions};
-use tics::metrics::EpisodeRecord;
+use tics::measure::EpisodeRecord;
 
 /// The runner's seed when `PROPTEST_RNG_SEED` is not set.
 const RUNNER_SEED: u64 = 0x7105_2026;
@@ -689,7 +689,7 @@ fn the_sweep_parser_never_panics() {
         2 => structured_sweeps(),
     ];
     check(PARSER_CASES * 2, texts, |text| {
-        if let Ok(sweep) = tics::sweep::parse("fuzz.toml", &text, dir.path()) {
+        if let Ok(sweep) = tics::shell::sweep::parse("fuzz.toml", &text, dir.path()) {
             parsed.set(parsed.get() + 1);
             // What parses is runnable: every point validates and builds its domain.
             for point in &sweep.points {

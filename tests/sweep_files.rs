@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use tics::config::{Decision, DomainKind};
-use tics::sweep::{self, Shard, Sweep};
+use tics::shell::sweep::{self, Shard, Sweep};
 
 fn parse(text: &str) -> Result<Sweep, tics::Error> {
     sweep::parse("test.toml", text, Path::new(""))

@@ -13,13 +13,13 @@
 
 use super::{at, at_mut, reference, Plan, Progress, Queue, Session, WorkerOutput};
 use crate::config::Interpretation;
-use crate::contingency::NO_SIGNAL;
 use crate::domain::MAX_ACTIONS;
-use crate::instruction::pu;
 use crate::lane::{Wide, WIDTH};
-use crate::metrics::{CurveAccumulator, SessionResult};
-use crate::shaping::{candidates, confidence, greedy_value, instruction_model_acts};
-use crate::task_model::{actor_change, critic, td_error};
+use crate::learner::contingency::NO_SIGNAL;
+use crate::learner::instruction::pu;
+use crate::learner::shaping::{candidates, confidence, greedy_value, instruction_model_acts};
+use crate::learner::task_model::{actor_change, critic, td_error};
+use crate::measure::{CurveAccumulator, SessionResult};
 use std::time::Instant;
 
 use wide::{f32x8, i32x16};

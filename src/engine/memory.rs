@@ -38,7 +38,7 @@ use super::{EngineKind, Plan, Session, IN_FLIGHT};
 use crate::config::Config;
 use crate::domain::{Domain, Outcome};
 use crate::lane::WIDTH;
-use crate::metrics::{Convergence, CurveAccumulator, SessionResult, Tracker};
+use crate::measure::{Convergence, CurveAccumulator, SessionResult, Tracker};
 use crate::Error;
 
 /// What every run takes besides its sessions: the program's pages, the allocator's arenas,

@@ -40,27 +40,38 @@ use std::time::Instant;
 
 use crate::config::MAX_SESSION_STEPS;
 use crate::config::{Config, Decision, Interpretation};
-use crate::contingency::{perceive, NO_SIGNAL};
 use crate::domain::MAX_ACTIONS;
 use crate::domain::{Domain, Outcome};
-use crate::instruction::{self, Pending};
-use crate::metrics::{
+use crate::learner::contingency::{perceive, NO_SIGNAL};
+use crate::learner::instruction::{self, Pending};
+use crate::learner::shaping::{choose_action, epsilon_at};
+use crate::learner::task_model::Params;
+use crate::measure::{
     summarize, CriterionSummary, CurveAccumulator, EpisodeRecord, SessionRecorder, SessionResult,
 };
 use crate::rng::{below, Stream};
-use crate::shaping::{choose_action, epsilon_at};
-use crate::task_model::Params;
 use crate::teacher::{Rates, Teacher};
 use crate::Error;
 
 /// Which engine steps the sessions.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum EngineKind {
     /// One session at a time, scalar: the readable oracle.
     Reference,
     /// Sessions in SIMD lockstep: the fast path.
     Batch,
+}
+
+impl EngineKind {
+    pub const ALL: [EngineKind; 2] = [EngineKind::Reference, EngineKind::Batch];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            EngineKind::Reference => "reference",
+            EngineKind::Batch => "batch",
+        }
+    }
 }
 
 /// How to run an experiment (none of it changes the results).

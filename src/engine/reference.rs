@@ -5,12 +5,12 @@ use std::time::Instant;
 
 use super::{Plan, Progress, Queue, Session, WorkerOutput};
 use crate::config::{Config, Interpretation};
-use crate::contingency::NO_SIGNAL;
 use crate::domain::Domain;
-use crate::instruction::pu;
-use crate::metrics::{CurveAccumulator, EpisodeRecord};
-use crate::shaping::{candidates, confidence, greedy_value, instruction_model_acts};
-use crate::task_model::{actor_change, critic, td_error};
+use crate::learner::contingency::NO_SIGNAL;
+use crate::learner::instruction::pu;
+use crate::learner::shaping::{candidates, confidence, greedy_value, instruction_model_acts};
+use crate::learner::task_model::{actor_change, critic, td_error};
+use crate::measure::{CurveAccumulator, EpisodeRecord};
 use crate::Error;
 
 /// One step of one session (SPEC §4, phases as in [`crate::engine`]). A session that has

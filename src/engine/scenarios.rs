@@ -16,10 +16,10 @@ use std::collections::HashMap;
 use super::reference::step_observed;
 use super::{Plan, Progress, Session};
 use crate::config::{Config, Decision, Model};
-use crate::contingency::NO_SIGNAL;
 use crate::domain::{Domain, Outcome};
-use crate::instruction::Pending;
-use crate::metrics::CurveAccumulator;
+use crate::learner::contingency::NO_SIGNAL;
+use crate::learner::instruction::Pending;
+use crate::measure::CurveAccumulator;
 use crate::rng::{below, Stream};
 
 fn config(model: &str) -> Config {

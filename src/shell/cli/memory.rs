@@ -1,11 +1,11 @@
 //! The shell's half of knowing a run's memory before it starts: the machine's available
-//! memory, compared with the core's estimate ([`tics::engine::memory`]).
+//! memory, compared with the core's estimate ([`crate::engine::memory`]).
 
 use anyhow::Context;
 
-use tics::config::Config;
-use tics::domain::Domain;
-use tics::engine::{memory, EngineKind};
+use crate::config::Config;
+use crate::domain::Domain;
+use crate::engine::{memory, EngineKind};
 
 /// Refuses `jobs` when their estimated peak memory exceeds what the machine has available;
 /// where that cannot be read (no `/proc/meminfo`), nothing is refused.

@@ -10,13 +10,14 @@ use std::time::Instant;
 use anyhow::Context;
 use clap::Args;
 
-use tics::config::DomainKind;
-use tics::domain::Domain;
-use tics::engine::{self, EngineKind, RunOptions};
-use tics::metrics::paper_cell;
-use tics::output::{self, Claim, FileInfo, Identity, Kind, ResultsDir, Verdict};
-use tics::report::{Format, Options};
-use tics::sweep::{Point, Shard, Sweep};
+use crate::config::DomainKind;
+use crate::domain::Domain;
+use crate::engine::{self, EngineKind, RunOptions};
+use crate::measure::paper_cell;
+use crate::shell::dataset::{self, Kind};
+use crate::shell::report::{Format, Options};
+use crate::shell::store::{self, Claim, FileInfo, Identity, ResultsDir, Verdict};
+use crate::shell::sweep::{Point, Shard, Sweep};
 
 use super::{progress, report};
 
@@ -207,12 +208,12 @@ pub fn execute(plan: &Plan) -> anyhow::Result<()> {
         for &point in &groups[n] {
             let identity = Identity::of(sweep, point, domain);
             let metadata =
-                output::provenance(sweep, point, &identity, domain, experiment.wall_seconds);
+                store::provenance(sweep, point, &identity, domain, experiment.wall_seconds);
             // Curves first: the sessions file is what the report reads, so it appears last.
-            let curves = output::curves_batch(point, &experiment)?;
-            output::write_parquet(&dir.curves_path(point), &[curves], metadata.clone())?;
-            let sessions = output::sessions_batch(point, domain, &experiment)?;
-            output::write_parquet(&dir.sessions_path(point), &[sessions], metadata)?;
+            let curves = dataset::curves_batch(point, &experiment)?;
+            store::write_parquet(&dir.curves_path(point), &[curves], metadata.clone())?;
+            let sessions = dataset::sessions_batch(point, domain, &experiment)?;
+            store::write_parquet(&dir.sessions_path(point), &[sessions], metadata)?;
             let done = written.fetch_add(1, Ordering::Relaxed) + 1;
             interrupt::kept(point);
             let figures: Vec<String> = experiment
@@ -281,7 +282,7 @@ struct Survey<'p> {
     notes: Vec<String>,
 }
 
-/// Judges the files of every point of this shard by what they hold ([`output::judge`]):
+/// Judges the files of every point of this shard by what they hold ([`store::judge`]):
 /// valid files are kept; a point whose files are missing but whose results lie elsewhere in
 /// the directory (its configuration moved in the grid, or appears twice) gets a copy with its
 /// own `config_index`; files that are bad, of another configuration or of another results
@@ -294,14 +295,14 @@ fn survey<'p>(
     shard: Shard,
     points: &[&'p Point],
     domain_of: &dyn Fn(&Point) -> &'p Domain,
-) -> Result<Survey<'p>, tics::Error> {
-    let stamp = output::superseded_stamp();
+) -> Result<Survey<'p>, crate::Error> {
+    let stamp = store::superseded_stamp();
     let aside_dir = dir.root.join("superseded").join(&stamp);
     let mut inventory: HashMap<PathBuf, (Kind, Result<FileInfo, String>)> = HashMap::new();
     let mut by_key: HashMap<(Kind, String), Vec<PathBuf>> = HashMap::new();
     for kind in Kind::BOTH {
         for path in dir.files(kind)? {
-            let info = output::inspect(&path);
+            let info = store::inspect(&path);
             if let Ok(info) = &info {
                 let key = format!(
                     "{}\n{}\n{}",
@@ -328,7 +329,7 @@ fn survey<'p>(
             let path = dir.path(kind, point);
             let verdict = inventory
                 .get(&path)
-                .map(|(_, info)| output::judge(info, &identity, kind));
+                .map(|(_, info)| store::judge(info, &identity, kind));
             match verdict {
                 Some(Verdict::Valid) => {
                     sources.push(None);
@@ -348,7 +349,7 @@ fn survey<'p>(
                 .flatten()
                 .find(|p| {
                     inventory.get(*p).is_some_and(|(_, info)| {
-                        output::judge(info, &identity, kind) == Verdict::Valid
+                        store::judge(info, &identity, kind) == Verdict::Valid
                     })
                 });
             match elsewhere {
@@ -380,7 +381,7 @@ fn survey<'p>(
         )
     };
     for (point, _, from) in &copies {
-        let link = output::temporary_path(from);
+        let link = store::temporary_path(from);
         match std::fs::hard_link(from, &link) {
             Ok(()) => staged.push(Some(link)),
             Err(e) => {
@@ -479,8 +480,8 @@ mod interrupt {
     use std::sync::Mutex;
     use std::time::Duration;
 
-    use tics::output;
-    use tics::sweep::Point;
+    use crate::shell::store;
+    use crate::shell::sweep::Point;
 
     /// Ctrl-C presses so far; the signal handler only counts, which is all it may safely do.
     static PRESSES: AtomicU32 = AtomicU32::new(0);
@@ -520,7 +521,7 @@ mod interrupt {
             if PRESSES.load(Ordering::SeqCst) == 0 {
                 continue;
             }
-            output::remove_temporaries_in_progress();
+            store::remove_temporaries_in_progress();
             let kept = KEPT.lock().unwrap_or_else(|e| e.into_inner()).clone();
             let list = if kept.is_empty() {
                 "none".to_string()

@@ -11,7 +11,7 @@
 //!   teacher does not act there). The TD arithmetic is the task model's.
 
 use crate::lane::Lane;
-use crate::task_model::{critic, td_error, Params};
+use crate::learner::task_model::{critic, td_error, Params};
 
 /// PU: the instruction model's new preference.
 #[inline(always)]

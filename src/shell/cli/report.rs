@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Args;
 
-use tics::report::{self, Format, Options};
+use crate::shell::report::{self, Format, Options};
 
 #[derive(Debug, Args)]
 pub struct ReportArgs {

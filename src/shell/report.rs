@@ -1,16 +1,16 @@
 //! The paper's tables from a results directory (SPEC §5, §7; `tics report`).
 //!
-//! The report reads only the Parquet files of `DIR/sessions` (see [`crate::output`]), so it
+//! The report reads only the Parquet files of `DIR/sessions` (see [`crate::shell::dataset`]), so it
 //! works on a directory copied from elsewhere, on a partial sweep and on merged shards. For
-//! each configuration and criterion it computes what [`crate::metrics::summarize`] computes
+//! each configuration and criterion it computes what [`crate::measure::summarize`] computes
 //! from a run (SPEC §5): sessions not converged, a percentile of `steps_to_convergence` over
-//! converged sessions (numpy's linear interpolation, [`crate::metrics::percentile`]) and the
+//! converged sessions (numpy's linear interpolation, [`crate::measure::percentile`]) and the
 //! interaction load.
 //!
 //! Each experiment becomes one table: rows domain × criterion × (decision, when it varies) ×
 //! model, in the order the sweep lists them, and one column per value of the experiment's
 //! swept parameter — the first candidate of [`swept_name`] that takes more than one value. Further varying
-//! parameters join the row label. Cells are [`crate::metrics::paper_cell`]s. An experiment
+//! parameters join the row label. Cells are [`crate::measure::paper_cell`]s. An experiment
 //! without a swept parameter also gets an interaction-load table.
 //!
 //! [`Format::Csv`] is one long table instead, a row per configuration × criterion, in a
@@ -25,9 +25,10 @@ use arrow::array::{Array, BooleanArray, Float64Array, StringArray, UInt32Array, 
 use arrow::record_batch::RecordBatch;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
-use crate::metrics::{paper_cell, percentile};
-use crate::output::{self, Kind, ResultsDir, FLOAT_PARAMETERS, MANIFEST, RESULTS_VERSION};
-use crate::sweep::Sweep;
+use crate::measure::{paper_cell, percentile};
+use crate::shell::dataset::{Kind, FLOAT_PARAMETERS};
+use crate::shell::store::{self, ResultsDir, MANIFEST, RESULTS_VERSION};
+use crate::shell::sweep::Sweep;
 use crate::Error;
 
 /// The integer parameters that may be an experiment's swept one, after the
@@ -159,7 +160,7 @@ pub struct Rendered {
     pub warnings: Vec<String>,
 }
 
-/// The sessions files under `dir`, each checked ([`crate::output::inspect`], its rows,
+/// The sessions files under `dir`, each checked ([`crate::shell::store::inspect`], its rows,
 /// its provenance against the directory's sweep), with the curves files' footers and row
 /// counts; sorted by experiment name, then `config_index`. Bad files are refused, naming
 /// them, unless `options.skip_bad`; files of several results versions are refused unless
@@ -199,7 +200,7 @@ pub fn read_sessions(
         .collect();
     for path in results.files(Kind::Curves)? {
         let key = (experiment_of(&path), index_of(&path).unwrap_or(u32::MAX));
-        let verdict = match output::inspect(&path) {
+        let verdict = match store::inspect(&path) {
             Err(why) => Some(why),
             Ok(info) => match (info.results_version(), episodes.get(&key)) {
                 (None, _) => {
@@ -338,7 +339,7 @@ fn index_of(path: &Path) -> Option<u32> {
 /// directory's sweep, of the configuration its name says), rows (every criterion has
 /// `sessions` rows). Gives the record and its results version, or why it is bad.
 fn read_checked(path: &Path, grid: Option<&Sweep>) -> Result<(ConfigRecord, u32), String> {
-    let info = output::inspect(path)?;
+    let info = store::inspect(path)?;
     let version = info
         .results_version()
         .ok_or("was not written by `tics sweep` (no tics.* provenance)")?;

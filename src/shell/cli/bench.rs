@@ -6,8 +6,8 @@ use std::time::Instant;
 use anyhow::Context;
 use clap::Args;
 
-use tics::config::{Config, DomainKind};
-use tics::engine::{self, EngineKind, RunOptions};
+use crate::config::{Config, DomainKind};
+use crate::engine::{self, EngineKind, RunOptions};
 
 #[derive(Debug, Args)]
 pub struct BenchArgs {

@@ -1,4 +1,8 @@
-//! Command-line definitions and dispatch, one file per subcommand.
+//! The `tics` command line: definitions and dispatch, one file per subcommand.
+//!
+//! The exit status is 0 on success, 2 when the input must be fixed and 1 when something failed
+//! while running; it is chosen here, once, from the library error the failure carries
+//! ([`crate::Error::exit_code`]). clap gives usage errors 2 itself.
 
 mod bench;
 mod memory;
@@ -7,10 +11,13 @@ mod report;
 mod run;
 mod sweep;
 
-use clap::parser::ValueSource;
-use clap::{ArgMatches, Parser, Subcommand};
+use std::process::ExitCode;
 
-/// What `--help` says about the exit status (src/main.rs chooses it).
+use clap::builder::{PossibleValuesParser, TypedValueParser};
+use clap::parser::ValueSource;
+use clap::{ArgMatches, CommandFactory, FromArgMatches, Parser, Subcommand};
+
+/// What `--help` says about the exit status ([`main`] chooses it).
 const EXIT_STATUS: &str = "\
 Exit status: 0 on success; 2 when the input must be fixed (a flag or its value, a map file, a
 sweep file, a results directory that is a file or holds another sweep); 1 when something
@@ -41,7 +48,7 @@ enum Command {
 
 /// Runs the subcommand; `matches` are the ones `cli` was parsed from, for what the derived
 /// arguments cannot tell (whether a flag was given or defaulted).
-pub fn dispatch(cli: Cli, matches: &ArgMatches) -> anyhow::Result<()> {
+fn dispatch(cli: Cli, matches: &ArgMatches) -> anyhow::Result<()> {
     match cli.command {
         Some(Command::Run(args)) => {
             let given = matches
@@ -59,4 +66,39 @@ pub fn dispatch(cli: Cli, matches: &ArgMatches) -> anyhow::Result<()> {
         Some(Command::Bench(args)) => bench::bench(args),
         None => sweep::paper(),
     }
+}
+
+/// Parses the command line, runs it and turns the outcome into the exit status.
+pub fn main() -> ExitCode {
+    let matches = Cli::command().get_matches();
+    let args = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
+    match dispatch(args, &matches) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(error) => {
+            eprintln!("error: {error:#}");
+            ExitCode::from(exit_code(&error))
+        }
+    }
+}
+
+/// The status of the first library error in the chain; a failure that carries none (writing
+/// to stdout, say) is one while running.
+fn exit_code(error: &anyhow::Error) -> u8 {
+    error
+        .chain()
+        .find_map(|cause| cause.downcast_ref::<crate::Error>())
+        .map_or(crate::error::EXIT_FAILURE, crate::Error::exit_code)
+}
+
+/// A flag's value parser for a core enum, whose values are `all` under their `name`s: the
+/// core knows its names, the shell turns them into flags.
+pub(crate) fn one_of<T: Copy + Send + Sync + 'static>(
+    all: &'static [T],
+    name: fn(T) -> &'static str,
+) -> impl TypedValueParser<Value = T> {
+    PossibleValuesParser::new(all.iter().map(move |&t| name(t))).map(move |text| {
+        *all.iter()
+            .find(|&&t| name(t) == text)
+            .expect("clap has checked the value against the names")
+    })
 }

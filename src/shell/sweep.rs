@@ -30,7 +30,7 @@
 //! [`Config::build_domain`], and every error carries the line it comes from.
 //!
 //! ```
-//! let sweep = tics::sweep::parse("demo.toml", r#"
+//! let sweep = tics::shell::sweep::parse("demo.toml", r#"
 //! name = "demo"
 //! seed = 7
 //! [[experiment]]
@@ -57,7 +57,7 @@ use crate::Error;
 
 /// The study's full sweep (`sweeps/paper.toml`), built into the binary so that `tics` with
 /// no arguments reproduces every simulated experiment.
-pub const PAPER: &str = include_str!("../sweeps/paper.toml");
+pub const PAPER: &str = include_str!("../../sweeps/paper.toml");
 
 /// How [`PAPER`] is named in messages and in the `tics.sweep` provenance.
 pub const PAPER_SOURCE: &str = "sweeps/paper.toml (built in)";

@@ -13,10 +13,10 @@ use anyhow::Context;
 use clap::Args;
 use serde::Serialize;
 
-use tics::config::{Config, Decision, DomainKind, Model};
-use tics::domain::Domain;
-use tics::engine::{self, EngineKind, Experiment, RunOptions};
-use tics::metrics::CriterionSummary;
+use crate::config::{Config, Decision, DomainKind, Model};
+use crate::domain::Domain;
+use crate::engine::{self, EngineKind, Experiment, RunOptions};
+use crate::measure::CriterionSummary;
 
 use super::progress;
 
@@ -63,7 +63,9 @@ pub struct RunArgs {
     /// Worker threads (0: one per core).
     #[arg(long, default_value_t = 0)]
     threads: usize,
-    #[arg(long, value_enum, default_value_t = EngineKind::Batch)]
+    /// The engine: `batch` (SIMD lockstep, the fast path) or `reference` (one session at a
+    /// time, the readable oracle); the results are the same bits.
+    #[arg(long, value_parser = super::one_of(&EngineKind::ALL, EngineKind::name), default_value = "batch")]
     engine: EngineKind,
     /// Print one JSON object on stdout instead of the table.
     #[arg(long)]

@@ -1,0 +1,197 @@
+//! Convergence (SPEC §5): what one episode did, and the online tracker that finds a
+//! session's convergence episode `k*` under each criterion — the first episode that starts a
+//! run of `stable_episodes` episodes all meeting the criterion — so memory is bounded by the
+//! sessions in flight, not by sessions × episodes.
+
+use crate::domain::{Criterion, Outcome};
+
+/// What one episode did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EpisodeRecord {
+    pub steps: u32,
+    pub outcome: Outcome,
+    pub reward: f64,
+    pub feedback: u32,
+    pub instructions: u32,
+}
+
+/// Online convergence detection for one criterion.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Tracker {
+    episodes_seen: u32,
+    steps_before: u64,
+    feedback_before: u64,
+    run_length: u32,
+    run_start: (u32, u64, u64),
+    converged: Option<Convergence>,
+}
+
+/// Where a session converged under one criterion.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Convergence {
+    /// `k*`, 0-based.
+    pub episode: u32,
+    /// Steps of the episodes before `k*`.
+    pub steps: u64,
+    /// Feedback given in the episodes before `k*`.
+    pub feedback: u64,
+}
+
+impl Tracker {
+    /// Feeds the next episode: whether it met the criterion, its steps and its feedback.
+    pub fn push(&mut self, met: bool, steps: u32, feedback: u32, stable_episodes: u32) {
+        if self.converged.is_none() {
+            if met {
+                if self.run_length == 0 {
+                    self.run_start = (self.episodes_seen, self.steps_before, self.feedback_before);
+                }
+                self.run_length += 1;
+                if self.run_length >= stable_episodes {
+                    let (episode, steps, feedback) = self.run_start;
+                    self.converged = Some(Convergence {
+                        episode,
+                        steps,
+                        feedback,
+                    });
+                }
+            } else {
+                self.run_length = 0;
+            }
+        }
+        self.episodes_seen += 1;
+        self.steps_before += u64::from(steps);
+        self.feedback_before += u64::from(feedback);
+    }
+
+    pub fn result(&self) -> Option<Convergence> {
+        self.converged
+    }
+}
+
+/// One session's results.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SessionResult {
+    pub session: u32,
+    /// One entry per criterion of the domain, in the domain's order; `None`: not converged.
+    pub convergence: Vec<Option<Convergence>>,
+    pub steps_total: u64,
+    pub feedback_total: u64,
+    pub instructions_total: u64,
+    pub episodes_cut: u32,
+    /// The learner's tables held a value that is not finite when the session ended. Inputs
+    /// that validation accepts never get there; it is counted so that nothing else could
+    /// ever pass silently as a result.
+    pub diverged: bool,
+}
+
+/// Follows one session's episodes.
+#[derive(Clone, Debug)]
+pub struct SessionRecorder {
+    trackers: Vec<Tracker>,
+    steps_total: u64,
+    feedback_total: u64,
+    instructions_total: u64,
+    episodes_cut: u32,
+}
+
+impl SessionRecorder {
+    pub fn new(criteria: usize) -> Self {
+        SessionRecorder {
+            trackers: vec![Tracker::default(); criteria],
+            steps_total: 0,
+            feedback_total: 0,
+            instructions_total: 0,
+            episodes_cut: 0,
+        }
+    }
+
+    pub fn push(&mut self, record: &EpisodeRecord, criteria: &[Criterion], stable_episodes: u32) {
+        for (tracker, criterion) in self.trackers.iter_mut().zip(criteria) {
+            let met = criterion.is_met(record.outcome, record.steps);
+            tracker.push(met, record.steps, record.feedback, stable_episodes);
+        }
+        self.steps_total += u64::from(record.steps);
+        self.feedback_total += u64::from(record.feedback);
+        self.instructions_total += u64::from(record.instructions);
+        self.episodes_cut += u32::from(record.outcome == Outcome::Cut);
+    }
+
+    pub fn finish(&self, session: u32, diverged: bool) -> SessionResult {
+        SessionResult {
+            session,
+            diverged,
+            convergence: self.trackers.iter().map(Tracker::result).collect(),
+            steps_total: self.steps_total,
+            feedback_total: self.feedback_total,
+            instructions_total: self.instructions_total,
+            episodes_cut: self.episodes_cut,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Runs a tracker over a pattern of good (`true`) and bad episodes of 10 steps each.
+    fn converge(pattern: &[bool], stable: u32) -> Option<Convergence> {
+        let mut tracker = Tracker::default();
+        for &met in pattern {
+            tracker.push(met, 10, 1, stable);
+        }
+        tracker.result()
+    }
+
+    #[test]
+    fn a_run_one_short_of_the_window_does_not_converge() {
+        let mut pattern = vec![false; 5];
+        pattern.extend([true; 99]);
+        pattern.push(false);
+        assert_eq!(converge(&pattern, 100), None);
+    }
+
+    #[test]
+    fn a_relapse_after_a_full_window_still_counts_from_the_window_start() {
+        let mut pattern = vec![false; 7];
+        pattern.extend([true; 100]);
+        pattern.extend([false; 50]);
+        let c = converge(&pattern, 100).unwrap();
+        assert_eq!(
+            c,
+            Convergence {
+                episode: 7,
+                steps: 70,
+                feedback: 7
+            }
+        );
+    }
+
+    #[test]
+    fn never_and_from_the_first_episode() {
+        assert_eq!(converge(&[false; 300], 100), None);
+        let c = converge(&[true; 100], 100).unwrap();
+        assert_eq!(
+            c,
+            Convergence {
+                episode: 0,
+                steps: 0,
+                feedback: 0
+            }
+        );
+    }
+
+    #[test]
+    fn stable_episodes_one_is_the_first_good_episode() {
+        let c = converge(&[false, false, true, false, true], 1).unwrap();
+        assert_eq!(c.episode, 2);
+        assert_eq!(c.steps, 20);
+    }
+
+    #[test]
+    fn a_broken_run_restarts_the_window() {
+        let mut pattern = vec![true; 60];
+        pattern.push(false);
+        pattern.extend([true; 100]);
+        assert_eq!(converge(&pattern, 100).unwrap().episode, 61);
+    }
+}

@@ -1,0 +1,11 @@
+//! Measures (SPEC §5): convergence per session, learning curves per episode, and summaries
+//! over an experiment's sessions. Everything is computed online, so memory is bounded by the
+//! sessions in flight, not by sessions × episodes.
+
+pub mod convergence;
+pub mod curves;
+pub mod summary;
+
+pub use convergence::{Convergence, EpisodeRecord, SessionRecorder, SessionResult, Tracker};
+pub use curves::{CurveAccumulator, CurvePoint, CURVE_RELATIVE_ERROR, EXACT_STEPS};
+pub use summary::{paper_cell, percentile, summarize, CriterionSummary};

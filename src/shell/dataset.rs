@@ -1,0 +1,275 @@
+//! The sweep dataset: one results directory per sweep, Parquet files per configuration
+//! (SPEC §5 measures; the columns are documented in `analysis/README.md`, "The dataset").
+//!
+//! ```text
+//! DIR/sweep.toml                                        the sweep's text: who owns DIR
+//! DIR/sessions/experiment=NAME/config-0007.parquet      a row per (session, criterion)
+//! DIR/curves/experiment=NAME/config-0007.parquet        a row per episode
+//! ```
+//!
+//! The layout is Hive-partitioned: the `experiment` column comes from the path and is not
+//! stored in the files, so polars, pyarrow and DuckDB read `DIR/sessions` as one table.
+//!
+//! Writing the files atomically and deciding which ones to trust is [`super::store`]'s job.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use arrow::array::{
+    ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt32Array, UInt64Array,
+};
+use arrow::datatypes::{DataType, Field, Schema, SchemaRef};
+
+use crate::config::CONDITIONAL_PARAMETERS;
+use crate::domain::Domain;
+use crate::engine::Experiment;
+use crate::shell::sweep::Point;
+use crate::Error;
+
+/// The configuration columns both datasets start with, `config_index` … `seed`. The
+/// parameters some models ignore ([`crate::config::CONDITIONAL_PARAMETERS`]) are nullable:
+/// they are null in the rows of a model that ignores them (SPEC §6).
+fn config_fields() -> Vec<Field> {
+    let mut fields = vec![
+        Field::new("config_index", DataType::UInt32, false),
+        Field::new("domain", DataType::Utf8, false),
+        Field::new("map", DataType::Utf8, true),
+        Field::new("model", DataType::Utf8, false),
+        Field::new("decision", DataType::Utf8, true),
+    ];
+    for name in FLOAT_PARAMETERS {
+        fields.push(Field::new(name, DataType::Float64, is_conditional(name)));
+    }
+    fields.extend([
+        Field::new("sessions", DataType::UInt32, false),
+        Field::new("episodes", DataType::UInt32, false),
+        Field::new("max_steps", DataType::UInt32, false),
+        Field::new("seed", DataType::UInt64, false),
+    ]);
+    fields
+}
+
+/// Whether the dataset column `column` is a parameter that some model ignores.
+fn is_conditional(column: &str) -> bool {
+    CONDITIONAL_PARAMETERS
+        .iter()
+        .any(|p| p.name.replace('-', "_") == column)
+}
+
+/// The floating-point parameters, in column order.
+pub const FLOAT_PARAMETERS: [&str; 9] = [
+    "instruction_rate",
+    "instruction_error",
+    "feedback_rate",
+    "feedback_error",
+    "gamma",
+    "alpha",
+    "beta",
+    "epsilon",
+    "epsilon_decay",
+];
+
+/// The schema of `DIR/sessions`: one row per (session, criterion).
+pub fn sessions_schema() -> SchemaRef {
+    let mut fields = config_fields();
+    fields.extend([
+        Field::new("session", DataType::UInt32, false),
+        Field::new("criterion", DataType::Utf8, false),
+        Field::new("converged", DataType::Boolean, false),
+        Field::new("stable_episodes", DataType::UInt32, false),
+        Field::new("convergence_episode", DataType::UInt32, true),
+        Field::new("steps_to_convergence", DataType::UInt64, true),
+        Field::new("feedback_to_convergence", DataType::UInt64, true),
+        Field::new("instructions_total", DataType::UInt64, false),
+        Field::new("feedback_total", DataType::UInt64, false),
+        Field::new("steps_total", DataType::UInt64, false),
+        Field::new("episodes_cut", DataType::UInt32, false),
+        Field::new("diverged", DataType::Boolean, false),
+    ]);
+    Arc::new(Schema::new(fields))
+}
+
+/// The schema of `DIR/curves`: one row per episode.
+///
+/// The configuration's `sessions` column is also the number of sessions behind each
+/// episode's statistics (every session runs every episode), so it is not repeated.
+pub fn curves_schema() -> SchemaRef {
+    let mut fields = config_fields();
+    fields.push(Field::new("stable_episodes", DataType::UInt32, false));
+    fields.push(Field::new("episode", DataType::UInt32, false));
+    for name in [
+        "steps_median",
+        "steps_min",
+        "steps_max",
+        "steps_p10",
+        "steps_p90",
+        "steps_mean",
+        "feedback_mean",
+        "instructions_mean",
+    ] {
+        fields.push(Field::new(name, DataType::Float64, false));
+    }
+    Arc::new(Schema::new(fields))
+}
+
+/// The configuration columns for `rows` rows: the recorded configuration
+/// ([`Point::recorded_config`]), null where its model ignores a parameter.
+fn config_columns(point: &Point, rows: usize) -> Vec<ArrayRef> {
+    let c = point.recorded_config();
+    let inert: Vec<String> = c
+        .inert_parameters()
+        .iter()
+        .map(|p| p.replace('-', "_"))
+        .collect();
+    let used = |column: &str| !inert.iter().any(|p| p == column);
+    let map = c.map.as_ref().map(|m| m.display().to_string());
+    let decision = used("decision").then(|| c.decision.name());
+    let mut columns: Vec<ArrayRef> = vec![
+        Arc::new(UInt32Array::from(vec![point.config_index; rows])),
+        Arc::new(StringArray::from(vec![c.domain.name(); rows])),
+        Arc::new(StringArray::from(vec![map.as_deref(); rows])),
+        Arc::new(StringArray::from(vec![c.model.to_string(); rows])),
+        Arc::new(StringArray::from(vec![decision; rows])),
+    ];
+    let values = [
+        c.instruction_rate,
+        c.instruction_error,
+        c.feedback_rate,
+        c.feedback_error,
+        c.gamma,
+        c.alpha,
+        c.beta,
+        c.epsilon,
+        c.epsilon_decay,
+    ];
+    for (name, value) in FLOAT_PARAMETERS.iter().zip(values) {
+        columns.push(Arc::new(Float64Array::from(vec![
+            used(name)
+                .then_some(value);
+            rows
+        ])));
+    }
+    columns.extend([
+        Arc::new(UInt32Array::from(vec![c.sessions; rows])) as ArrayRef,
+        Arc::new(UInt32Array::from(vec![c.episodes; rows])),
+        Arc::new(UInt32Array::from(vec![c.max_steps; rows])),
+        Arc::new(UInt64Array::from(vec![c.seed; rows])),
+    ]);
+    columns
+}
+
+pub(super) fn arrow_error(path: &Path, e: impl std::fmt::Display) -> Error {
+    Error::dataset(path, format!("cannot build the Parquet data: {e}"))
+}
+
+/// The sessions table of one configuration: sessions in order, criteria in the domain's
+/// order within each session.
+pub fn sessions_batch(
+    point: &Point,
+    domain: &Domain,
+    experiment: &Experiment,
+) -> Result<RecordBatch, Error> {
+    let criteria = &domain.criteria;
+    let rows = experiment.sessions.len() * criteria.len();
+    let mut columns = config_columns(point, rows);
+    let each = |f: &dyn Fn(&crate::measure::SessionResult, usize) -> Option<u64>| {
+        experiment
+            .sessions
+            .iter()
+            .flat_map(|s| (0..criteria.len()).map(move |c| (s, c)))
+            .map(|(s, c)| f(s, c))
+            .collect::<Vec<_>>()
+    };
+    let u32s = |v: Vec<Option<u64>>| -> ArrayRef {
+        Arc::new(
+            v.into_iter()
+                .map(|x| x.map(|x| x as u32))
+                .collect::<UInt32Array>(),
+        )
+    };
+    let u64s = |v: Vec<Option<u64>>| -> ArrayRef { Arc::new(UInt64Array::from(v)) };
+    let stable = u64::from(point.config.stable_episodes);
+    columns.push(u32s(each(&|s, _| Some(u64::from(s.session)))));
+    columns.push(Arc::new(StringArray::from_iter_values(
+        experiment
+            .sessions
+            .iter()
+            .flat_map(|_| criteria.iter().map(|c| c.name.as_str())),
+    )));
+    columns.push(Arc::new(BooleanArray::from(
+        each(&|s, c| Some(u64::from(s.convergence[c].is_some())))
+            .into_iter()
+            .map(|x| x == Some(1))
+            .collect::<Vec<bool>>(),
+    )));
+    columns.push(u32s(each(&|_, _| Some(stable))));
+    columns.push(u32s(each(&|s, c| {
+        s.convergence[c].map(|k| u64::from(k.episode))
+    })));
+    columns.push(u64s(each(&|s, c| s.convergence[c].map(|k| k.steps))));
+    columns.push(u64s(each(&|s, c| s.convergence[c].map(|k| k.feedback))));
+    columns.push(u64s(each(&|s, _| Some(s.instructions_total))));
+    columns.push(u64s(each(&|s, _| Some(s.feedback_total))));
+    columns.push(u64s(each(&|s, _| Some(s.steps_total))));
+    columns.push(u32s(each(&|s, _| Some(u64::from(s.episodes_cut)))));
+    columns.push(Arc::new(BooleanArray::from_iter(
+        experiment
+            .sessions
+            .iter()
+            .flat_map(|s| criteria.iter().map(|_| Some(s.diverged))),
+    )));
+    RecordBatch::try_new(sessions_schema(), columns).map_err(|e| arrow_error(Path::new(""), e))
+}
+
+/// The learning curves of one configuration, one row per episode.
+pub fn curves_batch(point: &Point, experiment: &Experiment) -> Result<RecordBatch, Error> {
+    let curves = experiment.curves.curves();
+    let rows = curves.len();
+    let mut columns = config_columns(point, rows);
+    columns.push(Arc::new(UInt32Array::from(vec![
+        point
+            .config
+            .stable_episodes;
+        rows
+    ])));
+    columns.push(Arc::new(UInt32Array::from_iter_values(
+        curves.iter().map(|c| c.episode),
+    )));
+    let stats: [fn(&crate::measure::CurvePoint) -> f64; 8] = [
+        |c| c.median,
+        |c| c.min,
+        |c| c.max,
+        |c| c.p10,
+        |c| c.p90,
+        |c| c.mean,
+        |c| c.mean_feedback,
+        |c| c.mean_instructions,
+    ];
+    for stat in stats {
+        columns.push(Arc::new(Float64Array::from_iter_values(
+            curves.iter().map(stat),
+        )));
+    }
+    RecordBatch::try_new(curves_schema(), columns).map_err(|e| arrow_error(Path::new(""), e))
+}
+
+/// Which of a configuration's two files.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Kind {
+    /// `DIR/sessions`: a row per (session, criterion).
+    Sessions,
+    /// `DIR/curves`: a row per episode.
+    Curves,
+}
+
+impl Kind {
+    pub const BOTH: [Kind; 2] = [Kind::Sessions, Kind::Curves];
+
+    /// The dataset's directory under the results directory.
+    pub fn dir(self) -> &'static str {
+        match self {
+            Kind::Sessions => "sessions",
+            Kind::Curves => "curves",
+        }
+    }
+}

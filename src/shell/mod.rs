@@ -1,0 +1,16 @@
+//! The shell around the core: everything that reads or writes files, parses text or talks
+//! to the user. The core ([`crate::config`], [`crate::domain`], [`crate::learner`],
+//! [`crate::engine`], [`crate::measure`]) gets plain values from here and hands plain values
+//! back.
+//!
+//! * [`sweep`] expands sweep files to a grid of configurations (SPEC §7);
+//! * [`dataset`] writes their results as a Hive-partitioned Parquet dataset, atomically and
+//!   resumably;
+//! * [`report`] reads a dataset back into the paper's tables;
+//! * [`cli`] is the `tics` command line: flags, threads, progress bars, exit status.
+
+pub mod cli;
+pub mod dataset;
+pub mod report;
+pub mod store;
+pub mod sweep;
