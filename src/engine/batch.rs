@@ -11,7 +11,8 @@
 //! finishes the step and already observes its next state (phase 1 of the following step).
 //! Then the learning arithmetic runs over all lanes and a short pass writes it back.
 
-use super::{at, at_mut, reference, Plan, Progress, Queue, Session, WorkerOutput};
+use super::plan::{at, at_mut};
+use super::{reference, Plan, Progress, Queue, Session, WorkerOutput};
 use crate::config::Interpretation;
 use crate::domain::MAX_ACTIONS;
 use crate::lane::{Wide, WIDTH};

@@ -34,7 +34,8 @@
 
 use std::mem::size_of;
 
-use super::{EngineKind, Plan, Session, IN_FLIGHT};
+use super::schedule::IN_FLIGHT;
+use super::{EngineKind, Plan, Session};
 use crate::config::Config;
 use crate::domain::{Domain, Outcome};
 use crate::lane::WIDTH;

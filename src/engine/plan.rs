@@ -1,0 +1,180 @@
+//! A configuration compiled for stepping, and the unchecked table reads that the plan's checks
+//! make sound.
+
+use crate::config::MAX_SESSION_STEPS;
+use crate::config::{Config, Decision, Interpretation};
+use crate::domain::{Domain, MAX_ACTIONS};
+use crate::learner::shaping::epsilon_at;
+use crate::learner::task_model::Params;
+use crate::teacher::Rates;
+
+/// A configuration compiled for stepping: everything the step reads, in the types it uses.
+///
+/// Made only by [`Plan::new`], which checks the domain's tables: the engines read them, and
+/// the session tables sized from them, without bounds checks (see `at`).
+#[derive(Clone, Debug)]
+pub struct Plan<'a> {
+    pub(crate) domain: &'a Domain,
+    pub params: Params,
+    pub rl: bool,
+    pub fb: bool,
+    pub interpretation: Option<Interpretation>,
+    pub im_only: bool,
+    pub rates: Rates,
+    pub epsilon: f64,
+    pub epsilon_decay: f64,
+    /// The first session step at which ε is 0 (it stays 0 from there on).
+    pub explore_steps: u64,
+    pub episodes: u32,
+    pub max_steps: u32,
+    pub stable_episodes: u32,
+    pub stream_key: u64,
+}
+
+impl<'a> Plan<'a> {
+    /// # Panics
+    /// When `domain`'s tables name a state or an action out of range, which no domain built
+    /// by [`crate::domain`] does.
+    pub fn new(config: &Config, domain: &'a Domain) -> Self {
+        check_tables(domain);
+        let config = &config.normalized();
+        let interpretation = config.model.interpretation;
+        Plan {
+            domain,
+            params: Params {
+                gamma: config.gamma as f32,
+                alpha: config.alpha as f32,
+                beta: config.beta as f32,
+            },
+            rl: config.model.rl,
+            fb: config.model.fb,
+            interpretation,
+            im_only: config.decision == Decision::ImOnly,
+            rates: Rates {
+                instructs: interpretation.is_some(),
+                evaluates: config.model.fb,
+                instruction_rate: config.instruction_rate,
+                instruction_error: config.instruction_error,
+                feedback_rate: config.feedback_rate,
+                feedback_error: config.feedback_error,
+            },
+            epsilon: config.epsilon,
+            epsilon_decay: config.epsilon_decay,
+            explore_steps: explore_steps(config.epsilon, config.epsilon_decay),
+            episodes: config.episodes,
+            max_steps: config.max_steps,
+            stable_episodes: config.stable_episodes,
+            stream_key: config.stream_key(domain),
+        }
+    }
+}
+
+/// What the unchecked reads of the step rely on: every table has one entry per state or
+/// state-action pair, and every state and action it names is in range.
+fn check_tables(d: &Domain) {
+    let pairs = d.n_states * d.n_actions;
+    assert!(
+        (2..=MAX_ACTIONS).contains(&d.n_actions)
+            && d.next.len() == pairs
+            && d.reward.len() == pairs
+            && d.outcome.len() == pairs
+            && d.teacher.len() == d.n_states
+            && !d.starts.is_empty(),
+        "domain `{}`: its tables do not have one entry per state-action pair",
+        d.name
+    );
+    assert!(
+        d.next
+            .iter()
+            .chain(&d.starts)
+            .all(|&s| (s as usize) < d.n_states)
+            && d.teacher.iter().all(|&a| (a as usize) < d.n_actions),
+        "domain `{}`: a table names a state or an action out of range",
+        d.name
+    );
+}
+
+/// The first session step `t` with `ε_t = 0`, or `u64::MAX` when ε never reaches 0.
+/// `ε_t` does not increase with `t`, so a binary search finds it.
+pub(crate) fn explore_steps(epsilon: f64, decay: f64) -> u64 {
+    let (mut lo, mut hi) = (0u64, MAX_SESSION_STEPS + 1);
+    if epsilon_at(epsilon, decay, hi) > 0.0 {
+        return u64::MAX;
+    }
+    while lo < hi {
+        let mid = lo + (hi - lo) / 2;
+        if epsilon_at(epsilon, decay, mid) > 0.0 {
+            lo = mid + 1;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
+}
+
+/// `table[i]` without a bounds check.
+///
+/// # Safety
+/// `i < table.len()`. The step only forms indices from states, actions and signals of the
+/// plan's domain, and each is in range by construction:
+/// * states come from the domain's `starts` and `next` tables, which [`Plan::new`] checked;
+/// * actions come from [`choose_action`], which returns an action below `|A|` whatever its
+///   candidates — even none, as with NaN preferences (the engine test
+///   `nan_preferences_act_uniformly_and_count_as_diverged` drives both engines there);
+/// * signals are actions' ids under the teacher's permutation of `0..|A|`.
+///
+/// A [`Session`]'s tables are sized from the same domain when it is made, are never
+/// resized, and a session is only stepped with the plan it was made from.
+#[inline(always)]
+pub(crate) unsafe fn at<T: Copy>(table: &[T], i: usize) -> T {
+    debug_assert!(i < table.len());
+    // SAFETY: the caller's.
+    unsafe { *table.get_unchecked(i) }
+}
+
+/// `&mut table[i]` without a bounds check; see [`at`].
+#[inline(always)]
+pub(crate) unsafe fn at_mut<T>(table: &mut [T], i: usize) -> &mut T {
+    debug_assert!(i < table.len());
+    // SAFETY: the caller's.
+    unsafe { table.get_unchecked_mut(i) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::domain::sorting;
+
+    #[test]
+    fn exploration_ends_exactly_where_epsilon_reaches_zero() {
+        for (epsilon, decay) in [
+            (0.1, 0.001),
+            (0.3, 1e-7),
+            (0.0, 0.001),
+            (1.0, 0.3),
+            (0.1, 0.0),
+        ] {
+            let t = explore_steps(epsilon, decay);
+            if t == u64::MAX {
+                assert!(epsilon_at(epsilon, decay, MAX_SESSION_STEPS) > 0.0);
+                continue;
+            }
+            assert_eq!(
+                epsilon_at(epsilon, decay, t),
+                0.0,
+                "ε={epsilon} decay={decay}"
+            );
+            assert!(t == 0 || epsilon_at(epsilon, decay, t - 1) > 0.0);
+        }
+        assert!((100..=101).contains(&explore_steps(0.1, 0.001)));
+        assert_eq!(explore_steps(0.1, 0.0), u64::MAX);
+    }
+
+    #[test]
+    #[should_panic(expected = "out of range")]
+    fn a_domain_that_names_a_state_out_of_range_is_refused() {
+        let mut domain = sorting::build();
+        domain.next[5] = domain.n_states as u32;
+        Plan::new(&Config::default(), &domain);
+    }
+}

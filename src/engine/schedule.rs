@@ -1,0 +1,244 @@
+//! The scheduler: configurations run back to back on one pool of workers, which take sessions
+//! from a shared queue and hand back their results; results are put back in session order and
+//! curve histograms add up exactly, so thread count and order of work never change a bit.
+
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use std::sync::{Condvar, Mutex};
+use std::time::Instant;
+
+use super::{batch, reference, EngineKind, Experiment, Plan, RunOptions};
+use crate::config::Config;
+use crate::domain::Domain;
+use crate::measure::{CurveAccumulator, SessionResult};
+use crate::Error;
+
+/// How many configurations [`run_each`] keeps in flight at most: enough that a worker rarely
+/// waits for another's long last session, few enough that their curve histograms stay small.
+pub(crate) const IN_FLIGHT: usize = 8;
+
+/// Runs every configuration of `jobs`, in order, on one pool of workers, and hands each
+/// experiment to `finished` (on the calling thread, in order) as soon as its last session
+/// ends. A worker that finds no session left in one configuration goes on to the next while
+/// the others finish theirs, so no core waits for another core's last session. Every
+/// configuration is checked before any session runs; after `finished` fails, no further
+/// configuration is started and its error is returned.
+pub fn run_each<E: From<Error>>(
+    jobs: &[(&Config, &Domain)],
+    options: &RunOptions,
+    mut finished: impl FnMut(usize, Experiment) -> Result<(), E>,
+) -> Result<(), E> {
+    for (config, _) in jobs {
+        config.validate()?;
+    }
+    let threads = if options.threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        options.threads
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| Error::param("threads", e.to_string()))?;
+    let slots: Vec<Slot> = jobs
+        .iter()
+        .map(|&(config, domain)| Slot::new(config, domain))
+        .collect();
+    let flow = Flow {
+        completed: Mutex::new(0),
+        changed: Condvar::new(),
+        stop: AtomicBool::new(false),
+    };
+    let (sender, receiver) = std::sync::mpsc::channel::<Message>();
+    let (slots, flow) = (&slots, &flow);
+    let mut outcome = Ok(());
+    pool.in_place_scope(|scope| {
+        scope.spawn_broadcast(move |_, _| {
+            let _farewell = Farewell {
+                sender: &sender,
+                flow,
+            };
+            for (index, slot) in slots.iter().enumerate() {
+                if !flow.wait_for_room(index) {
+                    break;
+                }
+                let output = match options.engine {
+                    EngineKind::Reference => {
+                        reference::work(&slot.plan, &slot.queue, options.progress)
+                    }
+                    EngineKind::Batch => batch::work(&slot.plan, &slot.queue, options.progress),
+                };
+                if let Some(experiment) = slot.absorb(output, threads) {
+                    // Sent before this worker moves on, so experiments arrive in order.
+                    let _ = sender.send(Some((index, experiment)));
+                    flow.complete_one();
+                }
+            }
+        });
+        // Each worker ends with a `None`.
+        let mut running = threads;
+        while running > 0 {
+            match receiver.recv() {
+                Ok(Some((index, experiment))) => {
+                    if outcome.is_ok() {
+                        outcome = finished(index, experiment);
+                        if outcome.is_err() {
+                            flow.halt();
+                        }
+                    }
+                }
+                Ok(None) => running -= 1,
+                Err(_) => break,
+            }
+        }
+    });
+    outcome
+}
+
+type Message = Option<(usize, Experiment)>;
+
+/// A worker's last word, said even when it panics: the calling thread counts the `None`s,
+/// and a panic stops the others so that nobody waits for a configuration that cannot end.
+struct Farewell<'a> {
+    sender: &'a std::sync::mpsc::Sender<Message>,
+    flow: &'a Flow,
+}
+
+impl Drop for Farewell<'_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.flow.halt();
+        }
+        let _ = self.sender.send(None);
+    }
+}
+
+/// One configuration while workers pass through it.
+struct Slot<'a> {
+    plan: Plan<'a>,
+    queue: Queue,
+    partial: Mutex<Partial>,
+}
+
+/// What the workers that have finished with a configuration handed back so far.
+#[derive(Default)]
+struct Partial {
+    /// Made from the first worker's output, so a configuration not yet reached holds no
+    /// memory.
+    experiment: Option<Experiment>,
+    workers: usize,
+    started: Option<Instant>,
+}
+
+impl<'a> Slot<'a> {
+    fn new(config: &Config, domain: &'a Domain) -> Self {
+        Slot {
+            plan: Plan::new(config, domain),
+            queue: Queue::new(config.sessions),
+            partial: Mutex::new(Partial::default()),
+        }
+    }
+
+    /// Adds one worker's output (`None`: it found no session left); the last of `workers`
+    /// gets the whole experiment.
+    fn absorb(&self, output: Option<WorkerOutput>, workers: usize) -> Option<Experiment> {
+        let mut partial = self.partial.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(output) = output {
+            partial.started = Some(
+                partial
+                    .started
+                    .map_or(output.started, |t| t.min(output.started)),
+            );
+            match &mut partial.experiment {
+                Some(experiment) => {
+                    experiment.curves.merge(&output.curves);
+                    experiment.sessions.extend(output.sessions);
+                    experiment.lane_steps += output.lane_steps;
+                }
+                none => {
+                    *none = Some(Experiment {
+                        sessions: output.sessions,
+                        curves: output.curves,
+                        session_steps: 0,
+                        lane_steps: output.lane_steps,
+                        wall_seconds: 0.0,
+                    })
+                }
+            }
+        }
+        partial.workers += 1;
+        if partial.workers < workers {
+            return None;
+        }
+        let wall = partial.started.map_or(0.0, |t| t.elapsed().as_secs_f64());
+        let mut experiment = partial
+            .experiment
+            .take()
+            .expect("a configuration has sessions, so some worker ran the first");
+        experiment.session_steps = experiment.sessions.iter().map(|s| s.steps_total).sum();
+        experiment.sessions.sort_unstable_by_key(|s| s.session);
+        experiment.wall_seconds = wall;
+        Some(experiment)
+    }
+}
+
+/// How far the workers may run ahead, and whether they should stop.
+struct Flow {
+    /// Configurations completed (they complete in order).
+    completed: Mutex<usize>,
+    changed: Condvar,
+    stop: AtomicBool,
+}
+
+impl Flow {
+    /// Waits until configuration `index` may start; `false` when the run is stopping.
+    fn wait_for_room(&self, index: usize) -> bool {
+        let mut completed = self.completed.lock().unwrap_or_else(|e| e.into_inner());
+        while index >= *completed + IN_FLIGHT && !self.stop.load(Ordering::Relaxed) {
+            completed = self
+                .changed
+                .wait(completed)
+                .unwrap_or_else(|e| e.into_inner());
+        }
+        !self.stop.load(Ordering::Relaxed)
+    }
+
+    fn complete_one(&self) {
+        *self.completed.lock().unwrap_or_else(|e| e.into_inner()) += 1;
+        self.changed.notify_all();
+    }
+
+    fn halt(&self) {
+        self.stop.store(true, Ordering::Relaxed);
+        let _guard = self.completed.lock().unwrap_or_else(|e| e.into_inner());
+        self.changed.notify_all();
+    }
+}
+
+/// The sessions still to run, handed out in index order to whichever worker asks.
+pub(crate) struct Queue {
+    next: AtomicU32,
+    end: u32,
+}
+
+impl Queue {
+    pub(crate) fn new(sessions: u32) -> Self {
+        Queue {
+            next: AtomicU32::new(0),
+            end: sessions,
+        }
+    }
+
+    pub(crate) fn take(&self) -> Option<u32> {
+        let index = self.next.fetch_add(1, Ordering::Relaxed);
+        (index < self.end).then_some(index)
+    }
+}
+
+/// What one worker hands back.
+pub(crate) struct WorkerOutput {
+    pub sessions: Vec<SessionResult>,
+    pub curves: CurveAccumulator,
+    pub lane_steps: u64,
+    /// When it began its first session.
+    pub started: Instant,
+}

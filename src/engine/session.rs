@@ -1,0 +1,298 @@
+//! One session's state and the per-lane phases of a step that both engines share: observe
+//! (phase 1), act (3), outcome (4) and finish (6). The arithmetic phases, decide (2) and learn
+//! (5), are each engine's own, over `f32` or over SIMD lanes.
+
+use super::plan::{at, Plan};
+use crate::config::Interpretation;
+use crate::domain::Outcome;
+use crate::learner::contingency::{perceive, NO_SIGNAL};
+use crate::learner::instruction::{self, Pending};
+use crate::learner::shaping::{choose_action, epsilon_at};
+use crate::measure::{CurveAccumulator, EpisodeRecord, SessionRecorder, SessionResult};
+use crate::rng::{below, Stream};
+use crate::teacher::Teacher;
+
+/// What the environment and the teacher made of an action.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepOutcome {
+    pub action: u8,
+    pub next: u32,
+    pub reward: f32,
+    pub outcome: Outcome,
+    /// The feedback, `0` when none was given.
+    pub feedback: f32,
+    pub feedback_given: bool,
+}
+
+/// Where a session stands after a step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Progress {
+    Running,
+    /// The step ended an episode; the session goes on.
+    EpisodeEnded(EpisodeRecord),
+    /// The step ended the session's last episode.
+    Finished(EpisodeRecord),
+}
+
+/// One session: its tables, its teacher, its stream and its place in the session.
+///
+/// Tables are row-major: `v[s]`, `p[s·A + a]`, `counts[s·A + i]`, `shown[s]` (`i*(s)`),
+/// `v_signal[i]`, `p_signal[i·A + a]`. A `Session` is allocated once per lane and reset for
+/// each session it runs.
+#[derive(Clone, Debug)]
+pub struct Session {
+    pub(crate) index: u32,
+    pub(crate) stream: Stream,
+    pub(crate) teacher: Teacher,
+    pub(crate) v: Vec<f32>,
+    pub(crate) p: Vec<f32>,
+    pub(crate) counts: Vec<u32>,
+    pub(crate) shown: Vec<u8>,
+    pub(crate) v_signal: Vec<f32>,
+    pub(crate) p_signal: Vec<f32>,
+    pub(crate) pending: Option<Pending>,
+    /// The current state `s_t`.
+    pub(crate) state: u32,
+    pub(crate) episode: u32,
+    pub(crate) episode_steps: u32,
+    pub(crate) session_steps: u64,
+    pub(crate) episode_feedback: u32,
+    pub(crate) episode_instructions: u32,
+    pub(crate) episode_reward: f64,
+    pub(crate) recorder: SessionRecorder,
+}
+
+impl Session {
+    pub(crate) fn new(plan: &Plan) -> Session {
+        let d = plan.domain;
+        let signalled = plan.interpretation.is_some();
+        let table = |n: usize, used: bool| vec![0.0f32; if used { n } else { 0 }];
+        Session {
+            index: 0,
+            stream: Stream::for_session(plan.stream_key, 0),
+            teacher: Teacher::new(d, plan.rates),
+            v: table(d.n_states, plan.rl),
+            p: table(d.n_states * d.n_actions, true),
+            counts: vec![
+                0;
+                if signalled {
+                    d.n_states * d.n_actions
+                } else {
+                    0
+                }
+            ],
+            shown: vec![NO_SIGNAL; d.n_states],
+            v_signal: table(d.n_actions, plan.interpretation == Some(Interpretation::Ru)),
+            p_signal: table(d.n_actions * d.n_actions, signalled),
+            pending: None,
+            state: 0,
+            episode: 0,
+            episode_steps: 0,
+            session_steps: 0,
+            episode_feedback: 0,
+            episode_instructions: 0,
+            episode_reward: 0.0,
+            recorder: SessionRecorder::new(d.criteria.len()),
+        }
+    }
+
+    /// Starts session `index` from scratch: zero tables, its own stream, a new teacher draw.
+    pub(crate) fn begin(&mut self, plan: &Plan, index: u32) {
+        self.index = index;
+        self.stream = Stream::for_session(plan.stream_key, index);
+        self.teacher.begin_session(&mut self.stream);
+        self.v.fill(0.0);
+        self.p.fill(0.0);
+        self.counts.fill(0);
+        self.shown.fill(NO_SIGNAL);
+        self.v_signal.fill(0.0);
+        self.p_signal.fill(0.0);
+        self.episode = 0;
+        self.session_steps = 0;
+        self.recorder = SessionRecorder::new(plan.domain.criteria.len());
+        self.begin_episode(plan);
+    }
+
+    pub(crate) fn begin_episode(&mut self, plan: &Plan) {
+        let starts = &plan.domain.starts;
+        let pick = if starts.len() > 1 {
+            below(self.stream.draw(), starts.len() as u32) as usize
+        } else {
+            0
+        };
+        self.state = starts[pick];
+        self.pending = None;
+        self.episode_steps = 0;
+        self.episode_feedback = 0;
+        self.episode_instructions = 0;
+        self.episode_reward = 0.0;
+    }
+
+    /// Phase 1: the teacher and the contingency model; returns `i*(s_t)`, or
+    /// [`NO_SIGNAL`].
+    #[inline(always)]
+    pub(crate) fn observe(&mut self, plan: &Plan) -> u8 {
+        if plan.interpretation.is_none() {
+            return NO_SIGNAL;
+        }
+        let a = plan.domain.n_actions;
+        let s = self.state as usize;
+        // SAFETY: `s` is a state of the plan's domain (see `at`).
+        let (preferred, shown) = unsafe { (at(&plan.domain.teacher, s), at(&self.shown, s)) };
+        if let Some(signal) = self
+            .teacher
+            .instruct(self.state, preferred, shown, &mut self.stream)
+        {
+            perceive(
+                &mut self.counts[s * a..(s + 1) * a],
+                &mut self.shown[s],
+                signal,
+            );
+            self.episode_instructions += 1;
+        }
+        // SAFETY: as above.
+        let shown = unsafe { at(&self.shown, s) };
+        if let Some(step) = self.pending.take() {
+            if shown != NO_SIGNAL {
+                instruction::ru(
+                    &mut self.v_signal,
+                    &mut self.p_signal,
+                    a,
+                    step,
+                    Some(shown),
+                    plan.params,
+                );
+            }
+        }
+        shown
+    }
+
+    /// Phase 3: the ε-greedy action among the greedy candidates `ties`.
+    #[inline(always)]
+    pub(crate) fn act(&mut self, plan: &Plan, ties: u32) -> u8 {
+        if self.session_steps >= plan.explore_steps {
+            // No exploration left: only ties are random.
+            return choose_action(ties, plan.domain.n_actions as u32, 0.0, &mut self.stream);
+        }
+        let epsilon = epsilon_at(plan.epsilon, plan.epsilon_decay, self.session_steps);
+        choose_action(
+            ties,
+            plan.domain.n_actions as u32,
+            epsilon,
+            &mut self.stream,
+        )
+    }
+
+    /// Phase 4: the domain's response to `action` and the teacher's feedback.
+    #[inline(always)]
+    pub(crate) fn outcome(&mut self, plan: &Plan, action: u8) -> StepOutcome {
+        let d = plan.domain;
+        let s = self.state as usize;
+        let sa = s * d.n_actions + action as usize;
+        // SAFETY: `s` is a state and `action` an action of the plan's domain (see `at`).
+        let (next, reward, outcome, preferred) = unsafe {
+            (
+                at(&d.next, sa),
+                at(&d.reward, sa),
+                at(&d.outcome, sa),
+                at(&d.teacher, s),
+            )
+        };
+        let feedback = self
+            .teacher
+            .feedback(self.state, action, preferred, &mut self.stream);
+        StepOutcome {
+            action,
+            next,
+            reward,
+            outcome,
+            feedback: feedback.unwrap_or(0.0),
+            feedback_given: feedback.is_some(),
+        }
+    }
+
+    /// Phase 6: RU's update for this step, the step's bookkeeping, and the episode's and
+    /// session's ends. `shown` is `i*(s_t)` of phase 1.
+    #[inline(always)]
+    pub(crate) fn finish_step(
+        &mut self,
+        plan: &Plan,
+        shown: u8,
+        step: &StepOutcome,
+        curves: &mut CurveAccumulator,
+    ) -> Progress {
+        let terminal = step.outcome.is_terminal();
+        if plan.interpretation == Some(Interpretation::Ru) && shown != NO_SIGNAL {
+            let rl_reward = if plan.rl { step.reward } else { 0.0 };
+            let pending = Pending {
+                signal: shown,
+                action: step.action,
+                reward: rl_reward + step.feedback,
+            };
+            if terminal {
+                instruction::ru(
+                    &mut self.v_signal,
+                    &mut self.p_signal,
+                    plan.domain.n_actions,
+                    pending,
+                    None,
+                    plan.params,
+                );
+            } else {
+                self.pending = Some(pending);
+            }
+        }
+        self.episode_steps += 1;
+        self.session_steps += 1;
+        self.episode_reward += f64::from(step.reward);
+        self.episode_feedback += u32::from(step.feedback_given);
+        self.state = step.next;
+        if !terminal && self.episode_steps < plan.max_steps {
+            return Progress::Running;
+        }
+        if let Some(pending) = self.pending.take() {
+            // A cut episode: the successor's signal is read as the model shows it.
+            let shown = self.shown[self.state as usize];
+            if shown != NO_SIGNAL {
+                instruction::ru(
+                    &mut self.v_signal,
+                    &mut self.p_signal,
+                    plan.domain.n_actions,
+                    pending,
+                    Some(shown),
+                    plan.params,
+                );
+            }
+        }
+        let record = EpisodeRecord {
+            steps: self.episode_steps,
+            outcome: if terminal { step.outcome } else { Outcome::Cut },
+            reward: self.episode_reward,
+            feedback: self.episode_feedback,
+            instructions: self.episode_instructions,
+        };
+        self.recorder
+            .push(&record, &plan.domain.criteria, plan.stable_episodes);
+        curves.push(self.episode, &record);
+        self.episode += 1;
+        if self.episode == plan.episodes {
+            return Progress::Finished(record);
+        }
+        self.begin_episode(plan);
+        Progress::EpisodeEnded(record)
+    }
+
+    /// The finished session's results.
+    pub(crate) fn result(&self) -> SessionResult {
+        // PERF: a fold without early exit, so the check vectorises.
+        let finite = [&self.v, &self.p, &self.v_signal, &self.p_signal]
+            .iter()
+            .all(|table| table.iter().fold(true, |ok, x| ok & x.is_finite()));
+        self.recorder.finish(self.index, !finite)
+    }
+
+    /// Steps taken in this session so far.
+    pub(crate) fn steps(&self) -> u64 {
+        self.session_steps
+    }
+}
