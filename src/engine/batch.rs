@@ -13,13 +13,13 @@
 
 use super::plan::{at, at_mut};
 use super::{reference, Plan, Progress, Queue, Session, WorkerOutput};
-use crate::config::Interpretation;
 use crate::domain::MAX_ACTIONS;
 use crate::lane::{Wide, WIDTH};
 use crate::learner::contingency::NO_SIGNAL;
 use crate::learner::instruction::pu;
 use crate::learner::shaping::{candidates, confidence, greedy_value, instruction_model_acts};
 use crate::learner::task_model::{actor_change, critic, td_error};
+use crate::learner::Learner;
 use crate::measure::{CurveAccumulator, SessionResult};
 use std::time::Instant;
 
@@ -116,8 +116,8 @@ impl Lanes {
 
     /// Phase 1 for lane `l`, whose session stands at the start of a step.
     #[inline(always)]
-    fn observe(&mut self, plan: &Plan, l: usize) {
-        self.shown[l] = self.sessions[l].observe(plan);
+    fn observe<L: Learner>(&mut self, plan: &Plan, l: usize) {
+        self.shown[l] = self.sessions[l].observe::<L>(plan);
     }
 
     /// The active lanes whose state shows a signal.
@@ -131,7 +131,7 @@ impl Lanes {
 
     /// Phase 2, over lanes: the greedy candidates of the model that acts, as action bits.
     #[inline(always)]
-    fn decide(&self, plan: &Plan, signalled: LaneSet) -> [i32; WIDTH] {
+    fn decide<L: Learner>(&self, plan: &Plan, signalled: LaneSet) -> [i32; WIDTH] {
         let n = plan.domain.n_actions;
         // An idle lane reads the row of the last state its session was in: it exists, and the
         // lane's result is never used.
@@ -142,7 +142,7 @@ impl Lanes {
         // SAFETY: row `s_t` of `p` is `n` values of the table (see `super::at`).
         let task = unsafe { gather_rows(&task_rows, n) };
         let task_ties = candidates(&task[..n], greedy_value(&task[..n]));
-        if signalled == 0 {
+        if !L::INSTRUCTED || signalled == 0 {
             return task_ties.round_int().to_array();
         }
         // A lane without a signal reads row 0, and its values are not selected.
@@ -178,7 +178,7 @@ impl Lanes {
 
     /// Runs the sessions still in lanes to their ends one at a time, as the reference engine
     /// does (the same phases, so the same bits); returns the steps taken.
-    fn finish_alone(
+    fn finish_alone<L: Learner>(
         &mut self,
         plan: &Plan,
         curves: &mut CurveAccumulator,
@@ -193,10 +193,10 @@ impl Lanes {
             let before = session.steps();
             let mut shown = self.shown[l];
             while !matches!(
-                reference::step_observed(plan, session, shown, curves),
+                reference::step_observed::<L>(plan, session, shown, curves),
                 Progress::Finished(_)
             ) {
-                shown = session.observe(plan);
+                shown = session.observe::<L>(plan);
             }
             steps += session.steps() - before;
             done(session);
@@ -207,7 +207,7 @@ impl Lanes {
 
     /// One step of every active lane. Finished sessions are handed to `done`, and their lanes
     /// refilled from `queue`.
-    fn step(
+    fn step<L: Learner>(
         &mut self,
         plan: &Plan,
         queue: &Queue,
@@ -215,9 +215,8 @@ impl Lanes {
         mut done: impl FnMut(&Session),
     ) {
         let n = plan.domain.n_actions;
-        let pu_model = plan.interpretation == Some(Interpretation::Pu);
-        let signalled = self.signalled();
-        let ties = self.decide(plan, signalled);
+        let signalled = if L::INSTRUCTED { self.signalled() } else { 0 };
+        let ties = self.decide::<L>(plan, signalled);
 
         // Phases 3, 4 and 6, per lane: the action, the domain's response, the feedback, what
         // phase 5 reads and where it writes; the step's bookkeeping; and phase 1 of the
@@ -233,7 +232,7 @@ impl Lanes {
         let mut here = [0usize; WIDTH];
         let mut pair = [0usize; WIDTH];
         let mut signal_pair = [0usize; WIDTH];
-        let pu_lanes = if pu_model { signalled } else { 0 };
+        let pu_lanes = if L::PU { signalled } else { 0 };
         let mut finished: LaneSet = 0;
         for l in 0..WIDTH {
             if !has(self.active, l) {
@@ -241,7 +240,7 @@ impl Lanes {
             }
             let session = &mut self.sessions[l];
             let action = session.act(plan, ties[l] as u32);
-            let out = session.outcome(plan, action);
+            let out = session.outcome::<L>(plan, action);
             let s = session.state as usize;
             here[l] = s;
             pair[l] = s * n + action as usize;
@@ -255,7 +254,7 @@ impl Lanes {
             // shown signal an action's id of the plan's domain (see `super::at`); `V` is
             // read with RL only and `p_I` with PU only, the models that have them.
             unsafe {
-                if plan.rl {
+                if L::RL {
                     v_here[l] = at(&session.v, s);
                     v_next[l] = at(&session.v, out.next as usize);
                 }
@@ -264,14 +263,14 @@ impl Lanes {
                     p_signal_old[l] = at(&session.p_signal, signal_pair[l]);
                 }
             }
-            match session.finish_step(plan, self.shown[l], &out, curves) {
+            match session.finish_step::<L>(plan, self.shown[l], &out, curves) {
                 Progress::Finished(_) => finished |= 1 << l,
-                _ => self.observe(plan, l),
+                _ => self.observe::<L>(plan, l),
             }
         }
 
         // Phase 5, over lanes: TD error, critic, actor change, PU.
-        let (delta, v_new) = if plan.rl {
+        let (delta, v_new) = if L::RL {
             let v_here = Wide::new(v_here);
             let delta = td_error(
                 Wide::new(reward),
@@ -299,7 +298,7 @@ impl Lanes {
             let session = &mut self.sessions[l];
             // SAFETY (all writes): the entries read above.
             unsafe {
-                if plan.rl {
+                if L::RL {
                     *at_mut(&mut session.v, here[l]) = v_new[l];
                 }
                 *at_mut(&mut session.p, pair[l]) = p_new[l];
@@ -316,7 +315,7 @@ impl Lanes {
             match queue.take() {
                 Some(index) => {
                     self.sessions[l].begin(plan, index);
-                    self.observe(plan, l);
+                    self.observe::<L>(plan, l);
                 }
                 None => self.active &= !(1 << l),
             }
@@ -326,7 +325,7 @@ impl Lanes {
 
 /// A worker: keeps its lanes filled from the queue until it runs dry; `None` when it found
 /// no session to run.
-pub(crate) fn work(
+pub(crate) fn work<L: Learner>(
     plan: &Plan,
     queue: &Queue,
     progress: Option<&(dyn Fn(u64) + Sync)>,
@@ -341,7 +340,7 @@ pub(crate) fn work(
     for (l, index) in pending.take(WIDTH).enumerate() {
         lanes_.sessions[l].begin(plan, index);
         lanes_.active |= 1 << l;
-        lanes_.observe(plan, l);
+        lanes_.observe::<L>(plan, l);
     }
     let mut done = |session: &Session| {
         if let Some(report) = progress {
@@ -351,10 +350,10 @@ pub(crate) fn work(
     };
     while lanes_.active != 0 {
         if lanes_.active.count_ones() <= TAIL_LANES {
-            lane_steps += lanes_.finish_alone(plan, &mut curves, &mut done);
+            lane_steps += lanes_.finish_alone::<L>(plan, &mut curves, &mut done);
             break;
         }
-        lanes_.step(plan, queue, &mut curves, &mut done);
+        lanes_.step::<L>(plan, queue, &mut curves, &mut done);
         lane_steps += WIDTH as u64;
     }
     Some(WorkerOutput {

@@ -155,8 +155,8 @@ mod tests {
         let run = |engine: EngineKind| {
             let queue = Queue::new(config.sessions);
             let output = match engine {
-                EngineKind::Reference => reference::work(&plan, &queue, None),
-                EngineKind::Batch => batch::work(&plan, &queue, None),
+                EngineKind::Reference => reference::work::<crate::learner::Rl>(&plan, &queue, None),
+                EngineKind::Batch => batch::work::<crate::learner::Rl>(&plan, &queue, None),
             };
             let mut sessions = output.unwrap().sessions;
             sessions.sort_unstable_by_key(|s| s.session);

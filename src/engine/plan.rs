@@ -2,7 +2,7 @@
 //! make sound.
 
 use crate::config::MAX_SESSION_STEPS;
-use crate::config::{Config, Decision, Interpretation};
+use crate::config::{Config, Decision, Interpretation, Model};
 use crate::domain::{Domain, MAX_ACTIONS};
 use crate::learner::shaping::epsilon_at;
 use crate::learner::task_model::Params;
@@ -16,6 +16,8 @@ use crate::teacher::Rates;
 pub struct Plan<'a> {
     pub(crate) domain: &'a Domain,
     pub params: Params,
+    /// The learner's components; the engines step it as its [`crate::learner::Learner`].
+    pub model: Model,
     pub rl: bool,
     pub fb: bool,
     pub interpretation: Option<Interpretation>,
@@ -46,6 +48,7 @@ impl<'a> Plan<'a> {
                 alpha: config.alpha as f32,
                 beta: config.beta as f32,
             },
+            model: config.model,
             rl: config.model.rl,
             fb: config.model.fb,
             interpretation,

@@ -4,24 +4,29 @@
 use std::time::Instant;
 
 use super::{Plan, Progress, Queue, Session, WorkerOutput};
-use crate::config::{Config, Interpretation};
+use crate::config::Config;
 use crate::domain::Domain;
 use crate::learner::contingency::NO_SIGNAL;
 use crate::learner::instruction::pu;
 use crate::learner::shaping::{candidates, confidence, greedy_value, instruction_model_acts};
 use crate::learner::task_model::{actor_change, critic, td_error};
+use crate::learner::{with_learner, Learner};
 use crate::measure::{CurveAccumulator, EpisodeRecord};
 use crate::Error;
 
 /// One step of one session (SPEC §4, phases as in [`crate::engine`]). A session that has
 /// returned [`Progress::Finished`] must be begun again before it steps.
-pub(crate) fn step(plan: &Plan, session: &mut Session, curves: &mut CurveAccumulator) -> Progress {
-    let shown = session.observe(plan);
-    step_observed(plan, session, shown, curves)
+pub(crate) fn step<L: Learner>(
+    plan: &Plan,
+    session: &mut Session,
+    curves: &mut CurveAccumulator,
+) -> Progress {
+    let shown = session.observe::<L>(plan);
+    step_observed::<L>(plan, session, shown, curves)
 }
 
 /// Phases 2 to 6 of a step whose phase 1 showed `shown`.
-pub(crate) fn step_observed(
+pub(crate) fn step_observed<L: Learner>(
     plan: &Plan,
     session: &mut Session,
     shown: u8,
@@ -49,9 +54,9 @@ pub(crate) fn step_observed(
     let ties = candidates(prefs, greedy_value(prefs)) as u32;
 
     let action = session.act(plan, ties);
-    let out = session.outcome(plan, action);
+    let out = session.outcome::<L>(plan, action);
 
-    let delta = if plan.rl {
+    let delta = if L::RL {
         let continues = if out.outcome.is_terminal() { 0.0 } else { 1.0 };
         let delta = td_error(
             out.reward,
@@ -68,17 +73,17 @@ pub(crate) fn step_observed(
     let change = actor_change(delta, out.feedback, plan.params.beta);
     let sa = s * n + action as usize;
     session.p[sa] += change;
-    if plan.interpretation == Some(Interpretation::Pu) && shown != NO_SIGNAL {
+    if L::PU && shown != NO_SIGNAL {
         let ia = shown as usize * n + action as usize;
         session.p_signal[ia] = pu(session.p_signal[ia], change);
     }
 
-    session.finish_step(plan, shown, &out, curves)
+    session.finish_step::<L>(plan, shown, &out, curves)
 }
 
 /// A worker: takes sessions from the queue and runs each to its end; `None` when it found
 /// no session to run.
-pub(crate) fn work(
+pub(crate) fn work<L: Learner>(
     plan: &Plan,
     queue: &Queue,
     progress: Option<&(dyn Fn(u64) + Sync)>,
@@ -91,7 +96,10 @@ pub(crate) fn work(
     let mut lane_steps = 0;
     for index in std::iter::once(first).chain(std::iter::from_fn(|| queue.take())) {
         session.begin(plan, index);
-        while !matches!(step(plan, &mut session, &mut curves), Progress::Finished(_)) {}
+        while !matches!(
+            step::<L>(plan, &mut session, &mut curves),
+            Progress::Finished(_)
+        ) {}
         lane_steps += session.steps();
         if let Some(report) = progress {
             report(session.steps());
@@ -110,17 +118,21 @@ pub(crate) fn work(
 pub fn trace(config: &Config, domain: &Domain, index: u32) -> Result<Vec<EpisodeRecord>, Error> {
     config.validate()?;
     let plan = Plan::new(config, domain);
+    Ok(with_learner!(config.model, L => trace_session::<L>(&plan, index)))
+}
+
+fn trace_session<L: Learner>(plan: &Plan, index: u32) -> Vec<EpisodeRecord> {
     let mut curves = CurveAccumulator::new(plan.episodes, plan.max_steps);
-    let mut session = Session::new(&plan);
-    session.begin(&plan, index);
+    let mut session = Session::new(plan);
+    session.begin(plan, index);
     let mut episodes = Vec::with_capacity(plan.episodes as usize);
     loop {
-        match step(&plan, &mut session, &mut curves) {
+        match step::<L>(plan, &mut session, &mut curves) {
             Progress::Running => {}
             Progress::EpisodeEnded(record) => episodes.push(record),
             Progress::Finished(record) => {
                 episodes.push(record);
-                return Ok(episodes);
+                return episodes;
             }
         }
     }
@@ -150,7 +162,7 @@ mod tests {
         for _ in 0..300 {
             let (p, p_signal) = (session.p.clone(), session.p_signal.clone());
             let s = session.state as usize;
-            step(&plan, &mut session, &mut curves);
+            with_learner!(plan.model, L => step::<L>(&plan, &mut session, &mut curves));
             let changed: Vec<usize> = (0..p.len()).filter(|&k| p[k] != session.p[k]).collect();
             let signal_changed: Vec<usize> = (0..p_signal.len())
                 .filter(|&k| p_signal[k] != session.p_signal[k])

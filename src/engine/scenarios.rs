@@ -19,6 +19,7 @@ use crate::config::{Config, Decision, Model};
 use crate::domain::{Domain, Outcome};
 use crate::learner::contingency::NO_SIGNAL;
 use crate::learner::instruction::Pending;
+use crate::learner::with_learner;
 use crate::measure::CurveAccumulator;
 use crate::rng::{below, Stream};
 
@@ -150,7 +151,7 @@ fn ru_session(model: &str, domain: &Domain, index: u32) -> HashMap<&'static str,
         let (v0, p0) = (session.v_signal.clone(), session.p_signal.clone());
         let shown_before = session.shown[s];
         let pending = session.pending;
-        let shown = session.observe(&plan);
+        let shown = with_learner!(plan.model, L => session.observe::<L>(&plan));
         assert_eq!(session.pending, None, "phase 1 resolves the pending update");
         let update = match pending {
             None => None,
@@ -173,7 +174,7 @@ fn ru_session(model: &str, domain: &Domain, index: u32) -> HashMap<&'static str,
         // Phases 2 to 6 of step t+1: a terminal step updates at once with V_I(j) = 0, a cut
         // one with the signal its last state shows; any other step leaves its update pending.
         let (p_task, shown_all) = (session.p.clone(), session.shown.clone());
-        let progress = step_observed(&plan, &mut session, shown, &mut curves);
+        let progress = with_learner!(plan.model, L => step_observed::<L>(&plan, &mut session, shown, &mut curves));
         let action = action_taken(&p_task, &session.p, s, n);
         let sa = s * n + action as usize;
         let feedback = if action == domain.teacher[s] {
@@ -310,11 +311,11 @@ fn step_from(
         let row = random_row(stream, n);
         session.p_signal[i * n..][..n].copy_from_slice(&row);
     }
-    let shown = session.observe(plan);
+    let shown = with_learner!(plan.model, L => session.observe::<L>(plan));
     let signal = (shown != NO_SIGNAL).then(|| session.p_signal[shown as usize * n..][..n].to_vec());
     let before = session.p.clone();
     let mut curves = CurveAccumulator::new(plan.episodes, plan.max_steps);
-    step_observed(plan, session, shown, &mut curves);
+    with_learner!(plan.model, L => step_observed::<L>(plan, session, shown, &mut curves));
     (
         action_taken(&before, &session.p, s as usize, n),
         task,
@@ -402,7 +403,7 @@ fn instructions_per_state(config: &Config, domain: &Domain, index: u32) -> HashM
         let right = session.teacher.signal_of[domain.teacher[s as usize] as usize];
         let shown = session.shown[s as usize];
         let perceived: u32 = session.counts[s as usize * n..][..n].iter().sum();
-        let shown_now = session.observe(&plan);
+        let shown_now = with_learner!(plan.model, L => session.observe::<L>(&plan));
         let instructed = session.counts[s as usize * n..][..n].iter().sum::<u32>() - perceived;
         let allowed = session.teacher.instructable[s as usize] && shown != right;
         assert_eq!(
@@ -419,7 +420,8 @@ fn instructions_per_state(config: &Config, domain: &Domain, index: u32) -> HashM
         }
         *given.entry(s).or_default() += instructed;
         total += u64::from(instructed);
-        if let Progress::Finished(_) = step_observed(&plan, &mut session, shown_now, &mut curves) {
+        if let Progress::Finished(_) = with_learner!(plan.model, L => step_observed::<L>(&plan, &mut session, shown_now, &mut curves))
+        {
             assert_eq!(
                 session.result().instructions_total,
                 total,

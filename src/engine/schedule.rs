@@ -61,12 +61,7 @@ pub fn run_each<E: From<Error>>(
                 if !flow.wait_for_room(index) {
                     break;
                 }
-                let output = match options.engine {
-                    EngineKind::Reference => {
-                        reference::work(&slot.plan, &slot.queue, options.progress)
-                    }
-                    EngineKind::Batch => batch::work(&slot.plan, &slot.queue, options.progress),
-                };
+                let output = slot.work(options);
                 if let Some(experiment) = slot.absorb(output, threads) {
                     // Sent before this worker moves on, so experiments arrive in order.
                     let _ = sender.send(Some((index, experiment)));
@@ -136,6 +131,16 @@ impl<'a> Slot<'a> {
             queue: Queue::new(config.sessions),
             partial: Mutex::new(Partial::default()),
         }
+    }
+
+    /// Runs this worker's share of the configuration's sessions, with the step of its
+    /// model and engine.
+    fn work(&self, options: &RunOptions) -> Option<WorkerOutput> {
+        let (plan, queue, progress) = (&self.plan, &self.queue, options.progress);
+        crate::learner::with_learner!(plan.model, L => match options.engine {
+            EngineKind::Reference => reference::work::<L>(plan, queue, progress),
+            EngineKind::Batch => batch::work::<L>(plan, queue, progress),
+        })
     }
 
     /// Adds one worker's output (`None`: it found no session left); the last of `workers`

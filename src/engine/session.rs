@@ -3,11 +3,11 @@
 //! (5), are each engine's own, over `f32` or over SIMD lanes.
 
 use super::plan::{at, Plan};
-use crate::config::Interpretation;
 use crate::domain::Outcome;
 use crate::learner::contingency::{perceive, NO_SIGNAL};
 use crate::learner::instruction::{self, Pending};
 use crate::learner::shaping::{choose_action, epsilon_at};
+use crate::learner::Learner;
 use crate::measure::{CurveAccumulator, EpisodeRecord, SessionRecorder, SessionResult};
 use crate::rng::{below, Stream};
 use crate::teacher::Teacher;
@@ -58,7 +58,6 @@ pub struct Session {
     pub(crate) session_steps: u64,
     pub(crate) episode_feedback: u32,
     pub(crate) episode_instructions: u32,
-    pub(crate) episode_reward: f64,
     pub(crate) recorder: SessionRecorder,
 }
 
@@ -82,7 +81,10 @@ impl Session {
                 }
             ],
             shown: vec![NO_SIGNAL; d.n_states],
-            v_signal: table(d.n_actions, plan.interpretation == Some(Interpretation::Ru)),
+            v_signal: table(
+                d.n_actions,
+                plan.interpretation == Some(crate::config::Interpretation::Ru),
+            ),
             p_signal: table(d.n_actions * d.n_actions, signalled),
             pending: None,
             state: 0,
@@ -91,7 +93,6 @@ impl Session {
             session_steps: 0,
             episode_feedback: 0,
             episode_instructions: 0,
-            episode_reward: 0.0,
             recorder: SessionRecorder::new(d.criteria.len()),
         }
     }
@@ -125,14 +126,13 @@ impl Session {
         self.episode_steps = 0;
         self.episode_feedback = 0;
         self.episode_instructions = 0;
-        self.episode_reward = 0.0;
     }
 
     /// Phase 1: the teacher and the contingency model; returns `i*(s_t)`, or
     /// [`NO_SIGNAL`].
     #[inline(always)]
-    pub(crate) fn observe(&mut self, plan: &Plan) -> u8 {
-        if plan.interpretation.is_none() {
+    pub(crate) fn observe<L: Learner>(&mut self, plan: &Plan) -> u8 {
+        if !L::INSTRUCTED {
             return NO_SIGNAL;
         }
         let a = plan.domain.n_actions;
@@ -152,16 +152,18 @@ impl Session {
         }
         // SAFETY: as above.
         let shown = unsafe { at(&self.shown, s) };
-        if let Some(step) = self.pending.take() {
-            if shown != NO_SIGNAL {
-                instruction::ru(
-                    &mut self.v_signal,
-                    &mut self.p_signal,
-                    a,
-                    step,
-                    Some(shown),
-                    plan.params,
-                );
+        if L::RU {
+            if let Some(step) = self.pending.take() {
+                if shown != NO_SIGNAL {
+                    instruction::ru(
+                        &mut self.v_signal,
+                        &mut self.p_signal,
+                        a,
+                        step,
+                        Some(shown),
+                        plan.params,
+                    );
+                }
             }
         }
         shown
@@ -185,7 +187,7 @@ impl Session {
 
     /// Phase 4: the domain's response to `action` and the teacher's feedback.
     #[inline(always)]
-    pub(crate) fn outcome(&mut self, plan: &Plan, action: u8) -> StepOutcome {
+    pub(crate) fn outcome<L: Learner>(&mut self, plan: &Plan, action: u8) -> StepOutcome {
         let d = plan.domain;
         let s = self.state as usize;
         let sa = s * d.n_actions + action as usize;
@@ -198,9 +200,12 @@ impl Session {
                 at(&d.teacher, s),
             )
         };
-        let feedback = self
-            .teacher
-            .feedback(self.state, action, preferred, &mut self.stream);
+        let feedback = if L::FB {
+            self.teacher
+                .feedback(self.state, action, preferred, &mut self.stream)
+        } else {
+            None
+        };
         StepOutcome {
             action,
             next,
@@ -214,7 +219,7 @@ impl Session {
     /// Phase 6: RU's update for this step, the step's bookkeeping, and the episode's and
     /// session's ends. `shown` is `i*(s_t)` of phase 1.
     #[inline(always)]
-    pub(crate) fn finish_step(
+    pub(crate) fn finish_step<L: Learner>(
         &mut self,
         plan: &Plan,
         shown: u8,
@@ -222,8 +227,8 @@ impl Session {
         curves: &mut CurveAccumulator,
     ) -> Progress {
         let terminal = step.outcome.is_terminal();
-        if plan.interpretation == Some(Interpretation::Ru) && shown != NO_SIGNAL {
-            let rl_reward = if plan.rl { step.reward } else { 0.0 };
+        if L::RU && shown != NO_SIGNAL {
+            let rl_reward = if L::RL { step.reward } else { 0.0 };
             let pending = Pending {
                 signal: shown,
                 action: step.action,
@@ -244,30 +249,30 @@ impl Session {
         }
         self.episode_steps += 1;
         self.session_steps += 1;
-        self.episode_reward += f64::from(step.reward);
         self.episode_feedback += u32::from(step.feedback_given);
         self.state = step.next;
         if !terminal && self.episode_steps < plan.max_steps {
             return Progress::Running;
         }
-        if let Some(pending) = self.pending.take() {
-            // A cut episode: the successor's signal is read as the model shows it.
-            let shown = self.shown[self.state as usize];
-            if shown != NO_SIGNAL {
-                instruction::ru(
-                    &mut self.v_signal,
-                    &mut self.p_signal,
-                    plan.domain.n_actions,
-                    pending,
-                    Some(shown),
-                    plan.params,
-                );
+        if L::RU {
+            if let Some(pending) = self.pending.take() {
+                // A cut episode: the successor's signal is read as the model shows it.
+                let shown = self.shown[self.state as usize];
+                if shown != NO_SIGNAL {
+                    instruction::ru(
+                        &mut self.v_signal,
+                        &mut self.p_signal,
+                        plan.domain.n_actions,
+                        pending,
+                        Some(shown),
+                        plan.params,
+                    );
+                }
             }
         }
         let record = EpisodeRecord {
             steps: self.episode_steps,
             outcome: if terminal { step.outcome } else { Outcome::Cut },
-            reward: self.episode_reward,
             feedback: self.episode_feedback,
             instructions: self.episode_instructions,
         };

@@ -12,3 +12,109 @@ pub mod contingency;
 pub mod instruction;
 pub mod shaping;
 pub mod task_model;
+
+use crate::config::{Interpretation, Model};
+
+/// A learner whose components are chosen at compile time: the engines are generic over it, so
+/// each model gets a step of its own, with no test of "does this model have RL? FB? PU or
+/// RU?" left in it — the compiler folds every such test on [`Learner::MODEL`] away.
+///
+/// A new learner (another task model, another interpretation) is a new component in
+/// [`Model`], its kernel in this folder, the step's use of it behind a test on `L::MODEL`,
+/// and its type in the list that `learners!` turns into types and into `with_learner!`.
+pub trait Learner: 'static {
+    /// The components, as [`Model`] names them (SPEC §4.5).
+    const MODEL: Model;
+
+    /// Learns a state-value critic from the reward function (RL).
+    const RL: bool = Self::MODEL.rl;
+    /// Learns from the teacher's evaluative feedback (FB).
+    const FB: bool = Self::MODEL.fb;
+    /// Interprets instructions, so the teacher instructs it and the shaping component decides.
+    const INSTRUCTED: bool = Self::MODEL.interpretation.is_some();
+    /// Interprets them by policy-based updating (PU, SPEC §4.3).
+    const PU: bool = matches!(Self::MODEL.interpretation, Some(Interpretation::Pu));
+    /// Interprets them by reward-based updating (RU, SPEC §4.3).
+    const RU: bool = matches!(Self::MODEL.interpretation, Some(Interpretation::Ru));
+}
+
+/// Declares one type per model and `with_learner!`, which picks the type for a runtime
+/// [`Model`].
+macro_rules! learners {
+    ($($(#[$doc:meta])* $name:ident = $rl:literal, $fb:literal, $interpretation:expr;)*) => {
+        $(
+            $(#[$doc])*
+            pub enum $name {}
+
+            impl Learner for $name {
+                const MODEL: Model = Model {
+                    rl: $rl,
+                    fb: $fb,
+                    interpretation: $interpretation,
+                };
+            }
+        )*
+
+        /// The nine models of SPEC §4.5, as learner types.
+        pub const LEARNERS: [Model; 9] = [$(<$name as Learner>::MODEL),*];
+
+        /// Evaluates `$body` with `$L` the [`Learner`] type of `$model`: one monomorphised
+        /// copy of `$body` per model.
+        macro_rules! with_learner {
+            ($model:expr, $L:ident => $body:expr) => {{
+                use $crate::learner::Learner as _;
+                let model: $crate::config::Model = $model;
+                $(
+                    if model == <$crate::learner::$name>::MODEL {
+                        type $L = $crate::learner::$name;
+                        $body
+                    } else
+                )* {
+                    unreachable!("{model} is none of the nine models")
+                }
+            }};
+        }
+    };
+}
+
+learners! {
+    /// RL: the task model learns from the reward function only.
+    Rl = true, false, None;
+    /// FB: from the teacher's feedback only.
+    Fb = false, true, None;
+    /// RL+FB.
+    RlFb = true, true, None;
+    /// RL+PU: reward, and instructions interpreted by policy-based updating.
+    RlPu = true, false, Some(Interpretation::Pu);
+    /// FB+PU.
+    FbPu = false, true, Some(Interpretation::Pu);
+    /// RL+FB+PU.
+    RlFbPu = true, true, Some(Interpretation::Pu);
+    /// RL+RU: reward, and instructions interpreted by reward-based updating.
+    RlRu = true, false, Some(Interpretation::Ru);
+    /// FB+RU.
+    FbRu = false, true, Some(Interpretation::Ru);
+    /// RL+FB+RU.
+    RlFbRu = true, true, Some(Interpretation::Ru);
+}
+
+pub(crate) use with_learner;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every model has its learner type, in SPEC §4.5's order, and `with_learner!` picks it.
+    #[test]
+    fn each_model_has_its_learner() {
+        for (name, learner) in Model::ALL.iter().zip(LEARNERS) {
+            let model: Model = name.parse().unwrap();
+            assert_eq!(model, learner);
+            let picked = with_learner!(model, L => (L::MODEL, L::RL, L::FB, L::PU, L::RU));
+            assert_eq!(picked.0, model);
+            assert_eq!((picked.1, picked.2), (model.rl, model.fb), "{name}");
+            assert_eq!(picked.3, model.interpretation == Some(Interpretation::Pu));
+            assert_eq!(picked.4, model.interpretation == Some(Interpretation::Ru));
+        }
+    }
+}

@@ -10,7 +10,6 @@ use crate::domain::{Criterion, Outcome};
 pub struct EpisodeRecord {
     pub steps: u32,
     pub outcome: Outcome,
-    pub reward: f64,
     pub feedback: u32,
     pub instructions: u32,
 }

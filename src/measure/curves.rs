@@ -268,7 +268,6 @@ mod tests {
         EpisodeRecord {
             steps,
             outcome: Outcome::Goal,
-            reward: 0.0,
             feedback: steps % 3,
             instructions: steps % 5,
         }
