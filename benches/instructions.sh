@@ -10,6 +10,12 @@
 # else the machine is doing; it differs between CPUs only through the SIMD width the build
 # uses, and between builds.
 #
+# glibc's memset clears large blocks with `rep stosb`, and callgrind counts every iteration of
+# a `rep` instruction, so zeroing a session's 4 KB table would count some 4000 instructions
+# where the CPU runs one; the tunable below makes memset use its vector loop instead (one
+# counted store per 32 bytes, the same result), so the figure measures the simulator's own
+# work rather than glibc's choice of string instruction.
+#
 #   benches/instructions.sh [ENGINE] [N]    ENGINE: batch (default) or reference; N: 256
 #   TICS_BIN=path/to/tics benches/instructions.sh     counts another build (no cargo build)
 set -euo pipefail
@@ -30,7 +36,8 @@ trap 'rm -rf "$work"' EXIT
 # Instructions and session-steps of one run: "<instructions> <session-steps>".
 count() {
     local domain=$1 model=$2 n=$3
-    valgrind --tool=callgrind --callgrind-out-file="$work/out" \
+    GLIBC_TUNABLES=glibc.cpu.x86_rep_stosb_threshold=4294967295 \
+        valgrind --tool=callgrind --callgrind-out-file="$work/out" \
         "$bin" run --domain "$domain" --model "$model" --engine "$engine" --threads 1 \
         --sessions "$n" --episodes 300 --stable-episodes 100 --json \
         >"$work/json" 2>"$work/log"

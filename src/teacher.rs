@@ -23,10 +23,11 @@ pub struct Rates {
     pub feedback_error: f64,
 }
 
-/// One session's teacher: its signal permutation and its sparse subsets.
+/// One session's teacher: its signal permutation and its sparse subsets. The rates are the
+/// configuration's, passed in by the caller from its plan: the same for every session, they
+/// stay in registers across a batch of sessions instead of being read from each one.
 #[derive(Clone, Debug)]
 pub struct Teacher {
-    rates: Rates,
     n_actions: usize,
     /// `signal_of[a]`: the signal that means action `a`.
     pub signal_of: Vec<u8>,
@@ -49,7 +50,6 @@ fn subset(out: &mut [bool], rate: f64, stream: &mut Stream) {
 impl Teacher {
     pub fn new(domain: &Domain, rates: Rates) -> Teacher {
         Teacher {
-            rates,
             n_actions: domain.n_actions,
             signal_of: (0..domain.n_actions as u8).collect(),
             instructable: vec![false; if rates.instructs { domain.n_states } else { 0 }],
@@ -65,8 +65,8 @@ impl Teacher {
     }
 
     /// Draws this session's permutation and subsets.
-    pub fn begin_session(&mut self, stream: &mut Stream) {
-        if self.rates.instructs {
+    pub fn begin_session(&mut self, rates: &Rates, stream: &mut Stream) {
+        if rates.instructs {
             for (i, a) in (0..self.n_actions as u8).enumerate() {
                 self.signal_of[i] = a;
             }
@@ -74,10 +74,10 @@ impl Teacher {
                 let j = below(stream.draw(), i as u32 + 1) as usize;
                 self.signal_of.swap(i, j);
             }
-            subset(&mut self.instructable, self.rates.instruction_rate, stream);
+            subset(&mut self.instructable, rates.instruction_rate, stream);
         }
-        if self.rates.evaluates {
-            subset(&mut self.evaluated, self.rates.feedback_rate, stream);
+        if rates.evaluates {
+            subset(&mut self.evaluated, rates.feedback_rate, stream);
         }
     }
 
@@ -86,18 +86,19 @@ impl Teacher {
     #[inline(always)]
     pub fn instruct(
         &self,
+        rates: &Rates,
         state: u32,
         preferred: u8,
         shown: u8,
         stream: &mut Stream,
     ) -> Option<u8> {
         let right = self.signal_of[preferred as usize];
-        if !self.rates.instructs || !self.instructable[state as usize] || shown == right {
+        if !rates.instructs || !self.instructable[state as usize] || shown == right {
             return None;
         }
-        if self.rates.instruction_error > 0.0 {
+        if rates.instruction_error > 0.0 {
             let draw = stream.draw();
-            if chance(draw, self.rates.instruction_error) {
+            if chance(draw, rates.instruction_error) {
                 let wrong = below(draw, self.n_actions as u32 - 1) as u8;
                 return Some(if wrong >= right { wrong + 1 } else { wrong });
             }
@@ -110,18 +111,17 @@ impl Teacher {
     #[inline(always)]
     pub fn feedback(
         &self,
+        rates: &Rates,
         state: u32,
         action: u8,
         preferred: u8,
         stream: &mut Stream,
     ) -> Option<f32> {
-        if !self.rates.evaluates
-            || !self.evaluated[state as usize * self.n_actions + action as usize]
-        {
+        if !rates.evaluates || !self.evaluated[state as usize * self.n_actions + action as usize] {
             return None;
         }
         let mut f = if action == preferred { 1.0 } else { -1.0 };
-        if self.rates.feedback_error > 0.0 && chance(stream.draw(), self.rates.feedback_error) {
+        if rates.feedback_error > 0.0 && chance(stream.draw(), rates.feedback_error) {
             f = -f;
         }
         Some(f)
@@ -148,24 +148,32 @@ mod tests {
     #[test]
     fn no_instruction_when_the_right_signal_is_shown() {
         let domain = sorting::build();
-        let mut teacher = Teacher::new(&domain, rates(1.0, 0.0, 1.0, 0.0));
+        let rates = rates(1.0, 0.0, 1.0, 0.0);
+        let mut teacher = Teacher::new(&domain, rates);
         let mut stream = Stream::for_session(1, 0);
-        teacher.begin_session(&mut stream);
+        teacher.begin_session(&rates, &mut stream);
         let right = teacher.signal_of[3];
-        assert_eq!(teacher.instruct(0, 3, right, &mut stream), None);
-        assert_eq!(teacher.instruct(0, 3, NO_SIGNAL, &mut stream), Some(right));
+        assert_eq!(teacher.instruct(&rates, 0, 3, right, &mut stream), None);
+        assert_eq!(
+            teacher.instruct(&rates, 0, 3, NO_SIGNAL, &mut stream),
+            Some(right)
+        );
         let other = (right + 1) % 8;
-        assert_eq!(teacher.instruct(0, 3, other, &mut stream), Some(right));
+        assert_eq!(
+            teacher.instruct(&rates, 0, 3, other, &mut stream),
+            Some(right)
+        );
     }
 
     #[test]
     fn signal_ids_are_permuted_per_session() {
         let domain = sorting::build();
-        let mut teacher = Teacher::new(&domain, rates(1.0, 0.0, 1.0, 0.0));
+        let rates = rates(1.0, 0.0, 1.0, 0.0);
+        let mut teacher = Teacher::new(&domain, rates);
         let mut identity = 0;
         let mut perms = std::collections::HashSet::new();
         for index in 0..200 {
-            teacher.begin_session(&mut Stream::for_session(9, index));
+            teacher.begin_session(&rates, &mut Stream::for_session(9, index));
             let mut sorted = teacher.signal_of.clone();
             sorted.sort_unstable();
             assert_eq!(sorted, (0..8).collect::<Vec<u8>>());
@@ -181,16 +189,19 @@ mod tests {
     #[test]
     fn sparse_subsets_are_fixed_for_a_session_and_match_the_rate() {
         let domain = sorting::build();
-        let mut teacher = Teacher::new(&domain, rates(0.3, 0.0, 0.7, 0.0));
+        let rates = rates(0.3, 0.0, 0.7, 0.0);
+        let mut teacher = Teacher::new(&domain, rates);
         let mut stream = Stream::for_session(3, 5);
-        teacher.begin_session(&mut stream);
+        teacher.begin_session(&rates, &mut stream);
         let (instructable, evaluated) = (teacher.instructable.clone(), teacher.evaluated.clone());
         // During the session the subsets never change, whatever is drawn.
         for step in 0..1000u32 {
             let s = step % 240;
-            let said = teacher.instruct(s, 0, NO_SIGNAL, &mut stream).is_some();
+            let said = teacher
+                .instruct(&rates, s, 0, NO_SIGNAL, &mut stream)
+                .is_some();
             assert_eq!(said, instructable[s as usize]);
-            let evaluated_now = teacher.feedback(s, 1, 0, &mut stream).is_some();
+            let evaluated_now = teacher.feedback(&rates, s, 1, 0, &mut stream).is_some();
             assert_eq!(evaluated_now, evaluated[s as usize * 8 + 1]);
         }
         // 240 states at 0.3: sd = √(240·0.21) ≈ 7.1; 1920 pairs at 0.7: sd ≈ 20.1; ±5 sd.
@@ -203,19 +214,22 @@ mod tests {
     #[test]
     fn error_rates_match_their_probability() {
         let domain = sorting::build();
-        let mut teacher = Teacher::new(&domain, rates(1.0, 0.3, 1.0, 0.2));
+        let rates = rates(1.0, 0.3, 1.0, 0.2);
+        let mut teacher = Teacher::new(&domain, rates);
         let mut stream = Stream::for_session(11, 0);
-        teacher.begin_session(&mut stream);
+        teacher.begin_session(&rates, &mut stream);
         let right = teacher.signal_of[2];
         let n = 20_000;
         let mut wrong_signals = [0u32; 8];
         let mut flips = 0;
         for _ in 0..n {
-            let signal = teacher.instruct(0, 2, NO_SIGNAL, &mut stream).unwrap();
+            let signal = teacher
+                .instruct(&rates, 0, 2, NO_SIGNAL, &mut stream)
+                .unwrap();
             if signal != right {
                 wrong_signals[signal as usize] += 1;
             }
-            flips += u32::from(teacher.feedback(0, 2, 2, &mut stream) == Some(-1.0));
+            flips += u32::from(teacher.feedback(&rates, 0, 2, 2, &mut stream) == Some(-1.0));
         }
         // Binomial(20 000, 0.3): sd ≈ 64.8; (…, 0.2): sd ≈ 56.6; ±5 sd.
         let wrong: u32 = wrong_signals.iter().sum();

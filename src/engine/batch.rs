@@ -97,6 +97,9 @@ struct Lanes {
     active: LaneSet,
     /// `i*(s_t)` of each active lane, or [`NO_SIGNAL`].
     shown: [u8; WIDTH],
+    /// The lanes whose `shown` is a signal (kept as `shown` is written; only its active
+    /// lanes mean anything).
+    shows: LaneSet,
 }
 
 /// Whether lane `l` is in `set`.
@@ -105,28 +108,44 @@ fn has(set: LaneSet, l: usize) -> bool {
     set >> l & 1 == 1
 }
 
+/// The lanes of `set`, in increasing order.
+///
+/// PERF: a step visits only the lanes it needs, a few instructions each, where a loop over
+/// all `WIDTH` lanes tests every one (`benches/instructions.sh`).
+#[inline(always)]
+fn lanes(set: LaneSet) -> impl Iterator<Item = usize> {
+    let mut rest = set;
+    std::iter::from_fn(move || {
+        (rest != 0).then(|| {
+            let l = rest.trailing_zeros() as usize;
+            rest &= rest - 1;
+            l
+        })
+    })
+}
+
 impl Lanes {
     fn new(plan: &Plan) -> Self {
         Lanes {
             sessions: std::array::from_fn(|_| Session::new(plan)),
             active: 0,
             shown: [NO_SIGNAL; WIDTH],
+            shows: 0,
         }
     }
 
     /// Phase 1 for lane `l`, whose session stands at the start of a step.
     #[inline(always)]
     fn observe<L: Learner>(&mut self, plan: &Plan, l: usize) {
-        self.shown[l] = self.sessions[l].observe::<L>(plan);
+        let shown = self.sessions[l].observe::<L>(plan);
+        self.shown[l] = shown;
+        self.shows = self.shows & !(1 << l) | LaneSet::from(shown != NO_SIGNAL) << l;
     }
 
     /// The active lanes whose state shows a signal.
     #[inline(always)]
     fn signalled(&self) -> LaneSet {
-        let shows = (0..WIDTH).fold(0, |set, l| {
-            set | LaneSet::from(self.shown[l] != NO_SIGNAL) << l
-        });
-        shows & self.active
+        self.shows & self.active
     }
 
     /// Phase 2, over lanes: the greedy candidates of the model that acts, as action bits.
@@ -185,10 +204,7 @@ impl Lanes {
         mut done: impl FnMut(&Session),
     ) -> u64 {
         let mut steps = 0;
-        for l in 0..WIDTH {
-            if !has(self.active, l) {
-                continue;
-            }
+        for l in lanes(self.active) {
             let session = &mut self.sessions[l];
             let before = session.steps();
             let mut shown = self.shown[l];
@@ -234,10 +250,7 @@ impl Lanes {
         let mut signal_pair = [0usize; WIDTH];
         let pu_lanes = if L::PU { signalled } else { 0 };
         let mut finished: LaneSet = 0;
-        for l in 0..WIDTH {
-            if !has(self.active, l) {
-                continue;
-            }
+        for l in lanes(self.active) {
             let session = &mut self.sessions[l];
             let action = session.act(plan, ties[l] as u32);
             let out = session.outcome::<L>(plan, action);
@@ -291,10 +304,7 @@ impl Lanes {
         let p_signal_new = pu(Wide::new(p_signal_old), change).to_array();
 
         // Phase 5's scatter; then a finished lane takes the next session.
-        for l in 0..WIDTH {
-            if !has(self.active, l) {
-                continue;
-            }
+        for l in lanes(self.active) {
             let session = &mut self.sessions[l];
             // SAFETY (all writes): the entries read above.
             unsafe {
@@ -307,10 +317,7 @@ impl Lanes {
                 }
             }
         }
-        for l in 0..WIDTH {
-            if !has(finished, l) {
-                continue;
-            }
+        for l in lanes(finished) {
             done(&self.sessions[l]);
             match queue.take() {
                 Some(index) => {

@@ -101,7 +101,7 @@ impl Session {
     pub(crate) fn begin(&mut self, plan: &Plan, index: u32) {
         self.index = index;
         self.stream = Stream::for_session(plan.stream_key, index);
-        self.teacher.begin_session(&mut self.stream);
+        self.teacher.begin_session(&plan.rates, &mut self.stream);
         self.v.fill(0.0);
         self.p.fill(0.0);
         self.counts.fill(0);
@@ -139,9 +139,9 @@ impl Session {
         let s = self.state as usize;
         // SAFETY: `s` is a state of the plan's domain (see `at`).
         let (preferred, shown) = unsafe { (at(&plan.domain.teacher, s), at(&self.shown, s)) };
-        if let Some(signal) = self
-            .teacher
-            .instruct(self.state, preferred, shown, &mut self.stream)
+        if let Some(signal) =
+            self.teacher
+                .instruct(&plan.rates, self.state, preferred, shown, &mut self.stream)
         {
             perceive(
                 &mut self.counts[s * a..(s + 1) * a],
@@ -202,7 +202,7 @@ impl Session {
         };
         let feedback = if L::FB {
             self.teacher
-                .feedback(self.state, action, preferred, &mut self.stream)
+                .feedback(&plan.rates, self.state, action, preferred, &mut self.stream)
         } else {
             None
         };

@@ -87,6 +87,9 @@ pub struct SessionResult {
 #[derive(Clone, Debug)]
 pub struct SessionRecorder {
     trackers: Vec<Tracker>,
+    /// Trackers that have not converged yet: once none is left, an episode only adds to the
+    /// totals.
+    unconverged: usize,
     steps_total: u64,
     feedback_total: u64,
     instructions_total: u64,
@@ -97,6 +100,7 @@ impl SessionRecorder {
     pub fn new(criteria: usize) -> Self {
         SessionRecorder {
             trackers: vec![Tracker::default(); criteria],
+            unconverged: criteria,
             steps_total: 0,
             feedback_total: 0,
             instructions_total: 0,
@@ -105,9 +109,16 @@ impl SessionRecorder {
     }
 
     pub fn push(&mut self, record: &EpisodeRecord, criteria: &[Criterion], stable_episodes: u32) {
-        for (tracker, criterion) in self.trackers.iter_mut().zip(criteria) {
-            let met = criterion.is_met(record.outcome, record.steps);
-            tracker.push(met, record.steps, record.feedback, stable_episodes);
+        // PERF: after convergence under every criterion (most of a long session), the
+        // trackers have nothing left to find (`benches/instructions.sh`, sorting).
+        if self.unconverged > 0 {
+            for (tracker, criterion) in self.trackers.iter_mut().zip(criteria) {
+                if tracker.converged.is_none() {
+                    let met = criterion.is_met(record.outcome, record.steps);
+                    tracker.push(met, record.steps, record.feedback, stable_episodes);
+                    self.unconverged -= usize::from(tracker.converged.is_some());
+                }
+            }
         }
         self.steps_total += u64::from(record.steps);
         self.feedback_total += u64::from(record.feedback);
