@@ -23,7 +23,7 @@ use crate::learner::Learner;
 use crate::measure::{CurveAccumulator, SessionResult};
 use std::time::Instant;
 
-use wide::{f32x8, i32x16};
+use wide::{f32x8, i32x16, u8x16};
 
 /// A bit per lane.
 type LaneSet = u32;
@@ -35,7 +35,8 @@ type LaneSet = u32;
 /// sessions otherwise keep a worker stepping nearly empty vectors.
 const TAIL_LANES: u32 = 3;
 
-// The gather transposes 8×8 blocks: two per vector, one row per action.
+// The gather transposes 8×8 blocks: two per vector, one row per action; `signalled` compares
+// the lanes' signals as one vector of 16 bytes.
 const _: () = assert!(WIDTH == 16 && MAX_ACTIONS == 8);
 
 /// Turns `WIDTH` rows of `N` values into `MAX_ACTIONS` lane vectors (zeros beyond `N`).
@@ -91,15 +92,20 @@ fn mask_of(set: LaneSet) -> Wide {
     wide::bytemuck::cast(on)
 }
 
+/// The lanes of `set` as all-ones/all-zeros bytes.
+#[inline(always)]
+fn mask_bytes(set: LaneSet) -> u8x16 {
+    let bits = u8x16::new(std::array::from_fn(|l| 1 << (l % 8)));
+    let halves = u8x16::new(std::array::from_fn(|l| (set >> (l / 8 * 8)) as u8));
+    (halves & bits).simd_eq(bits)
+}
+
 /// `WIDTH` sessions and the lane registers of the step in flight.
 struct Lanes {
     sessions: [Session; WIDTH],
     active: LaneSet,
     /// `i*(s_t)` of each active lane, or [`NO_SIGNAL`].
     shown: [u8; WIDTH],
-    /// The lanes whose `shown` is a signal (kept as `shown` is written; only its active
-    /// lanes mean anything).
-    shows: LaneSet,
 }
 
 /// Whether lane `l` is in `set`.
@@ -130,22 +136,22 @@ impl Lanes {
             sessions: std::array::from_fn(|_| Session::new(plan)),
             active: 0,
             shown: [NO_SIGNAL; WIDTH],
-            shows: 0,
         }
     }
 
     /// Phase 1 for lane `l`, whose session stands at the start of a step.
     #[inline(always)]
     fn observe<L: Learner>(&mut self, plan: &Plan, l: usize) {
-        let shown = self.sessions[l].observe::<L>(plan);
-        self.shown[l] = shown;
-        self.shows = self.shows & !(1 << l) | LaneSet::from(shown != NO_SIGNAL) << l;
+        self.shown[l] = self.sessions[l].observe::<L>(plan);
     }
 
     /// The active lanes whose state shows a signal.
+    ///
+    /// PERF: one byte comparison and one mask move for all lanes (`benches/instructions.sh`).
     #[inline(always)]
     fn signalled(&self) -> LaneSet {
-        self.shows & self.active
+        let silent = u8x16::new(self.shown).simd_eq(u8x16::splat(NO_SIGNAL));
+        !silent.to_bitmask() & self.active
     }
 
     /// Phase 2, over lanes: the greedy candidates of the model that acts, as action bits.
@@ -165,13 +171,14 @@ impl Lanes {
             return task_ties.round_int().to_array();
         }
         // A lane without a signal reads row 0, and its values are not selected.
+        // PERF: the rows are chosen for all lanes at once, without a branch per lane.
+        let keep = mask_bytes(signalled);
+        let rows = (u8x16::new(self.shown) & keep).to_array();
         let signal_rows = std::array::from_fn(|l| {
-            let row = if has(signalled, l) {
-                self.shown[l] as usize
-            } else {
-                0
-            };
-            self.sessions[l].p_signal.as_ptr().wrapping_add(row * n)
+            self.sessions[l]
+                .p_signal
+                .as_ptr()
+                .wrapping_add(rows[l] as usize * n)
         });
         // SAFETY: a shown signal is an action's id, so its row of `p_I` is `n` values of the
         // table, which has `n` rows whenever signals are shown (see `super::at`).
