@@ -8,4 +8,7 @@ pub mod summary;
 
 pub use convergence::{Convergence, EpisodeRecord, SessionRecorder, SessionResult, Tracker};
 pub use curves::{CurveAccumulator, CurvePoint, CURVE_RELATIVE_ERROR, EXACT_STEPS};
-pub use summary::{paper_cell, percentile, summarize, CriterionSummary};
+pub use summary::{
+    paper_cell, percentile, samples, summarize, Converged, CriterionSample, CriterionSummary,
+    SampleBuilder,
+};

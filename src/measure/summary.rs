@@ -1,5 +1,23 @@
 //! Summaries over an experiment's sessions (SPEC §5, §7): sessions not converged, percentiles
 //! of steps to convergence over the converged ones, and the interaction load.
+//!
+//! [`CriterionSample`] holds one criterion's sessions and answers every figure; it is the one
+//! place where a figure is defined. A [`SampleBuilder`] is fed session by session, from
+//! [`SessionResult`]s ([`samples`], [`summarize`]) or from the rows of a sessions dataset
+//! (`tics report`):
+//!
+//! ```
+//! use tics::measure::{Converged, SampleBuilder};
+//!
+//! let mut sample = SampleBuilder::new("sort4");
+//! sample.push(Some(Converged { steps: 300, feedback: 10 }), 40);
+//! sample.push(None, 500);
+//! sample.push(Some(Converged { steps: 100, feedback: 30 }), 5);
+//! let sample = sample.finish();
+//! assert_eq!((sample.sessions(), sample.not_converged()), (3, 1));
+//! assert_eq!(sample.percentile(50.0), Some(200.0));
+//! assert_eq!(sample.max_signals(), Some(50));
+//! ```
 
 use super::{Convergence, SessionResult};
 use crate::domain::Criterion;
@@ -18,7 +36,151 @@ pub fn percentile(sorted: &[u64], q: f64) -> Option<f64> {
     Some(sorted[lo] as f64 + (sorted[hi] as f64 - sorted[lo] as f64) * frac)
 }
 
-/// One criterion's summary over an experiment's sessions.
+/// What a converged session took to converge (SPEC §5): the steps and the feedback of the
+/// episodes before `k*`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Converged {
+    pub steps: u64,
+    pub feedback: u64,
+}
+
+impl From<Convergence> for Converged {
+    fn from(c: Convergence) -> Converged {
+        Converged {
+            steps: c.steps,
+            feedback: c.feedback,
+        }
+    }
+}
+
+/// Gathers one criterion's sessions one by one, in session order; [`SampleBuilder::finish`]
+/// turns them into a [`CriterionSample`].
+#[derive(Clone, Debug)]
+pub struct SampleBuilder {
+    criterion: String,
+    converged: Vec<Option<Converged>>,
+    instructions: Vec<u64>,
+}
+
+impl SampleBuilder {
+    pub fn new(criterion: impl Into<String>) -> SampleBuilder {
+        SampleBuilder {
+            criterion: criterion.into(),
+            converged: Vec::new(),
+            instructions: Vec::new(),
+        }
+    }
+
+    pub fn criterion(&self) -> &str {
+        &self.criterion
+    }
+
+    /// Adds the next session: what it took to converge (`None`: it did not) and the
+    /// instructions given over the whole session.
+    pub fn push(&mut self, converged: Option<Converged>, instructions: u64) {
+        self.converged.push(converged);
+        self.instructions.push(instructions);
+    }
+
+    pub fn finish(self) -> CriterionSample {
+        let mut steps: Vec<u64> = self.converged.iter().flatten().map(|c| c.steps).collect();
+        // Sorted once here, so that every percentile of the sample is a lookup.
+        steps.sort_unstable();
+        CriterionSample {
+            criterion: self.criterion,
+            converged: self.converged,
+            instructions: self.instructions,
+            steps,
+        }
+    }
+}
+
+/// One criterion's sessions of an experiment, and every figure the summaries show of them
+/// (SPEC §5, §7). `tics run` ([`summarize`]), `tics report` (from dataset rows) and the tests
+/// all compute their figures here.
+///
+/// The per-session facts are kept, aligned by session, so that a bootstrap resample is a
+/// list of session indices: push [`CriterionSample::session`] of each drawn index into a new
+/// [`SampleBuilder`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct CriterionSample {
+    criterion: String,
+    /// Per session.
+    converged: Vec<Option<Converged>>,
+    /// Per session: instructions over the whole session.
+    instructions: Vec<u64>,
+    /// Steps to convergence of the converged sessions, sorted.
+    steps: Vec<u64>,
+}
+
+impl CriterionSample {
+    pub fn criterion(&self) -> &str {
+        &self.criterion
+    }
+
+    pub fn sessions(&self) -> u32 {
+        self.converged.len() as u32
+    }
+
+    /// Session `i` as it was pushed.
+    ///
+    /// # Panics
+    /// If `i` is not below [`CriterionSample::sessions`].
+    pub fn session(&self, i: usize) -> (Option<Converged>, u64) {
+        (self.converged[i], self.instructions[i])
+    }
+
+    pub fn not_converged(&self) -> u32 {
+        self.sessions() - self.steps.len() as u32
+    }
+
+    /// The `q`-th [`percentile`] of steps to convergence over the converged sessions; `None`
+    /// when none converged.
+    pub fn percentile(&self, q: f64) -> Option<f64> {
+        percentile(&self.steps, q)
+    }
+
+    /// Largest feedback-to-convergence over converged sessions.
+    pub fn max_feedback(&self) -> Option<u64> {
+        self.converged_sessions().map(|(c, _)| c.feedback).max()
+    }
+
+    /// Largest instructions over the whole session, over converged sessions.
+    pub fn max_instructions(&self) -> Option<u64> {
+        self.converged_sessions().map(|(_, n)| n).max()
+    }
+
+    /// Largest feedback-to-convergence plus instructions of one session, over converged
+    /// sessions.
+    pub fn max_signals(&self) -> Option<u64> {
+        self.converged_sessions().map(|(c, n)| c.feedback + n).max()
+    }
+
+    /// The figures `tics run` prints.
+    pub fn summary(&self) -> CriterionSummary {
+        CriterionSummary {
+            criterion: self.criterion.clone(),
+            sessions: self.sessions(),
+            not_converged: self.not_converged(),
+            p50: self.percentile(50.0),
+            p90: self.percentile(90.0),
+            p99: self.percentile(99.0),
+            max_feedback: self.max_feedback(),
+            max_instructions: self.max_instructions(),
+            max_signals: self.max_signals(),
+        }
+    }
+
+    fn converged_sessions(&self) -> impl Iterator<Item = (Converged, u64)> + '_ {
+        self.converged
+            .iter()
+            .zip(&self.instructions)
+            .filter_map(|(c, &n)| c.map(|c| (c, n)))
+    }
+}
+
+/// One criterion's figures as `tics run` prints them, in the table and as `--json` (whose
+/// field names scripts read: keep them).
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct CriterionSummary {
     pub criterion: String,
@@ -35,33 +197,26 @@ pub struct CriterionSummary {
     pub max_signals: Option<u64>,
 }
 
-/// Summarises sessions under each criterion.
-pub fn summarize(criteria: &[Criterion], sessions: &[SessionResult]) -> Vec<CriterionSummary> {
+/// Each criterion's sample of `sessions`, in the criteria's order.
+pub fn samples(criteria: &[Criterion], sessions: &[SessionResult]) -> Vec<CriterionSample> {
     criteria
         .iter()
         .enumerate()
         .map(|(c, criterion)| {
-            let converged: Vec<(&SessionResult, Convergence)> = sessions
-                .iter()
-                .filter_map(|s| s.convergence[c].map(|conv| (s, conv)))
-                .collect();
-            let mut steps: Vec<u64> = converged.iter().map(|(_, conv)| conv.steps).collect();
-            steps.sort_unstable();
-            CriterionSummary {
-                criterion: criterion.name.clone(),
-                sessions: sessions.len() as u32,
-                not_converged: (sessions.len() - converged.len()) as u32,
-                p50: percentile(&steps, 50.0),
-                p90: percentile(&steps, 90.0),
-                p99: percentile(&steps, 99.0),
-                max_feedback: converged.iter().map(|(_, conv)| conv.feedback).max(),
-                max_instructions: converged.iter().map(|(s, _)| s.instructions_total).max(),
-                max_signals: converged
-                    .iter()
-                    .map(|(s, conv)| conv.feedback + s.instructions_total)
-                    .max(),
+            let mut sample = SampleBuilder::new(criterion.name.as_str());
+            for s in sessions {
+                sample.push(s.convergence[c].map(Converged::from), s.instructions_total);
             }
+            sample.finish()
         })
+        .collect()
+}
+
+/// Summarises sessions under each criterion.
+pub fn summarize(criteria: &[Criterion], sessions: &[SessionResult]) -> Vec<CriterionSummary> {
+    samples(criteria, sessions)
+        .iter()
+        .map(CriterionSample::summary)
         .collect()
 }
 

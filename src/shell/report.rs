@@ -2,10 +2,10 @@
 //!
 //! The report reads only the Parquet files of `DIR/sessions` (see [`crate::shell::dataset`]), so it
 //! works on a directory copied from elsewhere, on a partial sweep and on merged shards. For
-//! each configuration and criterion it computes what [`crate::measure::summarize`] computes
-//! from a run (SPEC §5): sessions not converged, a percentile of `steps_to_convergence` over
-//! converged sessions (numpy's linear interpolation, [`crate::measure::percentile`]) and the
-//! interaction load.
+//! each configuration and criterion it feeds the rows to a [`crate::measure::CriterionSample`],
+//! the type that computes `tics run`'s figures too (SPEC §5): sessions not converged, a
+//! percentile of `steps_to_convergence` over converged sessions (numpy's linear
+//! interpolation) and the interaction load.
 //!
 //! Each experiment becomes one table: rows domain × criterion × (decision, when it varies) ×
 //! model, in the order the sweep lists them, and one column per value of the experiment's
@@ -25,7 +25,7 @@ use arrow::array::{Array, BooleanArray, Float64Array, StringArray, UInt32Array, 
 use arrow::record_batch::RecordBatch;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
-use crate::measure::{paper_cell, percentile};
+use crate::measure::{paper_cell, Converged, CriterionSample, SampleBuilder};
 use crate::shell::dataset::{Kind, FLOAT_PARAMETERS};
 use crate::shell::store::{self, ResultsDir, MANIFEST, RESULTS_VERSION};
 use crate::shell::sweep::Sweep;
@@ -59,19 +59,6 @@ pub enum Format {
     Markdown,
     /// One long CSV table, a row per configuration × criterion.
     Csv,
-}
-
-/// One criterion's figures over a configuration's sessions.
-#[derive(Clone, Debug, PartialEq)]
-pub struct CriterionStats {
-    pub criterion: String,
-    pub sessions: u32,
-    pub not_converged: u32,
-    /// `steps_to_convergence` of the converged sessions, sorted.
-    pub steps: Vec<u64>,
-    pub max_feedback: Option<u64>,
-    pub max_instructions: Option<u64>,
-    pub max_signals: Option<u64>,
 }
 
 /// A parameter's value, printed as Rust's `{}` prints it (`1`, `0.3`); a parameter the
@@ -119,7 +106,7 @@ pub struct ConfigRecord {
     pub max_steps: u32,
     pub stable_episodes: u32,
     /// In the domain's criterion order.
-    pub criteria: Vec<CriterionStats>,
+    pub criteria: Vec<CriterionSample>,
 }
 
 impl ConfigRecord {
@@ -366,11 +353,13 @@ fn read_checked(path: &Path, grid: Option<&Sweep>) -> Result<(ConfigRecord, u32)
     if let Some(c) = record
         .criteria
         .iter()
-        .find(|c| c.sessions != record.sessions)
+        .find(|c| c.sessions() != record.sessions)
     {
         return Err(format!(
             "has {} rows for criterion {} where the configuration has {} sessions",
-            c.sessions, c.criterion, record.sessions
+            c.sessions(),
+            c.criterion(),
+            record.sessions
         ));
     }
     Ok((record, version))
@@ -401,6 +390,8 @@ fn read_file(experiment: &str, path: &Path) -> Result<ConfigRecord, Error> {
         .build()
         .map_err(|e| bad(&e))?;
     let mut record: Option<ConfigRecord> = None;
+    // In the domain's criterion order, as the rows first name them.
+    let mut samples: Vec<SampleBuilder> = Vec::new();
     for batch in reader {
         let batch = batch.map_err(|e| bad(&e))?;
         if batch.num_rows() == 0 {
@@ -411,7 +402,7 @@ fn read_file(experiment: &str, path: &Path) -> Result<ConfigRecord, Error> {
         let steps = column::<UInt64Array>(&batch, "steps_to_convergence", path)?;
         let feedback = column::<UInt64Array>(&batch, "feedback_to_convergence", path)?;
         let instructions = column::<UInt64Array>(&batch, "instructions_total", path)?;
-        let record = match &mut record {
+        match &mut record {
             Some(r) => r,
             None => {
                 let u32_at = |name| column::<UInt32Array>(&batch, name, path).map(|c| c.value(0));
@@ -441,45 +432,28 @@ fn read_file(experiment: &str, path: &Path) -> Result<ConfigRecord, Error> {
         };
         for i in 0..batch.num_rows() {
             let name = criterion.value(i);
-            let c = match record.criteria.iter().position(|c| c.criterion == name) {
+            let c = match samples.iter().position(|c| c.criterion() == name) {
                 Some(c) => c,
                 None => {
-                    record.criteria.push(CriterionStats {
-                        criterion: name.to_string(),
-                        sessions: 0,
-                        not_converged: 0,
-                        steps: Vec::new(),
-                        max_feedback: None,
-                        max_instructions: None,
-                        max_signals: None,
-                    });
-                    record.criteria.len() - 1
+                    samples.push(SampleBuilder::new(name));
+                    samples.len() - 1
                 }
             };
-            let stats = &mut record.criteria[c];
-            stats.sessions += 1;
-            match (converged.value(i), optional(steps, i), optional(feedback, i)) {
-                (true, Some(s), Some(f)) => {
-                    let n = instructions.value(i);
-                    stats.steps.push(s);
-                    stats.max_feedback = stats.max_feedback.max(Some(f));
-                    stats.max_instructions = stats.max_instructions.max(Some(n));
-                    stats.max_signals = stats.max_signals.max(Some(f + n));
-                }
-                (false, None, None) => stats.not_converged += 1,
+            let reached = match (converged.value(i), optional(steps, i), optional(feedback, i)) {
+                (true, Some(steps), Some(feedback)) => Some(Converged { steps, feedback }),
+                (false, None, None) => None,
                 _ => {
                     return Err(Error::dataset(
                         path,
                         format!("row {i}: `converged` disagrees with `steps_to_convergence`/`feedback_to_convergence` being null"),
                     ))
                 }
-            }
+            };
+            samples[c].push(reached, instructions.value(i));
         }
     }
     let mut record = record.ok_or_else(|| Error::dataset(path, "has no rows"))?;
-    for c in &mut record.criteria {
-        c.steps.sort_unstable();
-    }
+    record.criteria = samples.into_iter().map(SampleBuilder::finish).collect();
     Ok(record)
 }
 
@@ -538,19 +512,21 @@ pub fn csv(records: &[ConfigRecord], q: f64) -> String {
                 (swept_name(i).to_string(), value)
             });
             for s in &c.criteria {
-                let steps = percentile(&s.steps, q).map_or_else(String::new, |v| format!("{v:.2}"));
+                let steps = s
+                    .percentile(q)
+                    .map_or_else(String::new, |v| format!("{v:.2}"));
                 let _ = writeln!(
                     out,
                     "{experiment},{},{},{},{},{parameter},{value},{},{},{q},{steps},{},{},{}",
                     c.domain,
-                    s.criterion,
+                    s.criterion(),
                     c.decision.as_deref().unwrap_or(""),
                     c.model,
-                    s.sessions,
-                    s.not_converged,
-                    count(s.max_feedback),
-                    count(s.max_instructions),
-                    count(s.max_signals),
+                    s.sessions(),
+                    s.not_converged(),
+                    count(s.max_feedback()),
+                    count(s.max_instructions()),
+                    count(s.max_signals()),
                 );
             }
         }
@@ -633,7 +609,7 @@ fn tables(records: &[ConfigRecord], format: Format, q: f64) -> String {
                 None => vec![0],
             };
             for (k, s) in c.criteria.iter().enumerate() {
-                let mut label = vec![c.domain_label(), s.criterion.clone()];
+                let mut label = vec![c.domain_label(), s.criterion().to_string()];
                 if several_decisions {
                     label.push(c.decision_label());
                 }
@@ -652,7 +628,7 @@ fn tables(records: &[ConfigRecord], format: Format, q: f64) -> String {
                     model_rank[&c.model],
                     extra_rank[&extra_label(c)],
                 );
-                let cell = paper_cell(percentile(&s.steps, q), s.not_converged);
+                let cell = paper_cell(s.percentile(q), s.not_converged());
                 let row = match rows.iter().position(|(k2, _, _)| *k2 == key) {
                     Some(row) => row,
                     None => {
@@ -672,11 +648,11 @@ fn tables(records: &[ConfigRecord], format: Format, q: f64) -> String {
                         key,
                         label,
                         vec![
-                            s.sessions.to_string(),
-                            s.not_converged.to_string(),
-                            or_na(s.max_feedback),
-                            or_na(s.max_instructions),
-                            or_na(s.max_signals),
+                            s.sessions().to_string(),
+                            s.not_converged().to_string(),
+                            or_na(s.max_feedback()),
+                            or_na(s.max_instructions()),
+                            or_na(s.max_signals()),
                         ],
                     ));
                 }
