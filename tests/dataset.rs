@@ -13,7 +13,6 @@ use arrow::datatypes::DataType;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
 use tics::engine::{self, EngineKind, RunOptions};
-use tics::measure::summarize;
 use tics::shell::dataset;
 use tics::shell::report::{self, Format};
 use tics::shell::store::{self, ResultsDir};
@@ -460,8 +459,11 @@ fn another_sweep_is_refused_without_force_and_moved_aside_with_it() {
     assert_eq!(meta["tics.seed"], "6");
 }
 
+/// `tics run` on each configuration of a sweep prints the figures that `tics report` prints
+/// for it from the dataset: one summary path, fed sessions by the one and Parquet rows by the
+/// other.
 #[test]
-fn the_report_csv_matches_engine_run_and_summarize() {
+fn tics_run_and_tics_report_print_the_same_figures() {
     let work = tempfile::tempdir().unwrap();
     std::fs::write(work.path().join("tiny.toml"), TINY).unwrap();
     let out = tics(work.path(), &["sweep", "tiny.toml", "--out", "dir"]);
@@ -479,42 +481,87 @@ fn the_report_csv_matches_engine_run_and_summarize() {
     assert_eq!(String::from_utf8(cli.stdout).unwrap(), csv);
 
     let sweep = sweep::parse("tiny.toml", TINY, Path::new("")).unwrap();
-    let mut expected = vec![report::CSV_HEADER.to_string()];
     let mut points: Vec<&sweep::Point> = sweep.points.iter().collect();
     points.sort_by_key(|p| (p.experiment.clone(), p.config_index));
-    for p in points {
-        let domain = p.config.build_domain().unwrap();
-        let experiment =
-            engine::run(&p.config, &domain, &RunOptions::new(EngineKind::Reference)).unwrap();
-        let (parameter, value) = if p.experiment == "alpha" {
-            ("feedback_rate", format!("{}", p.config.feedback_rate))
-        } else {
-            ("", String::new())
-        };
-        for s in summarize(&domain.criteria, &experiment.sessions) {
-            let n = |v: Option<u64>| v.map_or(String::new(), |v| v.to_string());
-            expected.push(format!(
-                "{},{},{},{},{},{parameter},{value},{},{},99,{},{},{},{}",
-                p.experiment,
-                p.config.domain,
-                s.criterion,
-                // Models without PU or RU ignore the decision rule: null, an empty cell.
-                if p.config.model.interprets() {
-                    p.config.decision.name()
-                } else {
-                    ""
-                },
-                p.config.model,
-                s.sessions,
-                s.not_converged,
-                s.p99.map_or(String::new(), |v| format!("{v:.2}")),
-                n(s.max_feedback),
-                n(s.max_instructions),
-                n(s.max_signals),
-            ));
+    let runs: Vec<serde_json::Value> = points
+        .iter()
+        .map(|p| {
+            // TINY's seed and [defaults], then the point's own values.
+            let mut args: Vec<String> = [
+                "run",
+                "--json",
+                "--seed",
+                "5",
+                "--sessions",
+                "5",
+                "--episodes",
+                "20",
+                "--stable-episodes",
+                "5",
+            ]
+            .map(String::from)
+            .to_vec();
+            for (key, value) in &p.swept {
+                args.extend([format!("--{key}"), value.clone()]);
+            }
+            let args: Vec<&str> = args.iter().map(String::as_str).collect();
+            let out = tics(work.path(), &args);
+            assert!(
+                out.status.success(),
+                "{args:?}: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            serde_json::from_slice(&out.stdout).unwrap()
+        })
+        .collect();
+    for q in [50, 90, 99] {
+        let out = tics(
+            work.path(),
+            &[
+                "report",
+                "dir",
+                "--format",
+                "csv",
+                "--percentile",
+                &q.to_string(),
+            ],
+        );
+        assert!(out.status.success());
+        let csv = String::from_utf8(out.stdout).unwrap();
+        let mut expected = vec![report::CSV_HEADER.to_string()];
+        for (p, run) in points.iter().zip(&runs) {
+            let (parameter, value) = if p.experiment == "alpha" {
+                ("feedback_rate", format!("{}", p.config.feedback_rate))
+            } else {
+                ("", String::new())
+            };
+            for c in run["criteria"].as_array().unwrap() {
+                let n = |key: &str| c[key].as_u64().map_or(String::new(), |v| v.to_string());
+                let steps = c[format!("p{q}")]
+                    .as_f64()
+                    .map_or(String::new(), |v| format!("{v:.2}"));
+                expected.push(format!(
+                    "{},{},{},{},{},{parameter},{value},{},{},{q},{steps},{},{},{}",
+                    p.experiment,
+                    p.config.domain,
+                    c["criterion"].as_str().unwrap(),
+                    // Models without PU or RU ignore the decision rule: null, an empty cell.
+                    if p.config.model.interprets() {
+                        p.config.decision.name()
+                    } else {
+                        ""
+                    },
+                    p.config.model,
+                    n("sessions"),
+                    n("not_converged"),
+                    n("max_feedback"),
+                    n("max_instructions"),
+                    n("max_signals"),
+                ));
+            }
         }
+        assert_eq!(csv.lines().collect::<Vec<_>>(), expected, "p{q}");
     }
-    assert_eq!(csv.lines().collect::<Vec<_>>(), expected);
     assert!(csv
         .lines()
         .nth(1)

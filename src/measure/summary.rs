@@ -251,7 +251,7 @@ mod tests {
         assert_eq!(percentile(&[5], 99.0), Some(5.0));
     }
 
-    /// An accumulator of one episode whose sessions took `lengths` steps.
+    /// From `SessionResult`s, as `tics run` summarises.
     #[test]
     fn summaries_use_converged_sessions_only() {
         let criteria = vec![Criterion {
@@ -286,6 +286,150 @@ mod tests {
         );
         let none = summarize(&criteria, &sessions[1..2]);
         assert_eq!((none[0].p99, none[0].max_signals), (None, None));
+    }
+
+    fn converged(steps: u64, feedback: u64) -> Option<Converged> {
+        Some(Converged { steps, feedback })
+    }
+
+    /// Sessions pushed out of order, the unconverged ones with the most instructions: the
+    /// figures must come from the converged sessions only, and the signals of one session.
+    fn mixed() -> CriterionSample {
+        let mut sample = SampleBuilder::new("c");
+        sample.push(converged(300, 10), 40);
+        sample.push(None, 900);
+        sample.push(converged(100, 30), 5);
+        sample.push(converged(700, 2), 1);
+        sample.push(None, 800);
+        sample.push(converged(200, 20), 20);
+        sample.finish()
+    }
+
+    #[test]
+    fn a_sample_answers_every_figure_from_its_converged_sessions() {
+        let s = mixed();
+        assert_eq!(s.criterion(), "c");
+        assert_eq!((s.sessions(), s.not_converged()), (6, 2));
+        // numpy.percentile([300, 100, 700, 200], [50, 90, 99]) == [250, 580, 688]
+        assert_eq!(s.percentile(50.0), Some(250.0));
+        assert!((s.percentile(90.0).unwrap() - 580.0).abs() < 1e-9);
+        assert!((s.percentile(99.0).unwrap() - 688.0).abs() < 1e-9);
+        assert_eq!(
+            (s.percentile(0.0), s.percentile(100.0)),
+            (Some(100.0), Some(700.0))
+        );
+        // 30 + 40 = 70 would be the sum of the maxima; one session's largest sum is 40 + 10.
+        assert_eq!(
+            (s.max_feedback(), s.max_instructions(), s.max_signals()),
+            (Some(30), Some(40), Some(50))
+        );
+    }
+
+    #[test]
+    fn a_sample_without_converged_sessions_has_no_figures() {
+        let empty = SampleBuilder::new("c").finish();
+        assert_eq!((empty.sessions(), empty.not_converged()), (0, 0));
+        let mut none = SampleBuilder::new("c");
+        none.push(None, 3);
+        none.push(None, 4);
+        let none = none.finish();
+        assert_eq!((none.sessions(), none.not_converged()), (2, 2));
+        for s in [empty, none] {
+            assert_eq!(s.percentile(50.0), None);
+            assert_eq!(
+                (s.max_feedback(), s.max_instructions(), s.max_signals()),
+                (None, None, None)
+            );
+        }
+    }
+
+    /// How a bootstrap draws a resample: session indices, each session's facts kept whole.
+    #[test]
+    fn a_resample_is_a_list_of_session_indices() {
+        let s = mixed();
+        let resample = |draws: &[usize]| {
+            let mut r = SampleBuilder::new(s.criterion());
+            for &i in draws {
+                let (converged, instructions) = s.session(i);
+                r.push(converged, instructions);
+            }
+            r.finish()
+        };
+        assert_eq!(resample(&[0, 1, 2, 3, 4, 5]), s);
+        let r = resample(&[4, 3, 1, 3]);
+        assert_eq!((r.sessions(), r.not_converged()), (4, 2));
+        assert_eq!(
+            (r.percentile(0.0), r.percentile(50.0)),
+            (Some(700.0), Some(700.0))
+        );
+        assert_eq!(
+            (r.max_feedback(), r.max_instructions(), r.max_signals()),
+            (Some(2), Some(1), Some(3))
+        );
+    }
+
+    #[test]
+    fn the_summary_is_the_samples_figures() {
+        let s = mixed();
+        assert_eq!(
+            s.summary(),
+            CriterionSummary {
+                criterion: "c".into(),
+                sessions: 6,
+                not_converged: 2,
+                p50: s.percentile(50.0),
+                p90: s.percentile(90.0),
+                p99: s.percentile(99.0),
+                max_feedback: Some(30),
+                max_instructions: Some(40),
+                max_signals: Some(50),
+            }
+        );
+    }
+
+    /// Each criterion reads its own entry of a session's convergence.
+    #[test]
+    fn samples_follow_each_criterion() {
+        let criterion = |name: &str| Criterion {
+            name: name.into(),
+            outcome: Outcome::Goal,
+            max_steps: 5,
+        };
+        let session = |i, convergence: Vec<Option<(u64, u64)>>| SessionResult {
+            session: i,
+            convergence: convergence
+                .into_iter()
+                .map(|c| {
+                    c.map(|(steps, feedback)| Convergence {
+                        episode: 1,
+                        steps,
+                        feedback,
+                    })
+                })
+                .collect(),
+            steps_total: 0,
+            feedback_total: 0,
+            instructions_total: 7,
+            episodes_cut: 0,
+            diverged: false,
+        };
+        let sessions = vec![
+            session(0, vec![Some((10, 1)), None]),
+            session(1, vec![Some((30, 3)), Some((50, 5))]),
+        ];
+        let [a, b] =
+            <[CriterionSample; 2]>::try_from(samples(&[criterion("a"), criterion("b")], &sessions))
+                .unwrap();
+        assert_eq!((a.criterion(), a.not_converged()), ("a", 0));
+        assert_eq!(
+            (a.percentile(50.0), a.max_signals()),
+            (Some(20.0), Some(10))
+        );
+        assert_eq!((b.criterion(), b.not_converged()), ("b", 1));
+        assert_eq!(
+            (b.percentile(50.0), b.max_signals()),
+            (Some(50.0), Some(12))
+        );
     }
 
     #[test]
