@@ -82,7 +82,8 @@ impl Teacher {
     }
 
     /// The transparency protocol: given the signal the contingency model shows for `state`,
-    /// the signal the learner perceives, or `None` when the teacher stays silent.
+    /// the signal the learner perceives, or `None` when the teacher stays silent. Asked only
+    /// of a teacher whose rates instruct (its instructable subset is sized for them).
     #[inline(always)]
     pub fn instruct(
         &self,
@@ -93,7 +94,7 @@ impl Teacher {
         stream: &mut Stream,
     ) -> Option<u8> {
         let right = self.signal_of[preferred as usize];
-        if !rates.instructs || !self.instructable[state as usize] || shown == right {
+        if !self.instructable[state as usize] || shown == right {
             return None;
         }
         if rates.instruction_error > 0.0 {
@@ -107,7 +108,8 @@ impl Teacher {
     }
 
     /// The feedback on `action` in `state`: `+1` for the preferred action, `−1` otherwise,
-    /// possibly flipped; `None` when the pair is not evaluated.
+    /// possibly flipped; `None` when the pair is not evaluated. Asked only of a teacher whose
+    /// rates evaluate (its evaluated subset is sized for them).
     #[inline(always)]
     pub fn feedback(
         &self,
@@ -117,7 +119,7 @@ impl Teacher {
         preferred: u8,
         stream: &mut Stream,
     ) -> Option<f32> {
-        if !rates.evaluates || !self.evaluated[state as usize * self.n_actions + action as usize] {
+        if !self.evaluated[state as usize * self.n_actions + action as usize] {
             return None;
         }
         let mut f = if action == preferred { 1.0 } else { -1.0 };

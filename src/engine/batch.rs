@@ -123,7 +123,9 @@ fn lanes(set: LaneSet) -> impl Iterator<Item = usize> {
     let mut rest = set;
     std::iter::from_fn(move || {
         (rest != 0).then(|| {
-            let l = rest.trailing_zeros() as usize;
+            // A set bit's index is below `WIDTH`; the remainder says so to the compiler,
+            // which then drops the bounds checks of the lane arrays.
+            let l = rest.trailing_zeros() as usize % WIDTH;
             rest &= rest - 1;
             l
         })
@@ -157,7 +159,19 @@ impl Lanes {
     /// Phase 2, over lanes: the greedy candidates of the model that acts, as action bits.
     #[inline(always)]
     fn decide<L: Learner>(&self, plan: &Plan, signalled: LaneSet) -> [i32; WIDTH] {
-        let n = plan.domain.n_actions;
+        // PERF: the shipped domains' numbers of actions get a copy of the phase each, with
+        // `n` a constant, so the loops over actions unroll and their bit values fold
+        // (`benches/instructions.sh`); any other number takes the general copy.
+        match plan.domain.n_actions {
+            MAX_ACTIONS => self.decide_among::<L>(plan, signalled, MAX_ACTIONS),
+            4 => self.decide_among::<L>(plan, signalled, 4),
+            n => self.decide_among::<L>(plan, signalled, n),
+        }
+    }
+
+    /// [`Lanes::decide`] for a domain of `n` actions.
+    #[inline(always)]
+    fn decide_among<L: Learner>(&self, plan: &Plan, signalled: LaneSet, n: usize) -> [i32; WIDTH] {
         // An idle lane reads the row of the last state its session was in: it exists, and the
         // lane's result is never used.
         let task_rows = std::array::from_fn(|l| {
@@ -267,8 +281,10 @@ impl Lanes {
             if has(pu_lanes, l) {
                 signal_pair[l] = self.shown[l] as usize * n + action as usize;
             }
-            reward[l] = out.reward;
-            continues[l] = if out.outcome.is_terminal() { 0.0 } else { 1.0 };
+            if L::RL {
+                reward[l] = out.reward;
+                continues[l] = if out.outcome.is_terminal() { 0.0 } else { 1.0 };
+            }
             feedback[l] = out.feedback;
             // SAFETY (all reads): `s` and `out.next` are states, `action` an action and a
             // shown signal an action's id of the plan's domain (see `super::at`); `V` is
