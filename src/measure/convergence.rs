@@ -17,16 +17,15 @@ pub struct EpisodeRecord {
 /// Online convergence detection for one criterion.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Tracker {
-    episodes_seen: u32,
-    steps_before: u64,
-    feedback_before: u64,
     run_length: u32,
-    run_start: (u32, u64, u64),
+    /// Where the current run of good episodes started.
+    run_start: Convergence,
     converged: Option<Convergence>,
 }
 
-/// Where a session converged under one criterion.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Where a session converged under one criterion; also, while it runs, where an episode
+/// starts.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Convergence {
     /// `k*`, 0-based.
     pub episode: u32,
@@ -37,29 +36,25 @@ pub struct Convergence {
 }
 
 impl Tracker {
-    /// Feeds the next episode: whether it met the criterion, its steps and its feedback.
-    pub fn push(&mut self, met: bool, steps: u32, feedback: u32, stable_episodes: u32) {
-        if self.converged.is_none() {
-            if met {
-                if self.run_length == 0 {
-                    self.run_start = (self.episodes_seen, self.steps_before, self.feedback_before);
-                }
-                self.run_length += 1;
-                if self.run_length >= stable_episodes {
-                    let (episode, steps, feedback) = self.run_start;
-                    self.converged = Some(Convergence {
-                        episode,
-                        steps,
-                        feedback,
-                    });
-                }
-            } else {
-                self.run_length = 0;
-            }
+    /// Feeds the next episode: whether it met the criterion, and where it starts (its index,
+    /// the steps and the feedback of the session's episodes before it — the same for every
+    /// criterion, so the caller counts them once).
+    #[inline]
+    pub fn push(&mut self, met: bool, start: Convergence, stable_episodes: u32) {
+        if self.converged.is_some() {
+            return;
         }
-        self.episodes_seen += 1;
-        self.steps_before += u64::from(steps);
-        self.feedback_before += u64::from(feedback);
+        if !met {
+            self.run_length = 0;
+            return;
+        }
+        if self.run_length == 0 {
+            self.run_start = start;
+        }
+        self.run_length += 1;
+        if self.run_length >= stable_episodes {
+            self.converged = Some(self.run_start);
+        }
     }
 
     pub fn result(&self) -> Option<Convergence> {
@@ -90,6 +85,8 @@ pub struct SessionRecorder {
     /// Trackers that have not converged yet: once none is left, an episode only adds to the
     /// totals.
     unconverged: usize,
+    /// Episodes recorded so far.
+    episodes: u32,
     steps_total: u64,
     feedback_total: u64,
     instructions_total: u64,
@@ -101,6 +98,7 @@ impl SessionRecorder {
         SessionRecorder {
             trackers: vec![Tracker::default(); criteria],
             unconverged: criteria,
+            episodes: 0,
             steps_total: 0,
             feedback_total: 0,
             instructions_total: 0,
@@ -112,14 +110,20 @@ impl SessionRecorder {
         // PERF: after convergence under every criterion (most of a long session), the
         // trackers have nothing left to find (`benches/instructions.sh`, sorting).
         if self.unconverged > 0 {
+            let start = Convergence {
+                episode: self.episodes,
+                steps: self.steps_total,
+                feedback: self.feedback_total,
+            };
             for (tracker, criterion) in self.trackers.iter_mut().zip(criteria) {
                 if tracker.converged.is_none() {
                     let met = criterion.is_met(record.outcome, record.steps);
-                    tracker.push(met, record.steps, record.feedback, stable_episodes);
+                    tracker.push(met, start, stable_episodes);
                     self.unconverged -= usize::from(tracker.converged.is_some());
                 }
             }
         }
+        self.episodes += 1;
         self.steps_total += u64::from(record.steps);
         self.feedback_total += u64::from(record.feedback);
         self.instructions_total += u64::from(record.instructions);
@@ -146,8 +150,13 @@ mod tests {
     /// Runs a tracker over a pattern of good (`true`) and bad episodes of 10 steps each.
     fn converge(pattern: &[bool], stable: u32) -> Option<Convergence> {
         let mut tracker = Tracker::default();
-        for &met in pattern {
-            tracker.push(met, 10, 1, stable);
+        for (episode, &met) in (0..).zip(pattern) {
+            let start = Convergence {
+                episode,
+                steps: 10 * u64::from(episode),
+                feedback: u64::from(episode),
+            };
+            tracker.push(met, start, stable);
         }
         tracker.result()
     }

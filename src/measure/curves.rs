@@ -83,12 +83,39 @@ fn bins(max_steps: u32) -> usize {
 pub struct CurveAccumulator {
     /// `counts[[episode, bin]]`: how many sessions took a length of `bin` in `episode`.
     counts: Array2<u32>,
-    /// Per episode over sessions: the sum of the lengths, the shortest and the longest.
-    steps: Vec<u64>,
-    min: Vec<u32>,
-    max: Vec<u32>,
-    feedback: Vec<u64>,
-    instructions: Vec<u64>,
+    /// Per episode over sessions.
+    sums: Vec<EpisodeSums>,
+}
+
+/// One episode's exact figures over sessions: kept side by side, so that counting an episode
+/// touches one entry.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct EpisodeSums {
+    /// The sum of the lengths.
+    steps: u64,
+    feedback: u64,
+    instructions: u64,
+    /// The shortest and the longest length.
+    min: u32,
+    max: u32,
+}
+
+impl EpisodeSums {
+    const EMPTY: EpisodeSums = EpisodeSums {
+        steps: 0,
+        feedback: 0,
+        instructions: 0,
+        min: u32::MAX,
+        max: 0,
+    };
+
+    fn merge(&mut self, other: &EpisodeSums) {
+        self.steps += other.steps;
+        self.feedback += other.feedback;
+        self.instructions += other.instructions;
+        self.min = self.min.min(other.min);
+        self.max = self.max.max(other.max);
+    }
 }
 
 impl CurveAccumulator {
@@ -96,31 +123,29 @@ impl CurveAccumulator {
         let episodes = episodes as usize;
         CurveAccumulator {
             counts: Array2::zeros((episodes, bins(max_steps))),
-            steps: vec![0; episodes],
-            min: vec![u32::MAX; episodes],
-            max: vec![0; episodes],
-            feedback: vec![0; episodes],
-            instructions: vec![0; episodes],
+            sums: vec![EpisodeSums::EMPTY; episodes],
         }
     }
 
     /// The bytes [`CurveAccumulator::new`] allocates, for memory estimates.
     pub fn footprint(episodes: u32, max_steps: u32) -> u64 {
         use std::mem::size_of;
-        let per_episode =
-            bins(max_steps) * size_of::<u32>() + 3 * size_of::<u64>() + 2 * size_of::<u32>();
+        let per_episode = bins(max_steps) * size_of::<u32>() + size_of::<EpisodeSums>();
         (size_of::<CurveAccumulator>() + episodes as usize * per_episode) as u64
     }
 
     /// Counts one episode of `record.steps ≤ max_steps` steps.
+    #[inline]
     pub fn push(&mut self, episode: u32, record: &EpisodeRecord) {
         let e = episode as usize;
         self.counts[[e, bin_of(record.steps)]] += 1;
-        self.steps[e] += u64::from(record.steps);
-        self.min[e] = self.min[e].min(record.steps);
-        self.max[e] = self.max[e].max(record.steps);
-        self.feedback[e] += u64::from(record.feedback);
-        self.instructions[e] += u64::from(record.instructions);
+        self.sums[e].merge(&EpisodeSums {
+            steps: u64::from(record.steps),
+            feedback: u64::from(record.feedback),
+            instructions: u64::from(record.instructions),
+            min: record.steps,
+            max: record.steps,
+        });
     }
 
     /// Adds another accumulator's counts (the order of merging does not matter).
@@ -134,15 +159,8 @@ impl CurveAccumulator {
             "curves of different shapes"
         );
         self.counts += &other.counts;
-        let add = |a: &mut Vec<u64>, b: &Vec<u64>| a.iter_mut().zip(b).for_each(|(a, b)| *a += b);
-        add(&mut self.steps, &other.steps);
-        add(&mut self.feedback, &other.feedback);
-        add(&mut self.instructions, &other.instructions);
-        for (a, &b) in self.min.iter_mut().zip(&other.min) {
-            *a = (*a).min(b);
-        }
-        for (a, &b) in self.max.iter_mut().zip(&other.max) {
-            *a = (*a).max(b);
+        for (a, b) in self.sums.iter_mut().zip(&other.sums) {
+            a.merge(b);
         }
     }
 
@@ -161,11 +179,12 @@ impl CurveAccumulator {
                 let counts = row.as_slice().unwrap_or(&[]);
                 let n: u64 = counts.iter().map(|&c| u64::from(c)).sum();
                 let per = |x: u64| if n == 0 { 0.0 } else { x as f64 / n as f64 };
+                let sums = &self.sums[e];
                 let episode = Lengths {
                     counts,
                     n,
-                    min: self.min[e],
-                    max: self.max[e],
+                    min: sums.min,
+                    max: sums.max,
                 };
                 CurvePoint {
                     episode: e as u32,
@@ -175,9 +194,9 @@ impl CurveAccumulator {
                     median: episode.quantile(50.0),
                     p90: episode.quantile(90.0),
                     max: episode.quantile(100.0),
-                    mean: per(self.steps[e]),
-                    mean_feedback: per(self.feedback[e]),
-                    mean_instructions: per(self.instructions[e]),
+                    mean: per(sums.steps),
+                    mean_feedback: per(sums.feedback),
+                    mean_instructions: per(sums.instructions),
                 }
             })
             .collect()
