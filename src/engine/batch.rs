@@ -259,6 +259,12 @@ impl Lanes {
         // phase 5 reads and where it writes; the step's bookkeeping; and phase 1 of the
         // lane's next step. None of these reads or writes what phase 5 writes (`V`, `p`, and
         // `p_I` under PU), so running them first changes nothing.
+        //
+        // A learner without a critic has no TD error (δ = 0): its phase 5 is one addition per
+        // lane, done in the lane's pass with the same kernels over `f32` — the same
+        // arithmetic, so the same bits.
+        // PERF: gathering and scattering for it cost more than the addition
+        // (`benches/instructions.sh`, sorting FB+PU).
         let mut reward = [0.0f32; WIDTH];
         let mut continues = [0.0f32; WIDTH];
         let mut feedback = [0.0f32; WIDTH];
@@ -276,27 +282,32 @@ impl Lanes {
             let action = session.act(plan, ties[l] as u32);
             let out = session.outcome::<L>(plan, action);
             let s = session.state as usize;
-            here[l] = s;
-            pair[l] = s * n + action as usize;
-            if has(pu_lanes, l) {
-                signal_pair[l] = self.shown[l] as usize * n + action as usize;
-            }
-            if L::RL {
-                reward[l] = out.reward;
-                continues[l] = if out.outcome.is_terminal() { 0.0 } else { 1.0 };
-            }
-            feedback[l] = out.feedback;
-            // SAFETY (all reads): `s` and `out.next` are states, `action` an action and a
-            // shown signal an action's id of the plan's domain (see `super::at`); `V` is
+            let sa = s * n + action as usize;
+            let ia = self.shown[l] as usize * n + action as usize;
+            // SAFETY (all reads and writes): `s` and `out.next` are states, `action` an action
+            // and a shown signal an action's id of the plan's domain (see `super::at`); `V` is
             // read with RL only and `p_I` with PU only, the models that have them.
             unsafe {
                 if L::RL {
+                    here[l] = s;
+                    pair[l] = sa;
+                    signal_pair[l] = ia;
+                    reward[l] = out.reward;
+                    continues[l] = if out.outcome.is_terminal() { 0.0 } else { 1.0 };
+                    feedback[l] = out.feedback;
                     v_here[l] = at(&session.v, s);
                     v_next[l] = at(&session.v, out.next as usize);
-                }
-                p_old[l] = at(&session.p, pair[l]);
-                if has(pu_lanes, l) {
-                    p_signal_old[l] = at(&session.p_signal, signal_pair[l]);
+                    p_old[l] = at(&session.p, sa);
+                    if has(pu_lanes, l) {
+                        p_signal_old[l] = at(&session.p_signal, ia);
+                    }
+                } else {
+                    let change = actor_change(0.0, out.feedback, plan.params.beta);
+                    *at_mut(&mut session.p, sa) += change;
+                    if has(pu_lanes, l) {
+                        let p_signal = at_mut(&mut session.p_signal, ia);
+                        *p_signal = pu(*p_signal, change);
+                    }
                 }
             }
             match session.finish_step::<L>(plan, self.shown[l], &out, curves) {
@@ -305,8 +316,8 @@ impl Lanes {
             }
         }
 
-        // Phase 5, over lanes: TD error, critic, actor change, PU.
-        let (delta, v_new) = if L::RL {
+        if L::RL {
+            // Phase 5, over lanes: TD error, critic, actor change, PU.
             let v_here = Wide::new(v_here);
             let delta = td_error(
                 Wide::new(reward),
@@ -315,31 +326,24 @@ impl Lanes {
                 Wide::new(continues),
                 Wide::splat(plan.params.gamma),
             );
-            (
-                delta,
-                critic(v_here, delta, Wide::splat(plan.params.alpha)).to_array(),
-            )
-        } else {
-            (Wide::splat(0.0), [0.0; WIDTH])
-        };
-        let change = actor_change(delta, Wide::new(feedback), Wide::splat(plan.params.beta));
-        let p_new = (Wide::new(p_old) + change).to_array();
-        let p_signal_new = pu(Wide::new(p_signal_old), change).to_array();
-
-        // Phase 5's scatter; then a finished lane takes the next session.
-        for l in lanes(self.active) {
-            let session = &mut self.sessions[l];
-            // SAFETY (all writes): the entries read above.
-            unsafe {
-                if L::RL {
+            let v_new = critic(v_here, delta, Wide::splat(plan.params.alpha)).to_array();
+            let change = actor_change(delta, Wide::new(feedback), Wide::splat(plan.params.beta));
+            let p_new = (Wide::new(p_old) + change).to_array();
+            let p_signal_new = pu(Wide::new(p_signal_old), change).to_array();
+            // Phase 5's scatter.
+            for l in lanes(self.active) {
+                let session = &mut self.sessions[l];
+                // SAFETY (all writes): the entries read above.
+                unsafe {
                     *at_mut(&mut session.v, here[l]) = v_new[l];
-                }
-                *at_mut(&mut session.p, pair[l]) = p_new[l];
-                if has(pu_lanes, l) {
-                    *at_mut(&mut session.p_signal, signal_pair[l]) = p_signal_new[l];
+                    *at_mut(&mut session.p, pair[l]) = p_new[l];
+                    if has(pu_lanes, l) {
+                        *at_mut(&mut session.p_signal, signal_pair[l]) = p_signal_new[l];
+                    }
                 }
             }
         }
+        // A finished lane takes the next session.
         for l in lanes(finished) {
             done(&self.sessions[l]);
             match queue.take() {
