@@ -9,7 +9,12 @@
 //!
 //! A lane's scalar work for a step is done in one visit: it acts, reads what learning needs,
 //! finishes the step and already observes its next state (phase 1 of the following step).
-//! Then the learning arithmetic runs over all lanes and a short pass writes it back.
+//! Then the learning arithmetic — the TD error and what follows from it — runs over all lanes
+//! and a short pass writes it back; a learner without a critic, whose learning is one
+//! addition, learns in its lane's visit instead.
+//!
+//! Every step is generic over the [`Learner`]: each model gets its own copy, with no test of
+//! its components left in it.
 
 use super::plan::{at, at_mut};
 use super::{reference, Plan, Progress, Queue, Session, WorkerOutput};

@@ -13,13 +13,15 @@
 //! 5. **learn** (arithmetic, over lanes) — TD error, critic, actor change, PU.
 //! 6. **finish** (`Session::finish_step`) — RU, episode and session bookkeeping.
 //!
-//! Random draws, in a session's own [`Stream`]: at the session's start the teacher's
+//! Random draws, in a session's own [`Stream`](crate::rng::Stream): at the session's start the teacher's
 //! permutation and subsets; at each episode's start the start state (when there is more than
 //! one); per step an erroneous-instruction draw (when `e_i > 0` and the teacher instructs),
 //! the action draw (when ε > 0 or the greedy choice is tied) and an erroneous-feedback draw
 //! (when `e_f > 0` and feedback is given).
 //!
-//! [`reference`](mod@reference) runs the phases for one session at a time with `f32`; [`batch`] runs them
+//! Both are generic over the [`Learner`](crate::learner::Learner), so each of the nine models gets
+//! a step of its own. [`reference`](mod@reference) runs the phases for one session at a time with
+//! `f32`; [`batch`] runs them
 //! for [`WIDTH`](crate::lane::WIDTH) sessions in lockstep with SIMD vectors, refilling a
 //! finished lane with the next pending session (and finishing its last few sessions with the
 //! reference step). Either spreads its work over `threads` workers that take sessions from

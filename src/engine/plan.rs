@@ -2,7 +2,7 @@
 //! make sound.
 
 use crate::config::MAX_SESSION_STEPS;
-use crate::config::{Config, Decision, Interpretation, Model};
+use crate::config::{Config, Decision, Model};
 use crate::domain::{Domain, MAX_ACTIONS};
 use crate::learner::shaping::epsilon_at;
 use crate::learner::task_model::Params;
@@ -18,9 +18,7 @@ pub struct Plan<'a> {
     pub params: Params,
     /// The learner's components; the engines step it as its [`crate::learner::Learner`].
     pub model: Model,
-    pub rl: bool,
-    pub fb: bool,
-    pub interpretation: Option<Interpretation>,
+    /// The shaping component's decision rule is `im-only` (SPEC §4.4).
     pub im_only: bool,
     pub rates: Rates,
     pub epsilon: f64,
@@ -40,7 +38,6 @@ impl<'a> Plan<'a> {
     pub fn new(config: &Config, domain: &'a Domain) -> Self {
         check_tables(domain);
         let config = &config.normalized();
-        let interpretation = config.model.interpretation;
         Plan {
             domain,
             params: Params {
@@ -49,12 +46,9 @@ impl<'a> Plan<'a> {
                 beta: config.beta as f32,
             },
             model: config.model,
-            rl: config.model.rl,
-            fb: config.model.fb,
-            interpretation,
             im_only: config.decision == Decision::ImOnly,
             rates: Rates {
-                instructs: interpretation.is_some(),
+                instructs: config.model.interprets(),
                 evaluates: config.model.fb,
                 instruction_rate: config.instruction_rate,
                 instruction_error: config.instruction_error,

@@ -182,7 +182,11 @@ fn ru_session(model: &str, domain: &Domain, index: u32) -> HashMap<&'static str,
         } else {
             -1.0
         };
-        let reward = if plan.rl { domain.reward[sa] } else { 0.0 } + feedback;
+        let reward = if plan.model.rl {
+            domain.reward[sa]
+        } else {
+            0.0
+        } + feedback;
         let step = Pending {
             signal: shown,
             action,

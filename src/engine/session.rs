@@ -64,13 +64,13 @@ pub struct Session {
 impl Session {
     pub(crate) fn new(plan: &Plan) -> Session {
         let d = plan.domain;
-        let signalled = plan.interpretation.is_some();
+        let signalled = plan.model.interprets();
         let table = |n: usize, used: bool| vec![0.0f32; if used { n } else { 0 }];
         Session {
             index: 0,
             stream: Stream::for_session(plan.stream_key, 0),
             teacher: Teacher::new(d, plan.rates),
-            v: table(d.n_states, plan.rl),
+            v: table(d.n_states, plan.model.rl),
             p: table(d.n_states * d.n_actions, true),
             counts: vec![
                 0;
@@ -83,7 +83,7 @@ impl Session {
             shown: vec![NO_SIGNAL; d.n_states],
             v_signal: table(
                 d.n_actions,
-                plan.interpretation == Some(crate::config::Interpretation::Ru),
+                plan.model.interpretation == Some(crate::config::Interpretation::Ru),
             ),
             p_signal: table(d.n_actions * d.n_actions, signalled),
             pending: None,

@@ -55,9 +55,6 @@ macro_rules! learners {
             }
         )*
 
-        /// The nine models of SPEC §4.5, as learner types.
-        pub const LEARNERS: [Model; 9] = [$(<$name as Learner>::MODEL),*];
-
         /// Evaluates `$body` with `$L` the [`Learner`] type of `$model`: one monomorphised
         /// copy of `$body` per model.
         macro_rules! with_learner {
@@ -107,9 +104,8 @@ mod tests {
     /// Every model has its learner type, in SPEC §4.5's order, and `with_learner!` picks it.
     #[test]
     fn each_model_has_its_learner() {
-        for (name, learner) in Model::ALL.iter().zip(LEARNERS) {
+        for name in Model::ALL {
             let model: Model = name.parse().unwrap();
-            assert_eq!(model, learner);
             let picked = with_learner!(model, L => (L::MODEL, L::RL, L::FB, L::PU, L::RU));
             assert_eq!(picked.0, model);
             assert_eq!((picked.1, picked.2), (model.rl, model.fb), "{name}");
