@@ -32,7 +32,7 @@ fn engines(c: &mut Criterion) {
             episodes: 100,
             ..Config::default()
         };
-        let d = config.build_domain().expect("a shipped domain");
+        let d = config.build_domain(None).expect("a shipped domain");
         // Every engine simulates the same steps; count them once.
         let steps = engine::run(&config, &d, &RunOptions::new(EngineKind::Reference))
             .expect("a valid configuration")

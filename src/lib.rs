@@ -15,7 +15,7 @@
 //! ```
 //! use tics::{config::Config, engine::{self, EngineKind, RunOptions}};
 //! let config = Config { sessions: 4, episodes: 50, stable_episodes: 10, ..Config::default() };
-//! let domain = config.build_domain().unwrap();
+//! let domain = config.build_domain(None).unwrap();
 //! let experiment = engine::run(&config, &domain, &RunOptions::new(EngineKind::Batch)).unwrap();
 //! assert_eq!(experiment.sessions.len(), 4);
 //! ```

@@ -412,7 +412,7 @@ fn a_map_is_its_grid_not_its_bytes() {
         ..Config::default()
     };
     let run = |config: &Config| {
-        let domain = config.build_domain().unwrap();
+        let domain = tics::shell::maps::load_domain(config).unwrap();
         let experiment = engine::run(config, &domain, &RunOptions::new(EngineKind::Batch));
         (config.stream_key(&domain), experiment.unwrap().sessions)
     };

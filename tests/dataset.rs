@@ -200,7 +200,7 @@ fn parquet_round_trip_keeps_the_experiment() {
     let dir = tempfile::tempdir().unwrap();
     let sweep = sweep::parse("tiny.toml", TINY, Path::new("")).unwrap();
     let point = &sweep.points[0];
-    let domain = point.config.build_domain().unwrap();
+    let domain = tics::shell::maps::load_domain(&point.config).unwrap();
     let experiment =
         engine::run(&point.config, &domain, &RunOptions::new(EngineKind::Batch)).unwrap();
     let results = ResultsDir::new(dir.path());
@@ -483,7 +483,7 @@ fn the_report_csv_matches_engine_run_and_summarize() {
     let mut points: Vec<&sweep::Point> = sweep.points.iter().collect();
     points.sort_by_key(|p| (p.experiment.clone(), p.config_index));
     for p in points {
-        let domain = p.config.build_domain().unwrap();
+        let domain = tics::shell::maps::load_domain(&p.config).unwrap();
         let experiment =
             engine::run(&p.config, &domain, &RunOptions::new(EngineKind::Reference)).unwrap();
         let (parameter, value) = if p.experiment == "alpha" {

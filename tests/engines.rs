@@ -6,7 +6,7 @@ use tics::config::{Config, Decision, DomainKind, Model};
 use tics::engine::{self, EngineKind, Experiment, RunOptions};
 
 fn run(config: &Config, engine: EngineKind, threads: usize) -> Experiment {
-    let domain = config.build_domain().unwrap();
+    let domain = config.build_domain(None).unwrap();
     let options = RunOptions {
         engine,
         threads,
@@ -139,7 +139,7 @@ fn configurations_run_back_to_back_give_what_each_gives_alone() {
     let configs: Vec<(String, Config)> = scenarios().into_iter().step_by(4).collect();
     let domains: Vec<_> = configs
         .iter()
-        .map(|(_, c)| c.build_domain().unwrap())
+        .map(|(_, c)| c.build_domain(None).unwrap())
         .collect();
     let jobs: Vec<_> = configs.iter().map(|(_, c)| c).zip(&domains).collect();
     for (engine, threads) in [
@@ -171,7 +171,10 @@ fn configurations_run_back_to_back_give_what_each_gives_alone() {
 #[test]
 fn a_failing_consumer_stops_the_run_and_its_error_is_returned() {
     let configs: Vec<Config> = scenarios().into_iter().map(|(_, c)| c).take(12).collect();
-    let domains: Vec<_> = configs.iter().map(|c| c.build_domain().unwrap()).collect();
+    let domains: Vec<_> = configs
+        .iter()
+        .map(|c| c.build_domain(None).unwrap())
+        .collect();
     let jobs: Vec<_> = configs.iter().zip(&domains).collect();
     let sessions_run = std::sync::atomic::AtomicU32::new(0);
     let count = |_steps: u64| {

@@ -68,7 +68,7 @@ const CHILD: &str = "TICS_MEMORY_MEASURE";
 fn measure_one() {
     let which = std::env::var(CHILD).expect("run by another test, which sets TICS_MEMORY_MEASURE");
     let config = measured(&which);
-    let domain = config.build_domain().unwrap();
+    let domain = config.build_domain(None).unwrap();
     let estimate = memory::estimate(&[(&config, &domain)], EngineKind::Batch, 1);
     let before = status_bytes("VmRSS:");
     let options = RunOptions {

@@ -17,7 +17,7 @@ fn summary(domain: DomainKind, model: &str, decision: Decision) -> Vec<Criterion
         seed: 2024,
         ..Config::default()
     };
-    let d = config.build_domain().unwrap();
+    let d = config.build_domain(None).unwrap();
     engine::run(&config, &d, &RunOptions::new(EngineKind::Batch))
         .unwrap()
         .summary(&d)

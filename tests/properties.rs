@@ -131,7 +131,7 @@ fn run(config: &Config, domain: &Domain, engine: EngineKind, threads: usize) -> 
 
 /// Runs `config` with the batch engine on one thread.
 fn batch(config: &Config) -> (Domain, Experiment) {
-    let domain = config.build_domain().expect("shipped domains build");
+    let domain = config.build_domain(None).expect("shipped domains build");
     let experiment = run(config, &domain, EngineKind::Batch, 1);
     (domain, experiment)
 }
@@ -144,7 +144,7 @@ fn batch(config: &Config) -> (Domain, Experiment) {
 fn batch_equals_reference_bit_for_bit_on_any_thread_count() {
     check(ENGINE_CASES, configs(), |config| {
         prop_assert!(config.validate().is_ok(), "{:?}", config.validate());
-        let domain = config.build_domain().unwrap();
+        let domain = config.build_domain(None).unwrap();
         let reference = run(&config, &domain, EngineKind::Reference, 1);
         for threads in 1..=3 {
             let batch = run(&config, &domain, EngineKind::Batch, threads);
@@ -694,7 +694,7 @@ fn the_sweep_parser_never_panics() {
             // What parses is runnable: every point validates and builds its domain.
             for point in &sweep.points {
                 prop_assert!(point.config.validate().is_ok(), "{:?}", point.config);
-                prop_assert!(point.config.build_domain().is_ok());
+                prop_assert!(tics::shell::maps::load_domain(&point.config).is_ok());
             }
         }
         Ok(())

@@ -26,7 +26,7 @@
 //! ```
 //! use tics::{config::Config, engine::{memory, EngineKind}};
 //! let config = Config::default();
-//! let domain = config.build_domain().unwrap();
+//! let domain = config.build_domain(None).unwrap();
 //! let estimate = memory::estimate(&[(&config, &domain)], EngineKind::Batch, 2);
 //! assert!(estimate.total() < 64 << 20);
 //! assert!(estimate.check(1 << 20).is_err());
@@ -206,7 +206,7 @@ mod tests {
     }
 
     fn of(config: &Config, threads: usize) -> Estimate {
-        let domain = config.build_domain().unwrap();
+        let domain = config.build_domain(None).unwrap();
         estimate(&[(config, &domain)], EngineKind::Batch, threads)
     }
 
@@ -214,7 +214,7 @@ mod tests {
     fn tables_grow_with_threads_and_lanes_only() {
         let one = of(&config(1000, 1000, 1000), 1);
         let four = of(&config(1000, 1000, 1000), 4);
-        let domain = config(1, 1, 1).build_domain().unwrap();
+        let domain = config(1, 1, 1).build_domain(None).unwrap();
         let per_worker = one.tables - domain_bytes(&domain);
         assert_eq!(four.tables - domain_bytes(&domain), 4 * per_worker);
         // The maze: 43 cells × 4 actions, in `p`, `counts`, the evaluated subset; `V`, `V_I`,
@@ -259,7 +259,7 @@ mod tests {
         // A session result is a few dozen bytes and its criteria vector.
         assert!((50_000..500_000).contains(&small.results), "{small:?}");
         let c = config(1000, 10, 10);
-        let domain = c.build_domain().unwrap();
+        let domain = c.build_domain(None).unwrap();
         let jobs = vec![(&c, &domain); 20];
         let sweep = estimate(&jobs, EngineKind::Batch, 2);
         assert_eq!(sweep.results, (IN_FLIGHT as u64 + 1) * small.results);
@@ -274,7 +274,7 @@ mod tests {
     fn a_mix_takes_the_largest_of_each_part() {
         let wide = config(50_000, 10, 10);
         let long = config(10, 5000, 10);
-        let domain = wide.build_domain().unwrap();
+        let domain = wide.build_domain(None).unwrap();
         let mix = estimate(&[(&wide, &domain), (&long, &domain)], EngineKind::Batch, 1);
         let (w, l) = (of(&wide, 1), of(&long, 1));
         assert_eq!(mix.results, 2 * w.results);

@@ -830,7 +830,7 @@ mod tests {
             ..Config::default()
         };
         assert!(config.validate().is_err());
-        let domain = config.build_domain().unwrap();
+        let domain = config.build_domain(None).unwrap();
         let plan = Plan::new(&config, &domain);
         let run = |engine: EngineKind| {
             let queue = Queue::new(config.sessions);
@@ -872,7 +872,7 @@ mod tests {
                     stable_episodes: 10,
                     ..Config::default()
                 };
-                let domain = config.build_domain().unwrap();
+                let domain = config.build_domain(None).unwrap();
                 let options = RunOptions::new(EngineKind::Batch);
                 let experiment = run(&config, &domain, &options).unwrap();
                 assert_eq!(experiment.diverged(), 0, "{name}");

@@ -140,7 +140,7 @@ mod tests {
             feedback_error: 0.2,
             ..Config::default()
         };
-        let domain = config.build_domain().unwrap();
+        let domain = config.build_domain(None).unwrap();
         let plan = Plan::new(&config, &domain);
         let mut curves = CurveAccumulator::new(plan.episodes, plan.max_steps);
         let mut session = Session::new(&plan);

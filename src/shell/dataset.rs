@@ -20,54 +20,53 @@ use arrow::array::{
 };
 use arrow::datatypes::{DataType, Field, Schema, SchemaRef};
 
-use crate::config::CONDITIONAL_PARAMETERS;
+use crate::config::{Column, Config, Parameter, Relevance, Value, ValueKind, PARAMETERS};
 use crate::domain::Domain;
 use crate::engine::Experiment;
 use crate::shell::sweep::Point;
 use crate::Error;
 
-/// The configuration columns both datasets start with, `config_index` … `seed`. The
-/// parameters some models ignore ([`crate::config::CONDITIONAL_PARAMETERS`]) are nullable:
-/// they are null in the rows of a model that ignores them (SPEC §6).
-fn config_fields() -> Vec<Field> {
-    let mut fields = vec![
-        Field::new("config_index", DataType::UInt32, false),
-        Field::new("domain", DataType::Utf8, false),
-        Field::new("map", DataType::Utf8, true),
-        Field::new("model", DataType::Utf8, false),
-        Field::new("decision", DataType::Utf8, true),
-    ];
-    for name in FLOAT_PARAMETERS {
-        fields.push(Field::new(name, DataType::Float64, is_conditional(name)));
+/// The parameters of the configuration columns both datasets start with, after
+/// `config_index`: the table's [`Column::Config`] parameters grouped by [`ValueKind`] — texts,
+/// floats, counts, the seed — each group in table order.
+pub fn config_parameters() -> Vec<&'static Parameter> {
+    let mut parameters: Vec<&Parameter> = PARAMETERS
+        .iter()
+        .filter(|p| p.column == Column::Config)
+        .collect();
+    parameters.sort_by_key(|p| p.kind);
+    parameters
+}
+
+/// The parameters each dataset writes beside its measures ([`Column::Measures`]), in table
+/// order.
+fn measure_parameters() -> impl Iterator<Item = &'static Parameter> {
+    PARAMETERS.iter().filter(|p| p.column == Column::Measures)
+}
+
+/// The Arrow type of a parameter's column.
+pub fn data_type(kind: ValueKind) -> DataType {
+    match kind {
+        ValueKind::Text => DataType::Utf8,
+        ValueKind::Float => DataType::Float64,
+        ValueKind::Int => DataType::UInt32,
+        ValueKind::Seed => DataType::UInt64,
     }
-    fields.extend([
-        Field::new("sessions", DataType::UInt32, false),
-        Field::new("episodes", DataType::UInt32, false),
-        Field::new("max_steps", DataType::UInt32, false),
-        Field::new("seed", DataType::UInt64, false),
-    ]);
+}
+
+/// A parameter's column, named as its field; nullable when the configuration may leave it
+/// unset, or when some model ignores it (null in that model's rows, SPEC §6).
+fn parameter_field(p: &Parameter) -> Field {
+    let nullable = p.optional || p.relevance != Relevance::Always;
+    Field::new(p.field, data_type(p.kind), nullable)
+}
+
+/// The configuration columns both datasets start with, `config_index` … `seed`.
+fn config_fields() -> Vec<Field> {
+    let mut fields = vec![Field::new("config_index", DataType::UInt32, false)];
+    fields.extend(config_parameters().into_iter().map(parameter_field));
     fields
 }
-
-/// Whether the dataset column `column` is a parameter that some model ignores.
-fn is_conditional(column: &str) -> bool {
-    CONDITIONAL_PARAMETERS
-        .iter()
-        .any(|p| p.name.replace('-', "_") == column)
-}
-
-/// The floating-point parameters, in column order.
-pub const FLOAT_PARAMETERS: [&str; 9] = [
-    "instruction_rate",
-    "instruction_error",
-    "feedback_rate",
-    "feedback_error",
-    "gamma",
-    "alpha",
-    "beta",
-    "epsilon",
-    "epsilon_decay",
-];
 
 /// The schema of `DIR/sessions`: one row per (session, criterion).
 pub fn sessions_schema() -> SchemaRef {
@@ -76,7 +75,9 @@ pub fn sessions_schema() -> SchemaRef {
         Field::new("session", DataType::UInt32, false),
         Field::new("criterion", DataType::Utf8, false),
         Field::new("converged", DataType::Boolean, false),
-        Field::new("stable_episodes", DataType::UInt32, false),
+    ]);
+    fields.extend(measure_parameters().map(parameter_field));
+    fields.extend([
         Field::new("convergence_episode", DataType::UInt32, true),
         Field::new("steps_to_convergence", DataType::UInt64, true),
         Field::new("feedback_to_convergence", DataType::UInt64, true),
@@ -95,7 +96,7 @@ pub fn sessions_schema() -> SchemaRef {
 /// episode's statistics (every session runs every episode), so it is not repeated.
 pub fn curves_schema() -> SchemaRef {
     let mut fields = config_fields();
-    fields.push(Field::new("stable_episodes", DataType::UInt32, false));
+    fields.extend(measure_parameters().map(parameter_field));
     fields.push(Field::new("episode", DataType::UInt32, false));
     for name in [
         "steps_median",
@@ -112,50 +113,47 @@ pub fn curves_schema() -> SchemaRef {
     Arc::new(Schema::new(fields))
 }
 
-/// The configuration columns for `rows` rows: the recorded configuration
+/// The configuration columns for `rows` rows: `config_index`, then the recorded configuration
 /// ([`Point::recorded_config`]), null where its model ignores a parameter.
 fn config_columns(point: &Point, rows: usize) -> Vec<ArrayRef> {
-    let c = point.recorded_config();
-    let inert: Vec<String> = c
-        .inert_parameters()
-        .iter()
-        .map(|p| p.replace('-', "_"))
-        .collect();
-    let used = |column: &str| !inert.iter().any(|p| p == column);
-    let map = c.map.as_ref().map(|m| m.display().to_string());
-    let decision = used("decision").then(|| c.decision.name());
-    let mut columns: Vec<ArrayRef> = vec![
-        Arc::new(UInt32Array::from(vec![point.config_index; rows])),
-        Arc::new(StringArray::from(vec![c.domain.name(); rows])),
-        Arc::new(StringArray::from(vec![map.as_deref(); rows])),
-        Arc::new(StringArray::from(vec![c.model.to_string(); rows])),
-        Arc::new(StringArray::from(vec![decision; rows])),
-    ];
-    let values = [
-        c.instruction_rate,
-        c.instruction_error,
-        c.feedback_rate,
-        c.feedback_error,
-        c.gamma,
-        c.alpha,
-        c.beta,
-        c.epsilon,
-        c.epsilon_decay,
-    ];
-    for (name, value) in FLOAT_PARAMETERS.iter().zip(values) {
-        columns.push(Arc::new(Float64Array::from(vec![
-            used(name)
-                .then_some(value);
-            rows
-        ])));
-    }
-    columns.extend([
-        Arc::new(UInt32Array::from(vec![c.sessions; rows])) as ArrayRef,
-        Arc::new(UInt32Array::from(vec![c.episodes; rows])),
-        Arc::new(UInt32Array::from(vec![c.max_steps; rows])),
-        Arc::new(UInt64Array::from(vec![c.seed; rows])),
-    ]);
+    let config = point.recorded_config();
+    let mut columns: Vec<ArrayRef> =
+        vec![Arc::new(UInt32Array::from(vec![point.config_index; rows]))];
+    columns.extend(
+        config_parameters()
+            .into_iter()
+            .map(|p| parameter_column(p, &config, rows)),
+    );
     columns
+}
+
+/// The column of parameter `p` in `config`, `rows` times its value: null when the model ignores
+/// it or the configuration leaves it unset.
+fn parameter_column(p: &Parameter, config: &Config, rows: usize) -> ArrayRef {
+    let value = config
+        .model
+        .uses(p.relevance)
+        .then(|| p.get(config))
+        .flatten();
+    let repeat = |v: Option<Value>| std::iter::repeat_n(v, rows);
+    match p.kind {
+        ValueKind::Text => Arc::new(StringArray::from_iter(repeat(value).map(|v| match v {
+            Some(Value::Text(text)) => Some(text),
+            _ => None,
+        }))),
+        ValueKind::Float => Arc::new(Float64Array::from_iter(repeat(value).map(|v| match v {
+            Some(Value::Float(x)) => Some(x),
+            _ => None,
+        }))),
+        ValueKind::Int => Arc::new(UInt32Array::from_iter(repeat(value).map(|v| match v {
+            Some(Value::Int(x)) => Some(x),
+            _ => None,
+        }))),
+        ValueKind::Seed => Arc::new(UInt64Array::from_iter(repeat(value).map(|v| match v {
+            Some(Value::Seed(x)) => Some(x),
+            _ => None,
+        }))),
+    }
 }
 
 pub(super) fn arrow_error(path: &Path, e: impl std::fmt::Display) -> Error {
@@ -188,7 +186,6 @@ pub fn sessions_batch(
         )
     };
     let u64s = |v: Vec<Option<u64>>| -> ArrayRef { Arc::new(UInt64Array::from(v)) };
-    let stable = u64::from(point.config.stable_episodes);
     columns.push(u32s(each(&|s, _| Some(u64::from(s.session)))));
     columns.push(Arc::new(StringArray::from_iter_values(
         experiment
@@ -202,7 +199,8 @@ pub fn sessions_batch(
             .map(|x| x == Some(1))
             .collect::<Vec<bool>>(),
     )));
-    columns.push(u32s(each(&|_, _| Some(stable))));
+    let recorded = point.recorded_config();
+    columns.extend(measure_parameters().map(|p| parameter_column(p, &recorded, rows)));
     columns.push(u32s(each(&|s, c| {
         s.convergence[c].map(|k| u64::from(k.episode))
     })));
@@ -226,12 +224,8 @@ pub fn curves_batch(point: &Point, experiment: &Experiment) -> Result<RecordBatc
     let curves = experiment.curves.curves();
     let rows = curves.len();
     let mut columns = config_columns(point, rows);
-    columns.push(Arc::new(UInt32Array::from(vec![
-        point
-            .config
-            .stable_episodes;
-        rows
-    ])));
+    let recorded = point.recorded_config();
+    columns.extend(measure_parameters().map(|p| parameter_column(p, &recorded, rows)));
     columns.push(Arc::new(UInt32Array::from_iter_values(
         curves.iter().map(|c| c.episode),
     )));

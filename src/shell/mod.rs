@@ -3,6 +3,7 @@
 //! [`crate::engine`], [`crate::measure`]) gets plain values from here and hands plain values
 //! back.
 //!
+//! * [`maps`] reads map files into domains;
 //! * [`sweep`] expands sweep files to a grid of configurations (SPEC §7);
 //! * [`dataset`] writes their results as a Hive-partitioned Parquet dataset, atomically and
 //!   resumably;
@@ -11,6 +12,9 @@
 
 pub mod cli;
 pub mod dataset;
+pub mod maps;
+#[cfg(test)]
+mod parameter_table;
 pub mod report;
 pub mod store;
 pub mod sweep;

@@ -25,26 +25,25 @@ use arrow::array::{Array, BooleanArray, Float64Array, StringArray, UInt32Array, 
 use arrow::record_batch::RecordBatch;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
+use crate::config::{Parameter, Relevance, Value, ValueKind, PARAMETERS};
 use crate::measure::{paper_cell, percentile};
-use crate::shell::dataset::{Kind, FLOAT_PARAMETERS};
+use crate::shell::dataset::Kind;
 use crate::shell::store::{self, ResultsDir, MANIFEST, RESULTS_VERSION};
 use crate::shell::sweep::Sweep;
 use crate::Error;
 
-/// The integer parameters that may be an experiment's swept one, after the
-/// [`FLOAT_PARAMETERS`] in order of precedence.
-const INTEGER_SWEPT: [&str; 3] = ["episodes", "max_steps", "stable_episodes"];
+/// The parameters that may be an experiment's swept one, in order of precedence: the table's
+/// `swept` parameters, the floats before the counts, each in table order (the order
+/// `analysis/tables.py` tries them in too).
+fn swept_parameters() -> Vec<&'static Parameter> {
+    let mut swept: Vec<&Parameter> = PARAMETERS.iter().filter(|p| p.swept).collect();
+    swept.sort_by_key(|p| p.kind);
+    swept
+}
 
-/// How many parameters may be an experiment's swept one.
-pub const SWEPT_COUNT: usize = FLOAT_PARAMETERS.len() + INTEGER_SWEPT.len();
-
-/// The dataset column name of candidate `i` for the swept parameter: the
-/// [`FLOAT_PARAMETERS`] first, then `episodes`, `max_steps`, `stable_episodes`.
+/// The dataset column name of candidate `i` for the swept parameter ([`swept_parameters`]).
 pub fn swept_name(i: usize) -> &'static str {
-    FLOAT_PARAMETERS
-        .get(i)
-        .copied()
-        .unwrap_or_else(|| INTEGER_SWEPT[i - FLOAT_PARAMETERS.len()])
+    swept_parameters().get(i).map_or("", |p| p.field)
 }
 
 /// The header of [`Format::Csv`].
@@ -74,71 +73,74 @@ pub struct CriterionStats {
     pub max_signals: Option<u64>,
 }
 
-/// A parameter's value, printed as Rust's `{}` prints it (`1`, `0.3`); a parameter the
-/// configuration's model ignores has none (null in the dataset).
-#[derive(Clone, Copy, Debug)]
-pub enum Value {
-    Float(f64),
-    Int(u32),
-}
-
-impl PartialEq for Value {
-    fn eq(&self, other: &Value) -> bool {
-        match (self, other) {
-            (Value::Float(a), Value::Float(b)) => a.to_bits() == b.to_bits(),
-            (Value::Int(a), Value::Int(b)) => a == b,
-            _ => false,
-        }
-    }
-}
-
-impl std::fmt::Display for Value {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Value::Float(v) => write!(f, "{v}"),
-            Value::Int(v) => write!(f, "{v}"),
-        }
-    }
-}
-
 /// One configuration as read back from its sessions file.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ConfigRecord {
     /// From the Hive path, `experiment=NAME`.
     pub experiment: String,
     pub config_index: u32,
-    pub domain: String,
-    pub map: Option<String>,
-    pub model: String,
-    /// `None` for a model without interpretation, which ignores it.
-    pub decision: Option<String>,
-    /// [`FLOAT_PARAMETERS`], in order; `None` where the model ignores the parameter.
-    pub floats: [Option<f64>; FLOAT_PARAMETERS.len()],
-    pub sessions: u32,
-    pub episodes: u32,
-    pub max_steps: u32,
-    pub stable_episodes: u32,
+    /// Every parameter's recorded value, one per entry of [`PARAMETERS`]; `None` where the
+    /// column is null: a parameter the model ignores, or no map.
+    pub parameters: Vec<Option<Value>>,
     /// In the domain's criterion order.
     pub criteria: Vec<CriterionStats>,
 }
 
 impl ConfigRecord {
-    /// The value of candidate `i` ([`swept_name`]), `None` when the model ignores it.
-    pub fn parameter(&self, i: usize) -> Option<Value> {
-        match i {
-            i if i < FLOAT_PARAMETERS.len() => self.floats[i].map(Value::Float),
-            i if i == FLOAT_PARAMETERS.len() => Some(Value::Int(self.episodes)),
-            i if i == FLOAT_PARAMETERS.len() + 1 => Some(Value::Int(self.max_steps)),
-            _ => Some(Value::Int(self.stable_episodes)),
+    /// The recorded value of the parameter named `name` (its `tics run` name).
+    pub fn value(&self, name: &str) -> Option<&Value> {
+        let i = PARAMETERS.iter().position(|p| p.name == name)?;
+        self.parameters.get(i)?.as_ref()
+    }
+
+    fn text(&self, name: &str) -> Option<&str> {
+        match self.value(name) {
+            Some(Value::Text(text)) => Some(text),
+            _ => None,
         }
     }
 
+    /// A count that [`read_file`] found present.
+    fn count(&self, name: &str) -> u32 {
+        match self.value(name) {
+            Some(&Value::Int(n)) => n,
+            _ => 0,
+        }
+    }
+
+    pub fn domain(&self) -> &str {
+        self.text("domain").unwrap_or_default()
+    }
+
+    pub fn model(&self) -> &str {
+        self.text("model").unwrap_or_default()
+    }
+
+    /// `None` for a model without interpretation, which ignores it.
+    pub fn decision(&self) -> Option<&str> {
+        self.text("decision")
+    }
+
+    pub fn sessions(&self) -> u32 {
+        self.count("sessions")
+    }
+
+    pub fn episodes(&self) -> u32 {
+        self.count("episodes")
+    }
+
+    /// The value of candidate `i` ([`swept_name`]), `None` when the model ignores it.
+    pub fn parameter(&self, i: usize) -> Option<Value> {
+        let p = swept_parameters().get(i).copied()?;
+        self.value(p.name).cloned()
+    }
+
     fn decision_label(&self) -> String {
-        self.decision.clone().unwrap_or_else(|| "-".to_string())
+        self.decision().unwrap_or("-").to_string()
     }
 
     fn domain_label(&self) -> String {
-        self.map.clone().unwrap_or_else(|| self.domain.clone())
+        self.text("map").unwrap_or(self.domain()).to_string()
     }
 }
 
@@ -196,7 +198,7 @@ pub fn read_sessions(
     }
     let episodes: HashMap<(String, u32), u32> = records
         .iter()
-        .map(|r| ((r.experiment.clone(), r.config_index), r.episodes))
+        .map(|r| ((r.experiment.clone(), r.config_index), r.episodes()))
         .collect();
     for path in results.files(Kind::Curves)? {
         let key = (experiment_of(&path), index_of(&path).unwrap_or(u32::MAX));
@@ -366,11 +368,13 @@ fn read_checked(path: &Path, grid: Option<&Sweep>) -> Result<(ConfigRecord, u32)
     if let Some(c) = record
         .criteria
         .iter()
-        .find(|c| c.sessions != record.sessions)
+        .find(|c| c.sessions != record.sessions())
     {
         return Err(format!(
             "has {} rows for criterion {} where the configuration has {} sessions",
-            c.sessions, c.criterion, record.sessions
+            c.sessions,
+            c.criterion,
+            record.sessions()
         ));
     }
     Ok((record, version))
@@ -390,6 +394,38 @@ fn column<'a, T: 'static>(batch: &'a RecordBatch, name: &str, path: &Path) -> Re
 
 fn optional(array: &UInt64Array, i: usize) -> Option<u64> {
     array.is_valid(i).then(|| array.value(i))
+}
+
+/// Parameter `p`'s value in the first row of `batch`, from its column; `None` where the column
+/// is null, which only a parameter that may be unset or ignored can be.
+fn first_value(batch: &RecordBatch, p: &Parameter, path: &Path) -> Result<Option<Value>, Error> {
+    fn cell<A: Array + 'static, T>(
+        batch: &RecordBatch,
+        p: &Parameter,
+        path: &Path,
+        value: impl Fn(&A) -> T,
+    ) -> Result<Option<T>, Error> {
+        let array = column::<A>(batch, p.field, path)?;
+        Ok(array.is_valid(0).then(|| value(array)))
+    }
+    let value = match p.kind {
+        ValueKind::Text => cell(batch, p, path, |a: &StringArray| {
+            Value::Text(a.value(0).to_string())
+        })?,
+        ValueKind::Float => cell(batch, p, path, |a: &Float64Array| Value::Float(a.value(0)))?,
+        ValueKind::Int => cell(batch, p, path, |a: &UInt32Array| Value::Int(a.value(0)))?,
+        ValueKind::Seed => cell(batch, p, path, |a: &UInt64Array| Value::Seed(a.value(0)))?,
+    };
+    if value.is_none() && !p.optional && p.relevance == Relevance::Always {
+        return Err(Error::dataset(
+            path,
+            format!(
+                "column `{}` is null, but every configuration has a value; was this file written by `tics sweep`?",
+                p.field
+            ),
+        ));
+    }
+    Ok(value)
 }
 
 /// Reads one sessions file into its configuration's figures.
@@ -414,27 +450,14 @@ fn read_file(experiment: &str, path: &Path) -> Result<ConfigRecord, Error> {
         let record = match &mut record {
             Some(r) => r,
             None => {
-                let u32_at = |name| column::<UInt32Array>(&batch, name, path).map(|c| c.value(0));
-                let text = |name| column::<StringArray>(&batch, name, path);
-                let map = text("map")?;
-                let decision = text("decision")?;
-                let mut floats = [None; 9];
-                for (f, name) in floats.iter_mut().zip(FLOAT_PARAMETERS) {
-                    let values = column::<Float64Array>(&batch, name, path)?;
-                    *f = values.is_valid(0).then(|| values.value(0));
-                }
+                let parameters = PARAMETERS
+                    .iter()
+                    .map(|p| first_value(&batch, p, path))
+                    .collect::<Result<_, _>>()?;
                 record.insert(ConfigRecord {
                     experiment: experiment.to_string(),
-                    config_index: u32_at("config_index")?,
-                    domain: text("domain")?.value(0).to_string(),
-                    map: map.is_valid(0).then(|| map.value(0).to_string()),
-                    model: text("model")?.value(0).to_string(),
-                    decision: decision.is_valid(0).then(|| decision.value(0).to_string()),
-                    floats,
-                    sessions: u32_at("sessions")?,
-                    episodes: u32_at("episodes")?,
-                    max_steps: u32_at("max_steps")?,
-                    stable_episodes: u32_at("stable_episodes")?,
+                    config_index: column::<UInt32Array>(&batch, "config_index", path)?.value(0),
+                    parameters,
                     criteria: Vec::new(),
                 })
             }
@@ -490,7 +513,7 @@ fn read_file(experiment: &str, path: &Path) -> Result<ConfigRecord, Error> {
 /// none, so the FB baseline beside FB+PU does not make `decision` or the instruction rates
 /// vary.
 fn varying(configs: &[&ConfigRecord]) -> Vec<usize> {
-    (0..SWEPT_COUNT)
+    (0..swept_parameters().len())
         .filter(|&i| {
             let mut values = configs.iter().filter_map(|c| c.parameter(i));
             values
@@ -542,10 +565,10 @@ pub fn csv(records: &[ConfigRecord], q: f64) -> String {
                 let _ = writeln!(
                     out,
                     "{experiment},{},{},{},{},{parameter},{value},{},{},{q},{steps},{},{},{}",
-                    c.domain,
+                    c.domain(),
                     s.criterion,
-                    c.decision.as_deref().unwrap_or(""),
-                    c.model,
+                    c.decision().unwrap_or(""),
+                    c.model(),
                     s.sessions,
                     s.not_converged,
                     count(s.max_feedback),
@@ -584,10 +607,7 @@ fn tables(records: &[ConfigRecord], format: Format, q: f64) -> String {
         let vary = varying(&configs);
         let swept = vary.first().copied();
         let extra: Vec<usize> = vary.iter().skip(1).copied().collect();
-        let mut decisions: Vec<&str> = configs
-            .iter()
-            .filter_map(|c| c.decision.as_deref())
-            .collect();
+        let mut decisions: Vec<&str> = configs.iter().filter_map(|c| c.decision()).collect();
         decisions.sort_unstable();
         decisions.dedup();
         let several_decisions = decisions.len() > 1;
@@ -605,7 +625,7 @@ fn tables(records: &[ConfigRecord], format: Format, q: f64) -> String {
         };
         let domain_rank = ranks(&configs, ConfigRecord::domain_label);
         let decision_rank = ranks(&configs, ConfigRecord::decision_label);
-        let model_rank = ranks(&configs, |c| c.model.clone());
+        let model_rank = ranks(&configs, |c| c.model().to_string());
         let extra_rank = ranks(&configs, extra_label);
         let mut columns: Vec<Value> = Vec::new();
         if let Some(i) = swept {
@@ -637,7 +657,7 @@ fn tables(records: &[ConfigRecord], format: Format, q: f64) -> String {
                 if several_decisions {
                     label.push(c.decision_label());
                 }
-                label.push(c.model.clone());
+                label.push(c.model().to_string());
                 if !extra.is_empty() {
                     label.push(extra_label(c));
                 }
@@ -649,7 +669,7 @@ fn tables(records: &[ConfigRecord], format: Format, q: f64) -> String {
                     } else {
                         0
                     },
-                    model_rank[&c.model],
+                    model_rank[c.model()],
                     extra_rank[&extra_label(c)],
                 );
                 let cell = paper_cell(percentile(&s.steps, q), s.not_converged);

@@ -25,9 +25,12 @@
 //! in the whole sweep, so the grid, its file names and its shards never depend on anything
 //! but the file's text.
 //!
-//! [`parse`] checks the whole file before anything is simulated: each expanded point goes
-//! through serde (unknown keys and ill-typed values), [`Config::validate`] and
-//! [`Config::build_domain`], and every error carries the line it comes from.
+//! The keys and the types of their values come from the table of parameters
+//! ([`crate::config::parameters`]): a key is a parameter's name, and a value is read as the
+//! parameter's [`ValueKind`] (a number, a whole number or a string). [`parse`] checks the whole
+//! file before anything is simulated: each expanded point goes through the table (unknown keys
+//! and ill-typed values), [`Config::validate`] and [`super::maps::load_domain`], and every
+//! error carries the line it comes from.
 //!
 //! ```
 //! let sweep = tics::shell::sweep::parse("demo.toml", r#"
@@ -48,11 +51,10 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
-use serde::Deserialize;
 use toml::de::{DeTable, DeValue};
 use toml::Spanned;
 
-use crate::config::{Config, DomainKind};
+use crate::config::{parameter, Config, DomainKind, Parameter, Value, ValueKind, PARAMETERS};
 use crate::Error;
 
 /// The study's full sweep (`sweeps/paper.toml`), built into the binary so that `tics` with
@@ -307,10 +309,10 @@ fn parse_with(source: &str, text: &str, base: &Path, load_maps: bool) -> Result<
             ));
         }
         seen.insert(exp_name.clone(), name_at);
-        let keys: HashSet<&str> = own.iter().map(|a| a.key.as_str()).collect();
+        let keys: HashSet<&str> = own.iter().map(|a| a.parameter.name).collect();
         let axes: Vec<&Axis> = defaults
             .iter()
-            .filter(|a| !keys.contains(a.key.as_str()))
+            .filter(|a| !keys.contains(a.parameter.name))
             .chain(own.iter())
             .collect();
         let ctx = ExperimentContext {
@@ -337,13 +339,43 @@ fn parse_with(source: &str, text: &str, base: &Path, load_maps: bool) -> Result<
     })
 }
 
-/// The keys a [`Config`] accepts, as serde spells them (so `map`, which defaults to
-/// none, is included).
+/// The keys a configuration accepts: the parameters' names, in table order.
 fn config_keys() -> Vec<String> {
-    match serde_json::to_value(Config::default()) {
-        Ok(serde_json::Value::Object(map)) => map.keys().cloned().collect(),
-        _ => Vec::new(),
-    }
+    PARAMETERS.iter().map(|p| p.name.to_string()).collect()
+}
+
+/// A TOML value as parameter `p`'s [`Value`]: a float or an integer for a float, an integer in
+/// range for a count, a string for a text. The error says what the key takes.
+fn value_of(p: &Parameter, value: &DeValue) -> Result<Value, String> {
+    let read = match (p.kind, value) {
+        (ValueKind::Float, DeValue::Float(f)) => f.as_str().parse().ok().map(Value::Float),
+        // An integer is a float too: `instruction-rate = [1, 0.5]`.
+        (ValueKind::Float, DeValue::Integer(i)) => i64::from_str_radix(i.as_str(), i.radix())
+            .ok()
+            .map(|i| Value::Float(i as f64)),
+        (ValueKind::Int, DeValue::Integer(i)) => u32::from_str_radix(i.as_str(), i.radix())
+            .ok()
+            .map(Value::Int),
+        (ValueKind::Seed, DeValue::Integer(i)) => u64::from_str_radix(i.as_str(), i.radix())
+            .ok()
+            .map(Value::Seed),
+        (ValueKind::Text, DeValue::String(s)) => Some(Value::Text(s.to_string())),
+        _ => None,
+    };
+    read.ok_or_else(|| {
+        let example = p
+            .default_value()
+            .map(|v| match v {
+                Value::Text(text) => format!("`{} = \"{text}\"`", p.name),
+                number => format!("`{} = {number}`", p.name),
+            })
+            .map_or_else(String::new, |e| format!(", e.g. {e}"));
+        let kind = match p.kind {
+            ValueKind::Text => "a string",
+            other => other.describe(),
+        };
+        format!("`{}` takes {kind}{example}", p.name)
+    })
 }
 
 /// A table's entries in the order they are written (the table itself is sorted by key).
@@ -355,10 +387,10 @@ fn by_position<'a, 'i>(
     entries
 }
 
-/// One key of an experiment: its values (one, or a list's elements), each with its place.
+/// One key of an experiment: its parameter and its values (one, or a list's elements), each
+/// with its place.
 struct Axis<'i> {
-    key: String,
-    key_span: std::ops::Range<usize>,
+    parameter: &'static Parameter,
     values: Vec<Spanned<DeValue<'i>>>,
     list: bool,
 }
@@ -431,7 +463,7 @@ impl Parser<'_> {
                     format!("`seed` cannot be set in {what}: the seed is the sweep's, set once at the top of the file (write another sweep file for another seed)"),
                 ));
             }
-            if !config_keys.iter().any(|c| c == k) {
+            let Some(parameter) = parameter(k) else {
                 let dashed = k.replace('_', "-");
                 let hint = if config_keys.contains(&dashed) {
                     format!("did you mean `{dashed}`? keys are written with `-` as in `tics run`")
@@ -441,7 +473,7 @@ impl Parser<'_> {
                     format!("the keys are `name`, {}", quoted(config_keys))
                 };
                 return Err(self.error(at, format!("unknown key `{k}` in {what}; {hint}")));
-            }
+            };
             let (values, list) = match value.get_ref() {
                 DeValue::Array(array) => {
                     if array.is_empty() {
@@ -455,8 +487,7 @@ impl Parser<'_> {
                 _ => (vec![value.clone()], false),
             };
             axes.push(Axis {
-                key: k.to_string(),
-                key_span: key.span(),
+                parameter,
                 values,
                 list,
             });
@@ -473,25 +504,21 @@ impl Parser<'_> {
         config_index: u32,
         domains: &mut DomainCheck,
     ) -> Result<Point, Error> {
-        let mut table = DeTable::new();
-        for (axis, &i) in axes.iter().zip(choice) {
-            table.insert(
-                Spanned::new(axis.key_span.clone(), Cow::Owned(axis.key.clone())),
-                axis.values[i].clone(),
-            );
-        }
         let experiment = ctx.name;
-        // The point is deserialized with its values' original spans, so serde's errors point
-        // at the offending value.
-        let mut config =
-            Config::deserialize(toml::de::Deserializer::from(Spanned::new(0..0, table))).map_err(
-                |e| {
-                    self.error(
-                        e.span().map(|s| s.start).or(Some(ctx.at)),
-                        format!("experiment `{experiment}`: {}", e.message().trim_end()),
-                    )
-                },
-            )?;
+        let mut config = Config::default();
+        for (axis, &i) in axes.iter().zip(choice) {
+            let value = &axis.values[i];
+            // An error points at the offending value.
+            let bad = |message: String| {
+                self.error(
+                    Some(value.span().start),
+                    format!("experiment `{experiment}`: {message}"),
+                )
+            };
+            let p = axis.parameter;
+            let read = value_of(p, value.get_ref()).map_err(bad)?;
+            p.set(&mut config, read).map_err(|e| bad(e.to_string()))?;
+        }
         config.seed = ctx.seed;
         let recorded_map = config
             .map
@@ -506,7 +533,7 @@ impl Parser<'_> {
         let value_at = |key: &str| {
             axes.iter()
                 .zip(choice)
-                .find(|(a, _)| a.key == key)
+                .find(|(a, _)| a.parameter.name == key)
                 .map_or(ctx.at, |(a, &i)| a.values[i].span().start)
         };
         config.validate().map_err(|e| {
@@ -517,7 +544,7 @@ impl Parser<'_> {
             self.error(Some(at), format!("experiment `{experiment}`: {e}"))
         })?;
         if self.load_maps && domains.0.insert((config.domain, config.map.clone())) {
-            config.build_domain().map_err(|e| {
+            super::maps::load_domain(&config).map_err(|e| {
                 let key = if config.map.is_some() {
                     "map"
                 } else {
@@ -529,23 +556,15 @@ impl Parser<'_> {
                 )
             })?;
         }
-        let json = serde_json::to_value(&config).unwrap_or_default();
         let swept = axes
             .iter()
             .filter(|a| a.list)
             .map(|a| {
-                let value = match json.get(&a.key) {
-                    Some(serde_json::Value::String(s)) => s.clone(),
-                    // Integers as integers, floats as Rust's shortest `{}` (`1`, `0.3`).
-                    Some(serde_json::Value::Number(n)) => match (n.as_u64(), n.as_f64()) {
-                        (Some(u), _) => u.to_string(),
-                        (None, Some(f)) => f.to_string(),
-                        _ => n.to_string(),
-                    },
-                    Some(v) => v.to_string(),
-                    None => String::new(),
-                };
-                (a.key.clone(), value)
+                let value = a
+                    .parameter
+                    .get(&config)
+                    .map_or_else(String::new, |v| v.to_string());
+                (a.parameter.name.to_string(), value)
             })
             .collect();
         Ok(Point {

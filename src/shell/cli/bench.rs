@@ -36,7 +36,7 @@ fn measure(
     threads: usize,
     runs: usize,
 ) -> anyhow::Result<(f64, f64)> {
-    let domain = config.build_domain()?;
+    let domain = config.build_domain(None)?;
     let options = RunOptions {
         engine,
         threads,

@@ -13,9 +13,11 @@ mod sweep;
 
 use std::process::ExitCode;
 
+#[cfg(test)]
+pub(crate) use run::ConfigArgs;
+
 use clap::builder::{PossibleValuesParser, TypedValueParser};
-use clap::parser::ValueSource;
-use clap::{ArgMatches, CommandFactory, FromArgMatches, Parser, Subcommand};
+use clap::{Parser, Subcommand};
 
 /// What `--help` says about the exit status ([`main`] chooses it).
 const EXIT_STATUS: &str = "\
@@ -46,21 +48,10 @@ enum Command {
     Bench(bench::BenchArgs),
 }
 
-/// Runs the subcommand; `matches` are the ones `cli` was parsed from, for what the derived
-/// arguments cannot tell (whether a flag was given or defaulted).
-fn dispatch(cli: Cli, matches: &ArgMatches) -> anyhow::Result<()> {
+/// Runs the subcommand.
+fn dispatch(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Some(Command::Run(args)) => {
-            let given = matches
-                .subcommand_matches("run")
-                .map_or_else(Vec::new, |m| {
-                    m.ids()
-                        .filter(|id| m.value_source(id.as_str()) == Some(ValueSource::CommandLine))
-                        .map(|id| id.as_str().to_string())
-                        .collect()
-                });
-            run::run(args, &given)
-        }
+        Some(Command::Run(args)) => run::run(args),
         Some(Command::Sweep(args)) => sweep::run(args),
         Some(Command::Report(args)) => report::run(args),
         Some(Command::Bench(args)) => bench::bench(args),
@@ -70,9 +61,7 @@ fn dispatch(cli: Cli, matches: &ArgMatches) -> anyhow::Result<()> {
 
 /// Parses the command line, runs it and turns the outcome into the exit status.
 pub fn main() -> ExitCode {
-    let matches = Cli::command().get_matches();
-    let args = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
-    match dispatch(args, &matches) {
+    match dispatch(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
             eprintln!("error: {error:#}");

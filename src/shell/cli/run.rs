@@ -4,16 +4,19 @@
 //! stderr, not refused: the run is the one the user meant, minus a setting that cannot
 //! matter to it.
 
+use std::ffi::OsStr;
 use std::fmt::Write as _;
 use std::io::Write as _;
-use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
-use clap::Args;
+use clap::builder::{PossibleValue, TypedValueParser, ValueParserFactory};
+use clap::error::ErrorKind;
+use clap::parser::ValueSource;
+use clap::{Arg, ArgMatches, Args};
 use serde::Serialize;
 
-use crate::config::{Config, Decision, DomainKind, Model};
+use crate::config::{Config, Parameter, Value, ValueKind, PARAMETERS};
 use crate::domain::Domain;
 use crate::engine::{self, EngineKind, Experiment, RunOptions};
 use crate::measure::CriterionSummary;
@@ -22,44 +25,8 @@ use super::progress;
 
 #[derive(Debug, Args)]
 pub struct RunArgs {
-    #[arg(long, value_enum, default_value_t = DomainKind::Sorting)]
-    domain: DomainKind,
-    /// A maze map file (`#` wall, `.` free, `G` goal) replacing the shipped map.
-    #[arg(long)]
-    map: Option<PathBuf>,
-    /// RL, FB, RL+FB, RL+PU, FB+PU, RL+FB+PU, RL+RU, FB+RU or RL+FB+RU.
-    #[arg(long, default_value = "FB+PU")]
-    model: Model,
-    #[arg(long, value_enum, default_value_t = Decision::Arbitrate)]
-    decision: Decision,
-    #[arg(long, default_value_t = 1000)]
-    sessions: u32,
-    #[arg(long, default_value_t = 1000)]
-    episodes: u32,
-    #[arg(long, default_value_t = 1000)]
-    max_steps: u32,
-    #[arg(long, default_value_t = 1.0)]
-    instruction_rate: f64,
-    #[arg(long, default_value_t = 0.0)]
-    instruction_error: f64,
-    #[arg(long, default_value_t = 1.0)]
-    feedback_rate: f64,
-    #[arg(long, default_value_t = 0.0)]
-    feedback_error: f64,
-    #[arg(long, default_value_t = 0.9)]
-    gamma: f64,
-    #[arg(long, default_value_t = 0.1)]
-    alpha: f64,
-    #[arg(long, default_value_t = 0.1)]
-    beta: f64,
-    #[arg(long, default_value_t = 0.1)]
-    epsilon: f64,
-    #[arg(long, default_value_t = 0.001)]
-    epsilon_decay: f64,
-    #[arg(long, default_value_t = 100)]
-    stable_episodes: u32,
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
+    #[command(flatten)]
+    parameters: ConfigArgs,
     /// Worker threads (0: one per core).
     #[arg(long, default_value_t = 0)]
     threads: usize,
@@ -72,28 +39,104 @@ pub struct RunArgs {
     json: bool,
 }
 
-impl RunArgs {
-    fn config(&self) -> Config {
-        Config {
-            domain: self.domain,
-            map: self.map.clone(),
-            model: self.model,
-            decision: self.decision,
-            sessions: self.sessions,
-            episodes: self.episodes,
-            max_steps: self.max_steps,
-            instruction_rate: self.instruction_rate,
-            instruction_error: self.instruction_error,
-            feedback_rate: self.feedback_rate,
-            feedback_error: self.feedback_error,
-            gamma: self.gamma,
-            alpha: self.alpha,
-            beta: self.beta,
-            epsilon: self.epsilon,
-            epsilon_decay: self.epsilon_decay,
-            stable_episodes: self.stable_episodes,
-            seed: self.seed,
+/// The configuration's flags, one `--NAME VALUE` per entry of the table of parameters
+/// ([`crate::config::parameters`]), with its help text and default.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct ConfigArgs {
+    pub(crate) config: Config,
+    /// The parameters given on the command line, as opposed to defaulted, in table order.
+    pub(crate) given: Vec<&'static str>,
+}
+
+impl Args for ConfigArgs {
+    fn augment_args(cmd: clap::Command) -> clap::Command {
+        PARAMETERS.iter().fold(cmd, |cmd, p| cmd.arg(flag(p)))
+    }
+
+    fn augment_args_for_update(cmd: clap::Command) -> clap::Command {
+        Self::augment_args(cmd)
+    }
+}
+
+impl clap::FromArgMatches for ConfigArgs {
+    fn from_arg_matches(matches: &ArgMatches) -> Result<Self, clap::Error> {
+        let mut args = ConfigArgs::default();
+        args.update_from_arg_matches(matches)?;
+        Ok(args)
+    }
+
+    /// Sets the parameters given on the command line; the others keep their values (the
+    /// defaults, from [`Config::default`], not from the flags' help).
+    fn update_from_arg_matches(&mut self, matches: &ArgMatches) -> Result<(), clap::Error> {
+        let invalid = |e: &dyn std::fmt::Display| {
+            clap::Error::raw(ErrorKind::ValueValidation, format!("{e}\n"))
+        };
+        for p in PARAMETERS {
+            if matches.value_source(p.field) != Some(ValueSource::CommandLine) {
+                continue;
+            }
+            if let Some(value) = matches
+                .try_get_one::<Value>(p.field)
+                .map_err(|e| invalid(&e))?
+            {
+                p.set(&mut self.config, value.clone())
+                    .map_err(|e| invalid(&e))?;
+                if !self.given.contains(&p.name) {
+                    self.given.push(p.name);
+                }
+            }
         }
+        Ok(())
+    }
+}
+
+/// The flag of parameter `p`. Its id is the field's name, as a derived flag's would be, so that
+/// usage lines read `--max-steps <MAX_STEPS>`.
+fn flag(p: &'static Parameter) -> Arg {
+    let help = match p.default_value() {
+        Some(default) => format!("{} [default: {default}]", p.help()),
+        None => p.help(),
+    };
+    Arg::new(p.field)
+        .long(p.name)
+        .help(help)
+        .value_parser(FlagParser(p))
+}
+
+/// Parses a flag's value as its parameter's [`ValueKind`]: numbers with clap's own parsers (and
+/// their messages), texts with the parameter's, which names what it expects.
+#[derive(Clone)]
+struct FlagParser(&'static Parameter);
+
+impl TypedValueParser for FlagParser {
+    type Value = Value;
+
+    fn parse_ref(
+        &self,
+        cmd: &clap::Command,
+        arg: Option<&Arg>,
+        value: &OsStr,
+    ) -> Result<Value, clap::Error> {
+        let p = self.0;
+        match p.kind {
+            ValueKind::Float => (|text: &str| text.parse::<f64>())
+                .parse_ref(cmd, arg, value)
+                .map(Value::Float),
+            ValueKind::Int => u32::value_parser()
+                .parse_ref(cmd, arg, value)
+                .map(Value::Int),
+            ValueKind::Seed => u64::value_parser()
+                .parse_ref(cmd, arg, value)
+                .map(Value::Seed),
+            ValueKind::Text => (|text: &str| p.parse(text)).parse_ref(cmd, arg, value),
+        }
+    }
+
+    fn possible_values(&self) -> Option<Box<dyn Iterator<Item = PossibleValue> + '_>> {
+        let choices = self.0.choices();
+        (!choices.is_empty()).then(|| {
+            Box::new(choices.into_iter().map(PossibleValue::new)) as Box<dyn Iterator<Item = _>>
+        })
     }
 }
 
@@ -132,14 +175,13 @@ impl Report {
     }
 }
 
-/// Runs `args`; `given` holds the ids of the arguments given on the command line (clap's ids,
-/// the field names), as opposed to defaulted.
-pub fn run(args: RunArgs, given: &[String]) -> anyhow::Result<()> {
-    let config = args.config();
+/// Runs `args`.
+pub fn run(args: RunArgs) -> anyhow::Result<()> {
+    let ConfigArgs { config, given } = args.parameters;
     config.validate().context("checking the configuration")?;
-    let domain = config.build_domain().context("building the domain")?;
+    let domain = crate::shell::maps::load_domain(&config).context("building the domain")?;
     for name in config.inert_parameters() {
-        if given.iter().any(|id| id.replace('_', "-") == name) {
+        if given.contains(&name) {
             eprintln!(
                 "warning: --{name} has no effect on model {} (SPEC §6); it is ignored",
                 config.model
@@ -256,6 +298,7 @@ fn table(config: &Config, domain: &str, report: &Report) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::config::DomainKind;
 
     /// Validation keeps a learner's values finite (α, β in [0, 1]), so no run `tics run`
     /// accepts diverges; the test marks sessions of a real run as diverged to see the line the
@@ -270,7 +313,7 @@ mod tests {
             stable_episodes: 10,
             ..Config::default()
         };
-        let domain = config.build_domain().unwrap();
+        let domain = config.build_domain(None).unwrap();
         let mut experiment =
             engine::run(&config, &domain, &RunOptions::new(EngineKind::Batch)).unwrap();
         let table_of = |experiment: &Experiment| {

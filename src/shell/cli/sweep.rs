@@ -83,9 +83,7 @@ pub fn execute(plan: &Plan) -> anyhow::Result<()> {
     for point in sweep.shard(plan.shard) {
         let key = (point.config.domain, point.config.map.clone());
         if let std::collections::hash_map::Entry::Vacant(slot) = domains.entry(key) {
-            let domain = point
-                .config
-                .build_domain()
+            let domain = crate::shell::maps::load_domain(&point.config)
                 .with_context(|| format!("building the domain of {}", point.id()))?;
             slot.insert(domain);
         }

@@ -2,11 +2,18 @@
 //! learner's hyper-parameters (SPEC §3, §4 and §5), all plain data.
 //!
 //! A [`Config`] is what `tics run` takes on its command line and what a sweep file's
-//! experiment expands to. [`Config::validate`] refuses bad values before any work starts, and
-//! [`Config::stream_key`] is the "configuration" part of a session's random stream (SPEC §6).
+//! experiment expands to. Its fields are declared once, in the table of [`parameters`], with
+//! everything else about each of them; the methods here walk that table.
+//! [`Config::validate`] refuses bad values before any work starts, [`Config::normalized`]
+//! puts back the parameters a model ignores, and [`Config::stream_key`] is the
+//! "configuration" part of a session's random stream (SPEC §6).
+//!
+//! The core reads no files: [`Config::build_domain`] takes a map file's text, which the shell
+//! reads ([`crate::shell::maps::load_domain`]).
+
+pub mod parameters;
 
 use std::fmt;
-use std::path::PathBuf;
 use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
@@ -14,8 +21,12 @@ use serde::{Deserialize, Serialize};
 use crate::domain::{maze, sorting, Domain};
 use crate::Error;
 
+pub use parameters::{
+    parameter, Check, Column, Config, Parameter, Stream, Value, ValueKind, PARAMETERS,
+};
+
 /// Which task the learner is taught.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum DomainKind {
     /// Object sorting, 8 actions (SPEC §2.1).
@@ -27,6 +38,12 @@ pub enum DomainKind {
 }
 
 impl DomainKind {
+    pub const ALL: [DomainKind; 3] = [
+        DomainKind::Sorting,
+        DomainKind::Maze,
+        DomainKind::MazeSimplified,
+    ];
+
     pub fn name(self) -> &'static str {
         match self {
             DomainKind::Sorting => "sorting",
@@ -40,6 +57,33 @@ impl fmt::Display for DomainKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
     }
+}
+
+impl FromStr for DomainKind {
+    type Err = Error;
+
+    fn from_str(text: &str) -> Result<Self, Error> {
+        one_of(&DomainKind::ALL, DomainKind::name, text, "domain")
+    }
+}
+
+/// The value of `all` named `text`, or an error that lists the names.
+fn one_of<T: Copy>(
+    all: &[T],
+    name: fn(T) -> &'static str,
+    text: &str,
+    parameter: &str,
+) -> Result<T, Error> {
+    all.iter()
+        .copied()
+        .find(|&t| name(t) == text)
+        .ok_or_else(|| {
+            let names: Vec<String> = all.iter().map(|&t| format!("`{}`", name(t))).collect();
+            Error::param(
+                parameter,
+                format!("`{text}` is none of {}; give one of them", names.join(", ")),
+            )
+        })
 }
 
 /// How the Instruction Model learns what a signal means (SPEC §4.3).
@@ -159,7 +203,7 @@ impl<'de> Deserialize<'de> for Model {
 }
 
 /// How the Shaping Component picks the model that acts (SPEC §4.4).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Decision {
     /// The more confident of the task model and the instruction model acts.
@@ -169,6 +213,8 @@ pub enum Decision {
 }
 
 impl Decision {
+    pub const ALL: [Decision; 2] = [Decision::Arbitrate, Decision::ImOnly];
+
     pub fn name(self) -> &'static str {
         match self {
             Decision::Arbitrate => "arbitrate",
@@ -180,6 +226,14 @@ impl Decision {
 impl fmt::Display for Decision {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
+    }
+}
+
+impl FromStr for Decision {
+    type Err = Error;
+
+    fn from_str(text: &str) -> Result<Self, Error> {
+        one_of(&Decision::ALL, Decision::name, text, "decision")
     }
 }
 
@@ -196,174 +250,19 @@ pub enum Relevance {
     Critic,
 }
 
-/// A parameter that some models ignore: its `tics run` name, what it needs in order to
-/// matter, and how to put it back to its default.
-pub struct Conditional {
-    pub name: &'static str,
-    pub needs: Relevance,
-    reset: fn(&mut Config, &Config),
-}
-
-/// The parameters that some models ignore (SPEC §6). Every other parameter matters to every
-/// model.
-pub const CONDITIONAL_PARAMETERS: [Conditional; 7] = [
-    Conditional {
-        name: "decision",
-        needs: Relevance::Interpretation,
-        reset: |c, d| c.decision = d.decision,
-    },
-    Conditional {
-        name: "instruction-rate",
-        needs: Relevance::Interpretation,
-        reset: |c, d| c.instruction_rate = d.instruction_rate,
-    },
-    Conditional {
-        name: "instruction-error",
-        needs: Relevance::Interpretation,
-        reset: |c, d| c.instruction_error = d.instruction_error,
-    },
-    Conditional {
-        name: "feedback-rate",
-        needs: Relevance::Feedback,
-        reset: |c, d| c.feedback_rate = d.feedback_rate,
-    },
-    Conditional {
-        name: "feedback-error",
-        needs: Relevance::Feedback,
-        reset: |c, d| c.feedback_error = d.feedback_error,
-    },
-    Conditional {
-        name: "gamma",
-        needs: Relevance::Critic,
-        reset: |c, d| c.gamma = d.gamma,
-    },
-    Conditional {
-        name: "alpha",
-        needs: Relevance::Critic,
-        reset: |c, d| c.alpha = d.alpha,
-    },
-];
-
-/// Everything that defines one experiment. Defaults are SPEC's.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, rename_all = "kebab-case", default)]
-pub struct Config {
-    pub domain: DomainKind,
-    /// A maze map file replacing the shipped map; only with `domain = maze`.
-    pub map: Option<PathBuf>,
-    pub model: Model,
-    pub decision: Decision,
-    pub sessions: u32,
-    pub episodes: u32,
-    pub max_steps: u32,
-    /// `p_i`: probability that a state is in the teacher's instructable subset.
-    pub instruction_rate: f64,
-    /// `e_i`: probability that an instruction is perceived as a wrong signal.
-    pub instruction_error: f64,
-    /// `p_f`: probability that a state-action pair is in the evaluated subset.
-    pub feedback_rate: f64,
-    /// `e_f`: probability that a given feedback is flipped.
-    pub feedback_error: f64,
-    pub gamma: f64,
-    pub alpha: f64,
-    pub beta: f64,
-    /// `ε0`, the exploration rate at the session's first step.
-    pub epsilon: f64,
-    /// Subtracted from ε after every step of the session.
-    pub epsilon_decay: f64,
-    /// Length of the run of good episodes that marks convergence (SPEC §5).
-    pub stable_episodes: u32,
-    pub seed: u64,
-}
-
-impl Default for Config {
-    fn default() -> Self {
-        Config {
-            domain: DomainKind::Sorting,
-            map: None,
-            model: Model {
-                rl: false,
-                fb: true,
-                interpretation: Some(Interpretation::Pu),
-            },
-            decision: Decision::Arbitrate,
-            sessions: 1000,
-            episodes: 1000,
-            max_steps: 1000,
-            instruction_rate: 1.0,
-            instruction_error: 0.0,
-            feedback_rate: 1.0,
-            feedback_error: 0.0,
-            gamma: 0.9,
-            alpha: 0.1,
-            beta: 0.1,
-            epsilon: 0.1,
-            epsilon_decay: 0.001,
-            stable_episodes: 100,
-            seed: 0,
-        }
-    }
-}
-
 /// The largest number of steps one session may take: the contingency counts and the
 /// session's step counter are exact up to here.
 pub const MAX_SESSION_STEPS: u64 = 1 << 31;
 
 impl Config {
-    /// Refuses values the simulator cannot honour, naming the parameter and its range.
+    /// Refuses values the simulator cannot honour, naming the parameter and its range: each
+    /// parameter's [`Check`] in table order, then the combinations.
     pub fn validate(&self) -> Result<(), Error> {
-        let unit = |name: &str, value: f64| -> Result<(), Error> {
-            if (0.0..=1.0).contains(&value) {
-                Ok(())
-            } else {
-                Err(Error::param(
-                    name,
-                    format!("{value} is not a probability; give a value from 0 to 1"),
-                ))
+        for p in PARAMETERS {
+            if let Some(message) = p.get(self).and_then(|value| p.check.refuse(&value)) {
+                return Err(Error::param(p.name, message));
             }
-        };
-        unit("instruction-rate", self.instruction_rate)?;
-        unit("instruction-error", self.instruction_error)?;
-        unit("feedback-rate", self.feedback_rate)?;
-        unit("feedback-error", self.feedback_error)?;
-        unit("gamma", self.gamma)?;
-        unit("epsilon", self.epsilon)?;
-        // Step sizes above 1 overshoot every update and drive the tables to infinity
-        // (SPEC §4 reads them as fractions of the error).
-        let step_size = |name: &str, value: f64| -> Result<(), Error> {
-            if (0.0..=1.0).contains(&value) {
-                Ok(())
-            } else {
-                Err(Error::param(
-                    name,
-                    format!("{value} is not a step size; give a value from 0 to 1"),
-                ))
-            }
-        };
-        step_size("alpha", self.alpha)?;
-        step_size("beta", self.beta)?;
-        let positive = |name: &str, value: f64| -> Result<(), Error> {
-            if value.is_finite() && value >= 0.0 {
-                Ok(())
-            } else {
-                Err(Error::param(
-                    name,
-                    format!("{value} must be a finite number ≥ 0"),
-                ))
-            }
-        };
-        positive("epsilon-decay", self.epsilon_decay)?;
-        let at_least_one = |name: &str, value: u32| -> Result<(), Error> {
-            if value >= 1 {
-                Ok(())
-            } else {
-                Err(Error::param(name, "must be at least 1"))
-            }
-        };
-        at_least_one("sessions", self.sessions)?;
-        at_least_one("episodes", self.episodes)?;
-        at_least_one("max-steps", self.max_steps)?;
-        at_least_one("stable-episodes", self.stable_episodes)?;
+        }
         if self.stable_episodes > self.episodes {
             return Err(Error::param(
                 "stable-episodes",
@@ -380,23 +279,17 @@ impl Config {
             ));
         }
         if self.map.is_some() && self.domain != DomainKind::Maze {
-            return Err(Error::param(
-                "map",
-                format!(
-                    "a map file only goes with domain `maze`, not `{}`",
-                    self.domain
-                ),
-            ));
+            return Err(map_without_maze(self.domain));
         }
         Ok(())
     }
 
     /// The parameters this configuration's model ignores (SPEC §6), by their `tics run`
-    /// names, in [`CONDITIONAL_PARAMETERS`] order.
+    /// names, in table order.
     pub fn inert_parameters(&self) -> Vec<&'static str> {
-        CONDITIONAL_PARAMETERS
+        PARAMETERS
             .iter()
-            .filter(|p| !self.model.uses(p.needs))
+            .filter(|p| !self.model.uses(p.relevance))
             .map(|p| p.name)
             .collect()
     }
@@ -407,62 +300,69 @@ impl Config {
     pub fn normalized(&self) -> Config {
         let default = Config::default();
         let mut config = self.clone();
-        for p in &CONDITIONAL_PARAMETERS {
-            if !self.model.uses(p.needs) {
-                (p.reset)(&mut config, &default);
-            }
+        for p in PARAMETERS.iter().filter(|p| !self.model.uses(p.relevance)) {
+            p.reset(&mut config, &default);
         }
         config
     }
 
-    /// Builds the domain's tables, reading the map file if one is given.
-    pub fn build_domain(&self) -> Result<Domain, Error> {
-        match (self.domain, &self.map) {
-            (DomainKind::Sorting, None) => Ok(sorting::build()),
-            (DomainKind::Maze, None) => maze::standard(),
-            (DomainKind::MazeSimplified, None) => maze::simplified(),
-            (DomainKind::Maze, Some(path)) => {
-                let text = std::fs::read_to_string(path).map_err(|e| Error::read(path, e))?;
-                maze::parse(&path.display().to_string(), &text)
+    /// Builds the domain's tables; `map_text` is the text of the file [`Config::map`] names,
+    /// which the shell reads ([`crate::shell::maps::load_domain`]), and `None` for the shipped
+    /// domains.
+    pub fn build_domain(&self, map_text: Option<&str>) -> Result<Domain, Error> {
+        match (self.domain, &self.map, map_text) {
+            (DomainKind::Sorting, None, None) => Ok(sorting::build()),
+            (DomainKind::Maze, None, None) => maze::standard(),
+            (DomainKind::MazeSimplified, None, None) => maze::simplified(),
+            (DomainKind::Maze, Some(path), Some(text)) => {
+                maze::parse(&path.display().to_string(), text)
             }
-            (kind, Some(_)) => Err(Error::param(
+            (DomainKind::Maze, Some(path), None) => Err(Error::param(
                 "map",
-                format!("a map file only goes with domain `maze`, not `{kind}`"),
+                format!(
+                    "the map file {} was not read; read it with `shell::maps::load_domain`",
+                    path.display()
+                ),
             )),
+            (_, None, Some(_)) => Err(Error::param(
+                "map",
+                "a map's text was given without a map file; set `map` too",
+            )),
+            (kind, Some(_), _) => Err(map_without_maze(kind)),
         }
     }
 
     /// The configuration's share of every session's random stream (SPEC §6).
     ///
-    /// It covers everything that changes what a session does — the domain's tables, the
-    /// model, the teacher's rates, the hyper-parameters and the seed — and leaves out
-    /// `sessions`, `episodes` and `stable_episodes`. So session `k` of a 100-session run is
-    /// session `k` of a 1000-session run, and a 300-episode session is the start of the
-    /// 1000-episode one; only the measures differ. Parameters the model ignores are
-    /// normalised away first ([`Config::normalized`]), so they never change a session.
+    /// It covers everything that changes what a session does — the domain's tables, then every
+    /// [`Stream::Value`] parameter in table order (the model, the teacher's rates, the
+    /// hyper-parameters and the seed) — and leaves out the [`Stream::No`] ones, `sessions`,
+    /// `episodes` and `stable_episodes`. So session `k` of a 100-session run is session `k`
+    /// of a 1000-session run, and a 300-episode session is the start of the 1000-episode one;
+    /// only the measures differ. Parameters the model ignores are normalised away first
+    /// ([`Config::normalized`]), so they never change a session.
     pub fn stream_key(&self, domain: &Domain) -> u64 {
         let this = self.normalized();
         let mut hash = Fnv::new();
         hash.write(domain.fingerprint().as_bytes());
-        hash.write(this.model.to_string().as_bytes());
-        hash.write(this.decision.name().as_bytes());
-        hash.write(&this.max_steps.to_le_bytes());
-        for value in [
-            this.instruction_rate,
-            this.instruction_error,
-            this.feedback_rate,
-            this.feedback_error,
-            this.gamma,
-            this.alpha,
-            this.beta,
-            this.epsilon,
-            this.epsilon_decay,
-        ] {
-            hash.write(&value.to_bits().to_le_bytes());
+        for p in PARAMETERS.iter().filter(|p| p.stream == Stream::Value) {
+            match p.get(&this) {
+                Some(Value::Text(text)) => hash.write(text.as_bytes()),
+                Some(Value::Float(v)) => hash.write(&v.to_bits().to_le_bytes()),
+                Some(Value::Int(v)) => hash.write(&v.to_le_bytes()),
+                Some(Value::Seed(v)) => hash.write(&v.to_le_bytes()),
+                None => {}
+            }
         }
-        hash.write(&this.seed.to_le_bytes());
         hash.finish()
     }
+}
+
+fn map_without_maze(kind: DomainKind) -> Error {
+    Error::param(
+        "map",
+        format!("a map file only goes with domain `maze`, not `{kind}`"),
+    )
 }
 
 /// FNV-1a, 64 bit: tiny, fixed forever, so stream keys never change between releases.
@@ -536,10 +436,121 @@ mod tests {
         assert!(Config::default().validate().is_ok());
     }
 
+    /// The tiny map a moved `map` names: any valid grid other than the shipped ones.
+    const MAP: &str = "####\n#.G#\n####\n";
+
+    /// The domain of `config`, with [`MAP`] as the text of its map file if it has one.
+    fn domain_of(config: &Config) -> Domain {
+        config
+            .build_domain(config.map.as_ref().map(|_| MAP))
+            .unwrap()
+    }
+
+    /// `base` with `p` moved off its default; a map goes with the maze.
+    fn with_moved(base: &Config, p: &Parameter) -> Config {
+        let mut config = base.clone();
+        if p.optional {
+            config.domain = DomainKind::Maze;
+        }
+        p.set(&mut config, p.moved()).unwrap();
+        config
+    }
+
     #[test]
-    fn a_parameter_enters_the_stream_exactly_when_the_model_uses_it() {
-        let domain = Config::default().build_domain().unwrap();
-        // Every conditional parameter away from its default.
+    fn the_table_is_the_config() {
+        let default = Config::default();
+        let json = serde_json::to_value(&default).unwrap();
+        let keys: Vec<&String> = json.as_object().unwrap().keys().collect();
+        assert_eq!(keys.len(), PARAMETERS.len());
+        for p in PARAMETERS {
+            assert_eq!(parameter(p.name).map(|q| q.field), Some(p.field));
+            assert!(
+                !p.help().is_empty() && p.spec.starts_with('§'),
+                "{}",
+                p.name
+            );
+            // Moving the parameter moves the config, and nothing else in it.
+            let moved = with_moved(&default, p);
+            assert_ne!(moved, default, "{} has no effect on the config", p.name);
+            assert_eq!(p.get(&moved), Some(p.moved()), "{}", p.name);
+            let mut back = moved.clone();
+            p.reset(&mut back, &default);
+            assert_eq!(p.get(&back), p.default_value(), "{}", p.name);
+            assert!(
+                moved.validate().is_ok(),
+                "{}: {:?}",
+                p.name,
+                moved.validate()
+            );
+            // Its serde key is its name.
+            let value = match p.moved() {
+                Value::Text(v) => serde_json::json!(v),
+                Value::Float(v) => serde_json::json!(v),
+                Value::Int(v) => serde_json::json!(v),
+                Value::Seed(v) => serde_json::json!(v),
+            };
+            let read: Config =
+                serde_json::from_value(serde_json::json!({ (p.name): value })).unwrap();
+            assert_eq!(p.get(&read), Some(p.moved()), "{}", p.name);
+            // Its text reads back as its value.
+            assert_eq!(p.parse(&p.moved().to_string()).unwrap(), p.moved());
+            if let Some(default) = p.default_value() {
+                assert_eq!(p.parse(&default.to_string()).unwrap(), default);
+            }
+        }
+    }
+
+    #[test]
+    fn every_range_check_refuses_naming_the_parameter() {
+        for p in PARAMETERS {
+            let Some(outside) = p.check.outside() else {
+                continue;
+            };
+            assert_eq!(outside.kind(), p.kind, "{}", p.name);
+            let mut config = Config::default();
+            p.set(&mut config, outside.clone()).unwrap();
+            let wanted = p.check.refuse(&outside).unwrap();
+            match config.validate() {
+                Err(Error::Param { name, message }) => {
+                    assert_eq!((name.as_str(), message), (p.name, wanted));
+                }
+                other => panic!("{}: {other:?}", p.name),
+            }
+            assert!(p.parse("x").unwrap_err().to_string().contains(p.name));
+        }
+    }
+
+    #[test]
+    fn a_parameter_enters_the_stream_exactly_when_the_table_and_the_model_say_so() {
+        for name in Model::ALL {
+            let model: Model = name.parse().unwrap();
+            let base = Config {
+                model,
+                ..Config::default()
+            };
+            let inert = base.inert_parameters();
+            for p in PARAMETERS {
+                let mut from = base.clone();
+                if p.optional {
+                    from.domain = DomainKind::Maze;
+                }
+                let moved = with_moved(&from, p);
+                if moved == from {
+                    // The base already holds the moved value: its model is the one moved to.
+                    continue;
+                }
+                let enters =
+                    moved.stream_key(&domain_of(&moved)) != from.stream_key(&domain_of(&from));
+                let used = moved.model.uses(p.relevance) && from.model.uses(p.relevance);
+                assert_eq!(enters, p.stream != Stream::No && used, "{name}: {}", p.name);
+                assert_eq!(inert.contains(&p.name), !model.uses(p.relevance));
+                assert_eq!(moved.normalized().normalized(), moved.normalized());
+                assert_eq!(
+                    moved.normalized().stream_key(&domain_of(&moved)),
+                    moved.stream_key(&domain_of(&moved))
+                );
+            }
+        }
         let moved = |model: Model| Config {
             model,
             decision: Decision::ImOnly,
@@ -551,24 +562,6 @@ mod tests {
             alpha: 0.5,
             ..Config::default()
         };
-        for name in Model::ALL {
-            let model: Model = name.parse().unwrap();
-            let all = moved(model);
-            let inert = all.inert_parameters();
-            for p in &CONDITIONAL_PARAMETERS {
-                let mut back = all.clone();
-                (p.reset)(&mut back, &Config::default());
-                assert_ne!(back, all, "{} has no effect on the config", p.name);
-                let same = back.stream_key(&domain) == all.stream_key(&domain);
-                assert_eq!(same, !model.uses(p.needs), "{name}: {}", p.name);
-                assert_eq!(inert.contains(&p.name), !model.uses(p.needs));
-            }
-            assert_eq!(all.normalized().normalized(), all.normalized());
-            assert_eq!(
-                all.normalized().stream_key(&domain),
-                all.stream_key(&domain)
-            );
-        }
         // The study's baselines: one RL and one FB whatever the decision rule.
         let rl: Model = "RL".parse().unwrap();
         assert_eq!(
@@ -608,7 +601,7 @@ mod tests {
     #[test]
     fn stream_key_ignores_measures_but_not_learning() {
         let base = Config::default();
-        let domain = base.build_domain().unwrap();
+        let domain = base.build_domain(None).unwrap();
         let key = base.stream_key(&domain);
         let measures = Config {
             sessions: 7,

@@ -1,0 +1,609 @@
+//! The table of parameters: every setting of an experiment declared once (SPEC §1–§6), and
+//! what the rest of the crate derives from it.
+//!
+//! Each entry of the table below gives a parameter's [`Config`] field, type and default, its
+//! `tics run` flag and sweep key (`name`), its SPEC section, its range [`Check`], how it enters
+//! a session's random stream ([`Stream`]), which learner components it matters to
+//! ([`Relevance`]: a model without them ignores it, SPEC §6), where its dataset column goes
+//! ([`Column`]; the column is named as the field), whether the report may take it for an
+//! experiment's swept parameter, and — in its doc comment — its help text. From it come:
+//!
+//! * [`Config`] itself, its `Default` and its serde keys (the fields in kebab-case, which a
+//!   test holds equal to the names);
+//! * [`PARAMETERS`], one [`Parameter`] per entry in declaration order, which
+//!   [`Config::validate`], [`Config::normalized`], [`Config::inert_parameters`] and
+//!   [`Config::stream_key`] walk, and which the shell walks for the `tics run` flags, the sweep
+//!   keys and their values, the dataset's configuration columns and the report's reading of
+//!   them.
+//!
+//! **Why a macro that writes descriptors.** Only a `macro_rules!` can declare the struct and its
+//! default in the same place as everything else about a field; only a table of values can be
+//! walked by code that does not know the fields (the shell's flags, keys and columns). So the
+//! macro writes both: the struct, and per field a [`Parameter`] whose `get`/`set`/`reset`
+//! function pointers convert between the field's own type and a small [`Value`] enum (text,
+//! float, count, seed). The shell sees only [`Value`]s and [`ValueKind`]s: a new parameter is one
+//! entry here, and a new *type* of parameter one [`Field`] impl. The macro also checks, at
+//! compile time, that each entry's [`Check`] fits its type.
+//!
+//! **Order is meaning.** Declaration order is the struct's, so serde's and every Parquet
+//! file's `tics.config`; and the stream key hashes the [`Stream::Value`] parameters in this
+//! order, so moving an entry changes every stream key (`src/engine/scenarios.rs` catches it).
+//! The dataset groups its configuration columns by [`ValueKind`] (texts, floats, counts, seed), and
+//! the report tries the floats before the counts, each in table order.
+
+use std::fmt;
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+
+use super::{Decision, DomainKind, Interpretation, Model, Relevance};
+use crate::Error;
+
+parameters! {
+    /// The task the learner is taught.
+    domain: DomainKind = DomainKind::Sorting => {
+        name: "domain", spec: "§2", check: None,
+        stream: Domain, matters: Always, column: Config, swept: false,
+    },
+    /// A maze map file (`#` wall, `.` free, `G` goal) replacing the shipped map; only with
+    /// domain `maze`.
+    map: Option<PathBuf> = None => {
+        name: "map", spec: "§2.2", check: None,
+        stream: Domain, matters: Always, column: Config, swept: false,
+    },
+    /// The learner: RL, FB, RL+FB, RL+PU, FB+PU, RL+FB+PU, RL+RU, FB+RU or RL+FB+RU.
+    model: Model = Model {
+        rl: false,
+        fb: true,
+        interpretation: Some(Interpretation::Pu),
+    } => {
+        name: "model", spec: "§4.5", check: None,
+        stream: Value, matters: Always, column: Config, swept: false,
+    },
+    /// How the Shaping Component picks the policy that acts.
+    decision: Decision = Decision::Arbitrate => {
+        name: "decision", spec: "§4.4", check: None,
+        stream: Value, matters: Interpretation, column: Config, swept: false,
+    },
+    /// Independent sessions of the configuration.
+    sessions: u32 = 1000 => {
+        name: "sessions", spec: "§1", check: AtLeastOne,
+        stream: No, matters: Always, column: Config, swept: false,
+    },
+    /// Episodes per session.
+    episodes: u32 = 1000 => {
+        name: "episodes", spec: "§1", check: AtLeastOne,
+        stream: No, matters: Always, column: Config, swept: true,
+    },
+    /// Steps after which an episode is cut.
+    max_steps: u32 = 1000 => {
+        name: "max-steps", spec: "§1", check: AtLeastOne,
+        stream: Value, matters: Always, column: Config, swept: true,
+    },
+    /// `p_i`: probability that a state is in the teacher's instructable subset.
+    instruction_rate: f64 = 1.0 => {
+        name: "instruction-rate", spec: "§3", check: Probability,
+        stream: Value, matters: Interpretation, column: Config, swept: true,
+    },
+    /// `e_i`: probability that an instruction is perceived as a wrong signal.
+    instruction_error: f64 = 0.0 => {
+        name: "instruction-error", spec: "§3", check: Probability,
+        stream: Value, matters: Interpretation, column: Config, swept: true,
+    },
+    /// `p_f`: probability that a state-action pair is in the evaluated subset.
+    feedback_rate: f64 = 1.0 => {
+        name: "feedback-rate", spec: "§3", check: Probability,
+        stream: Value, matters: Feedback, column: Config, swept: true,
+    },
+    /// `e_f`: probability that a given feedback is flipped.
+    feedback_error: f64 = 0.0 => {
+        name: "feedback-error", spec: "§3", check: Probability,
+        stream: Value, matters: Feedback, column: Config, swept: true,
+    },
+    /// `γ`: the critics' discount factor.
+    gamma: f64 = 0.9 => {
+        name: "gamma", spec: "§4.1", check: Probability,
+        stream: Value, matters: Critic, column: Config, swept: true,
+    },
+    /// `α`: the critics' step size.
+    alpha: f64 = 0.1 => {
+        name: "alpha", spec: "§4.1", check: StepSize,
+        stream: Value, matters: Critic, column: Config, swept: true,
+    },
+    /// `β`: the actors' step size.
+    beta: f64 = 0.1 => {
+        name: "beta", spec: "§4.1", check: StepSize,
+        stream: Value, matters: Always, column: Config, swept: true,
+    },
+    /// `ε0`, the exploration rate at the session's first step.
+    epsilon: f64 = 0.1 => {
+        name: "epsilon", spec: "§4.4", check: Probability,
+        stream: Value, matters: Always, column: Config, swept: true,
+    },
+    /// Subtracted from ε after every step of the session.
+    epsilon_decay: f64 = 0.001 => {
+        name: "epsilon-decay", spec: "§4", check: NonNegative,
+        stream: Value, matters: Always, column: Config, swept: true,
+    },
+    /// Length of the run of good episodes that marks convergence.
+    stable_episodes: u32 = 100 => {
+        name: "stable-episodes", spec: "§5", check: AtLeastOne,
+        stream: No, matters: Always, column: Measures, swept: true,
+    },
+    /// The seed every session's random stream derives from.
+    seed: u64 = 0 => {
+        name: "seed", spec: "§6", check: None,
+        stream: Value, matters: Always, column: Config, swept: false,
+    },
+}
+
+/// Writes [`Config`], its `Default` and [`PARAMETERS`] from the table above (see the module
+/// docs for why both).
+macro_rules! parameters {
+    ($(
+        $(#[doc = $doc:literal])*
+        $field:ident: $ty:ty = $default:expr => {
+            name: $name:literal, spec: $spec:literal, check: $check:ident,
+            stream: $stream:ident, matters: $relevance:ident, column: $column:ident,
+            swept: $swept:literal $(,)?
+        }
+    ),* $(,)?) => {
+        /// Everything that defines one experiment, one field per entry of the table in
+        /// [`crate::config::parameters`]. Defaults are SPEC's.
+        #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+        #[serde(deny_unknown_fields, rename_all = "kebab-case", default)]
+        pub struct Config {
+            $( $(#[doc = $doc])* pub $field: $ty, )*
+        }
+
+        impl Default for Config {
+            fn default() -> Self {
+                Config { $( $field: $default, )* }
+            }
+        }
+
+        /// The table, in declaration order.
+        pub const PARAMETERS: &[Parameter] = &[$(
+            Parameter {
+                name: $name,
+                field: stringify!($field),
+                kind: <$ty as Field>::KIND,
+                optional: <$ty as Field>::OPTIONAL,
+                doc: &[$($doc),*],
+                spec: $spec,
+                check: Check::$check,
+                stream: Stream::$stream,
+                relevance: Relevance::$relevance,
+                column: Column::$column,
+                swept: $swept,
+                get: |config| Field::to_value(&config.$field),
+                set: |config, value| {
+                    config.$field = <$ty as Field>::from_value($name, value)?;
+                    Ok(())
+                },
+                reset: |config, from| config.$field = Clone::clone(&from.$field),
+                choices: <$ty as Field>::choices,
+            },
+        )*];
+
+        $(
+            const _: () = assert!(
+                Check::$check.fits(<$ty as Field>::KIND),
+                concat!("the check of `", $name, "` does not fit its type"),
+            );
+        )*
+    };
+}
+use parameters;
+
+/// One parameter of the table: what it is, and how to read and write it in a [`Config`].
+pub struct Parameter {
+    /// The `tics run` flag without its `--`, and the sweep key: `max-steps`.
+    pub name: &'static str,
+    /// The [`Config`] field, also the dataset column: `max_steps`.
+    pub field: &'static str,
+    /// The type of its [`Value`]s.
+    pub kind: ValueKind,
+    /// Whether a configuration may leave it unset ([`Parameter::get`] gives `None`): `map`.
+    pub optional: bool,
+    /// The doc comment's lines, the help text.
+    doc: &'static [&'static str],
+    /// The SPEC section that defines it.
+    pub spec: &'static str,
+    pub check: Check,
+    pub stream: Stream,
+    /// What the model needs for the parameter to matter (SPEC §6).
+    pub relevance: Relevance,
+    pub column: Column,
+    /// Whether the report may take it for an experiment's swept parameter.
+    pub swept: bool,
+    get: fn(&Config) -> Option<Value>,
+    set: fn(&mut Config, Value) -> Result<(), Error>,
+    reset: fn(&mut Config, &Config),
+    choices: fn() -> Vec<&'static str>,
+}
+
+impl Parameter {
+    /// The value in `config`; `None` when an optional parameter is unset.
+    pub fn get(&self, config: &Config) -> Option<Value> {
+        (self.get)(config)
+    }
+
+    /// Sets the parameter in `config`; refuses a value of another kind, or a text that does not
+    /// name one of the type's values (a model, a domain), naming the parameter.
+    pub fn set(&self, config: &mut Config, value: Value) -> Result<(), Error> {
+        (self.set)(config, value)
+    }
+
+    /// Copies the parameter from `from` into `config`.
+    pub fn reset(&self, config: &mut Config, from: &Config) {
+        (self.reset)(config, from);
+    }
+
+    /// The default value; `None` for an optional parameter, unset by default.
+    pub fn default_value(&self) -> Option<Value> {
+        self.get(&Config::default())
+    }
+
+    /// The values a text parameter is limited to (`domain`, `model`, `decision`), in their
+    /// canonical spelling; empty when any value of its kind may do.
+    pub fn choices(&self) -> Vec<&'static str> {
+        (self.choices)()
+    }
+
+    /// The help text: the doc comment on one line, with the range when there is one.
+    pub fn help(&self) -> String {
+        let text = self
+            .doc
+            .iter()
+            .map(|line| line.trim())
+            .collect::<Vec<_>>()
+            .join(" ");
+        match self.check.range() {
+            Some(range) => format!("{text} ({range}; SPEC {})", self.spec),
+            None => format!("{text} (SPEC {})", self.spec),
+        }
+    }
+
+    /// The parameter's value written as text, as a flag's argument: checked for its kind and,
+    /// for a text, for naming one of the type's values.
+    pub fn parse(&self, text: &str) -> Result<Value, Error> {
+        let bad = || {
+            Error::param(
+                self.name,
+                format!("`{text}` is not {}", self.kind.describe()),
+            )
+        };
+        let value = match self.kind {
+            ValueKind::Text => Value::Text(text.to_string()),
+            ValueKind::Float => Value::Float(text.parse().map_err(|_| bad())?),
+            ValueKind::Int => Value::Int(text.parse().map_err(|_| bad())?),
+            ValueKind::Seed => Value::Seed(text.parse().map_err(|_| bad())?),
+        };
+        self.set(&mut Config::default(), value.clone())?;
+        Ok(value)
+    }
+
+    /// A value other than the default that passes the parameter's check (for a map, a path).
+    #[cfg(test)]
+    pub(crate) fn moved(&self) -> Value {
+        match self.default_value() {
+            Some(Value::Float(v)) => Value::Float(if v == 0.5 { 0.25 } else { 0.5 }),
+            Some(Value::Int(v)) => Value::Int(v + 1),
+            Some(Value::Seed(v)) => Value::Seed(v + 1),
+            Some(Value::Text(v)) => {
+                let other = self.choices().into_iter().find(|&c| c != v);
+                Value::Text(
+                    other
+                        .expect("a text with a default has choices")
+                        .to_string(),
+                )
+            }
+            None => Value::Text("moved.map".to_string()),
+        }
+    }
+}
+
+/// The parameter whose flag and sweep key is `name`.
+pub fn parameter(name: &str) -> Option<&'static Parameter> {
+    PARAMETERS.iter().find(|p| p.name == name)
+}
+
+/// The type of a parameter's values, which decides its flag's parser, its sweep values and
+/// its dataset column's type; in the order the dataset groups its configuration columns.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum ValueKind {
+    /// A name (`maze`, `FB+PU`, `im-only`) or a path: Utf8.
+    Text,
+    /// Float64.
+    Float,
+    /// UInt32.
+    Int,
+    /// UInt64.
+    Seed,
+}
+
+impl ValueKind {
+    /// What a value of the kind is, for messages: "`x` is not a number from …".
+    pub fn describe(self) -> &'static str {
+        match self {
+            ValueKind::Text => "a text",
+            ValueKind::Float => "a number",
+            ValueKind::Int => "a whole number from 0 to 4294967295",
+            ValueKind::Seed => "a whole number from 0 to 18446744073709551615",
+        }
+    }
+}
+
+/// A parameter's value, as the shell passes it around: one variant per [`ValueKind`].
+#[derive(Clone, Debug)]
+pub enum Value {
+    Text(String),
+    Float(f64),
+    Int(u32),
+    Seed(u64),
+}
+
+impl Value {
+    pub fn kind(&self) -> ValueKind {
+        match self {
+            Value::Text(_) => ValueKind::Text,
+            Value::Float(_) => ValueKind::Float,
+            Value::Int(_) => ValueKind::Int,
+            Value::Seed(_) => ValueKind::Seed,
+        }
+    }
+}
+
+/// Floats compare by their bits, so that values read back from a file compare as written.
+impl PartialEq for Value {
+    fn eq(&self, other: &Value) -> bool {
+        match (self, other) {
+            (Value::Text(a), Value::Text(b)) => a == b,
+            (Value::Float(a), Value::Float(b)) => a.to_bits() == b.to_bits(),
+            (Value::Int(a), Value::Int(b)) => a == b,
+            (Value::Seed(a), Value::Seed(b)) => a == b,
+            _ => false,
+        }
+    }
+}
+
+/// As `tics.config` writes it and a flag takes it: `FB+PU`, `0.5`, `1` (Rust's `{}`, the
+/// shortest text that reads back to the same float).
+impl fmt::Display for Value {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Value::Text(v) => f.write_str(v),
+            Value::Float(v) => write!(f, "{v}"),
+            Value::Int(v) => write!(f, "{v}"),
+            Value::Seed(v) => write!(f, "{v}"),
+        }
+    }
+}
+
+/// A parameter's range. Out-of-range values are refused even where the model ignores the
+/// parameter: a value that cannot be right is a mistake whatever the model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Check {
+    /// Every value of the type.
+    None,
+    /// From 0 to 1.
+    Probability,
+    /// From 0 to 1: above 1 every update overshoots and drives the tables to infinity (SPEC
+    /// §4 reads step sizes as fractions of the error).
+    StepSize,
+    /// A finite number ≥ 0.
+    NonNegative,
+    /// A count of at least 1.
+    AtLeastOne,
+}
+
+impl Check {
+    /// Whether the check applies to values of `kind` (the table is checked at compile time).
+    pub const fn fits(self, kind: ValueKind) -> bool {
+        match self {
+            Check::None => true,
+            Check::Probability | Check::StepSize | Check::NonNegative => {
+                matches!(kind, ValueKind::Float)
+            }
+            Check::AtLeastOne => matches!(kind, ValueKind::Int),
+        }
+    }
+
+    /// Why `value` is outside the range, for [`Error::Param`]; `None` when it is inside.
+    pub fn refuse(self, value: &Value) -> Option<String> {
+        match (self, value) {
+            (Check::Probability, &Value::Float(v)) if !(0.0..=1.0).contains(&v) => Some(format!(
+                "{v} is not a probability; give a value from 0 to 1"
+            )),
+            (Check::StepSize, &Value::Float(v)) if !(0.0..=1.0).contains(&v) => {
+                Some(format!("{v} is not a step size; give a value from 0 to 1"))
+            }
+            (Check::NonNegative, &Value::Float(v)) if !(v.is_finite() && v >= 0.0) => {
+                Some(format!("{v} must be a finite number ≥ 0"))
+            }
+            (Check::AtLeastOne, Value::Int(0)) => Some("must be at least 1".to_string()),
+            _ => None,
+        }
+    }
+
+    /// The range in words, for the help text.
+    pub fn range(self) -> Option<&'static str> {
+        match self {
+            Check::None => None,
+            Check::Probability => Some("a probability, from 0 to 1"),
+            Check::StepSize => Some("a step size, from 0 to 1"),
+            Check::NonNegative => Some("≥ 0"),
+            Check::AtLeastOne => Some("at least 1"),
+        }
+    }
+
+    /// A value the check refuses, of the kind it fits; `None` for [`Check::None`].
+    #[cfg(test)]
+    pub(crate) fn outside(self) -> Option<Value> {
+        match self {
+            Check::None => None,
+            Check::Probability | Check::StepSize => Some(Value::Float(1.5)),
+            Check::NonNegative => Some(Value::Float(-1.0)),
+            Check::AtLeastOne => Some(Value::Int(0)),
+        }
+    }
+}
+
+/// How a parameter enters a session's random stream ([`Config::stream_key`], SPEC §6).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stream {
+    /// Not at all: it changes what is measured, not what a session does, so session `k` of a
+    /// short run is the start of session `k` of a long one.
+    No,
+    /// Through the domain's tables ([`crate::domain::Domain::fingerprint`]), hashed first: a
+    /// map is its parsed grid, not its path.
+    Domain,
+    /// By its value, in table order.
+    Value,
+}
+
+/// Where a parameter's column goes in the dataset (`analysis/README.md`, "The dataset").
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Column {
+    /// Among the configuration columns both datasets start with.
+    Config,
+    /// Beside the measures it defines, where each dataset places it (`stable_episodes`).
+    Measures,
+}
+
+/// A type a parameter may have: how its values become [`Value`]s and back.
+trait Field: Sized {
+    const KIND: ValueKind;
+    const OPTIONAL: bool = false;
+
+    fn to_value(&self) -> Option<Value>;
+
+    fn from_value(name: &str, value: Value) -> Result<Self, Error>;
+
+    /// The texts the type is limited to, when it checks them against a fixed list.
+    fn choices() -> Vec<&'static str> {
+        Vec::new()
+    }
+}
+
+/// The error for a value of the wrong kind: a shell that converted its input for another
+/// parameter.
+fn wrong_kind(name: &str, value: &Value, kind: ValueKind) -> Error {
+    Error::param(name, format!("`{value}` is not {}", kind.describe()))
+}
+
+impl Field for f64 {
+    const KIND: ValueKind = ValueKind::Float;
+
+    fn to_value(&self) -> Option<Value> {
+        Some(Value::Float(*self))
+    }
+
+    fn from_value(name: &str, value: Value) -> Result<Self, Error> {
+        match value {
+            Value::Float(v) => Ok(v),
+            other => Err(wrong_kind(name, &other, Self::KIND)),
+        }
+    }
+}
+
+impl Field for u32 {
+    const KIND: ValueKind = ValueKind::Int;
+
+    fn to_value(&self) -> Option<Value> {
+        Some(Value::Int(*self))
+    }
+
+    fn from_value(name: &str, value: Value) -> Result<Self, Error> {
+        match value {
+            Value::Int(v) => Ok(v),
+            other => Err(wrong_kind(name, &other, Self::KIND)),
+        }
+    }
+}
+
+impl Field for u64 {
+    const KIND: ValueKind = ValueKind::Seed;
+
+    fn to_value(&self) -> Option<Value> {
+        Some(Value::Seed(*self))
+    }
+
+    fn from_value(name: &str, value: Value) -> Result<Self, Error> {
+        match value {
+            Value::Seed(v) => Ok(v),
+            other => Err(wrong_kind(name, &other, Self::KIND)),
+        }
+    }
+}
+
+/// The text of a text value, or the error for another kind.
+fn text(name: &str, value: Value) -> Result<String, Error> {
+    match value {
+        Value::Text(text) => Ok(text),
+        other => Err(wrong_kind(name, &other, ValueKind::Text)),
+    }
+}
+
+impl Field for Model {
+    const KIND: ValueKind = ValueKind::Text;
+
+    fn to_value(&self) -> Option<Value> {
+        Some(Value::Text(self.to_string()))
+    }
+
+    fn from_value(name: &str, value: Value) -> Result<Self, Error> {
+        text(name, value)?.parse()
+    }
+
+    fn choices() -> Vec<&'static str> {
+        Model::ALL.to_vec()
+    }
+}
+
+impl Field for DomainKind {
+    const KIND: ValueKind = ValueKind::Text;
+
+    fn to_value(&self) -> Option<Value> {
+        Some(Value::Text(self.name().to_string()))
+    }
+
+    fn from_value(name: &str, value: Value) -> Result<Self, Error> {
+        text(name, value)?.parse()
+    }
+
+    fn choices() -> Vec<&'static str> {
+        DomainKind::ALL.iter().map(|d| d.name()).collect()
+    }
+}
+
+impl Field for Decision {
+    const KIND: ValueKind = ValueKind::Text;
+
+    fn to_value(&self) -> Option<Value> {
+        Some(Value::Text(self.name().to_string()))
+    }
+
+    fn from_value(name: &str, value: Value) -> Result<Self, Error> {
+        text(name, value)?.parse()
+    }
+
+    fn choices() -> Vec<&'static str> {
+        Decision::ALL.iter().map(|d| d.name()).collect()
+    }
+}
+
+impl Field for Option<PathBuf> {
+    const KIND: ValueKind = ValueKind::Text;
+    const OPTIONAL: bool = true;
+
+    fn to_value(&self) -> Option<Value> {
+        self.as_ref()
+            .map(|path| Value::Text(path.display().to_string()))
+    }
+
+    fn from_value(name: &str, value: Value) -> Result<Self, Error> {
+        Ok(Some(PathBuf::from(text(name, value)?)))
+    }
+}
