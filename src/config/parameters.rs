@@ -51,7 +51,8 @@ parameters! {
         name: "map", spec: "§2.2", check: None,
         stream: Domain, matters: Always, column: Config, swept: false,
     },
-    /// The learner: RL, FB, RL+FB, RL+PU, FB+PU, RL+FB+PU, RL+RU, FB+RU or RL+FB+RU.
+    /// The learner: its evaluation sources (RL, FB) and its interpretation method, if any (PU,
+    /// RU), joined with `+`.
     model: Model = Model {
         rl: false,
         fb: true,
@@ -253,12 +254,9 @@ impl Parameter {
 
     /// The help text: the doc comment on one line, with the range when there is one.
     pub fn help(&self) -> String {
-        let text = self
-            .doc
-            .iter()
-            .map(|line| line.trim())
-            .collect::<Vec<_>>()
-            .join(" ");
+        let lines: Vec<&str> = self.doc.iter().map(|line| line.trim()).collect();
+        let joined = lines.join(" ");
+        let text = joined.strip_suffix('.').unwrap_or(&joined);
         match self.check.range() {
             Some(range) => format!("{text} ({range}; SPEC {})", self.spec),
             None => format!("{text} (SPEC {})", self.spec),

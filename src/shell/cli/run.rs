@@ -10,13 +10,13 @@ use std::io::Write as _;
 use std::time::Instant;
 
 use anyhow::Context;
-use clap::builder::{PossibleValue, TypedValueParser, ValueParserFactory};
+use clap::builder::{PossibleValue, TypedValueParser};
 use clap::error::ErrorKind;
 use clap::parser::ValueSource;
 use clap::{Arg, ArgMatches, Args};
 use serde::Serialize;
 
-use crate::config::{Config, Parameter, Value, ValueKind, PARAMETERS};
+use crate::config::{Config, Parameter, Value, PARAMETERS};
 use crate::domain::Domain;
 use crate::engine::{self, EngineKind, Experiment, RunOptions};
 use crate::measure::CriterionSummary;
@@ -90,8 +90,8 @@ impl clap::FromArgMatches for ConfigArgs {
     }
 }
 
-/// The flag of parameter `p`. Its id is the field's name, as a derived flag's would be, so that
-/// usage lines read `--max-steps <MAX_STEPS>`.
+/// The flag of parameter `p`, named and shown as a derived flag would be:
+/// `--max-steps <MAX_STEPS>`.
 fn flag(p: &'static Parameter) -> Arg {
     let help = match p.default_value() {
         Some(default) => format!("{} [default: {default}]", p.help()),
@@ -99,12 +99,13 @@ fn flag(p: &'static Parameter) -> Arg {
     };
     Arg::new(p.field)
         .long(p.name)
+        .value_name(p.field.to_uppercase())
         .help(help)
         .value_parser(FlagParser(p))
 }
 
-/// Parses a flag's value as its parameter's [`ValueKind`]: numbers with clap's own parsers (and
-/// their messages), texts with the parameter's, which names what it expects.
+/// Parses a flag's value with its parameter ([`Parameter::parse`]), whose messages name the
+/// parameter and what it takes, and lists the parameter's choices in the help.
 #[derive(Clone)]
 struct FlagParser(&'static Parameter);
 
@@ -118,18 +119,7 @@ impl TypedValueParser for FlagParser {
         value: &OsStr,
     ) -> Result<Value, clap::Error> {
         let p = self.0;
-        match p.kind {
-            ValueKind::Float => (|text: &str| text.parse::<f64>())
-                .parse_ref(cmd, arg, value)
-                .map(Value::Float),
-            ValueKind::Int => u32::value_parser()
-                .parse_ref(cmd, arg, value)
-                .map(Value::Int),
-            ValueKind::Seed => u64::value_parser()
-                .parse_ref(cmd, arg, value)
-                .map(Value::Seed),
-            ValueKind::Text => (|text: &str| p.parse(text)).parse_ref(cmd, arg, value),
-        }
+        (|text: &str| p.parse(text)).parse_ref(cmd, arg, value)
     }
 
     fn possible_values(&self) -> Option<Box<dyn Iterator<Item = PossibleValue> + '_>> {
