@@ -506,8 +506,8 @@ mod tests {
             let Some(outside) = p.check.outside() else {
                 continue;
             };
-            assert_eq!(outside.kind(), p.kind, "{}", p.name);
             let mut config = Config::default();
+            // `set` refuses a value of another kind than the parameter's.
             p.set(&mut config, outside.clone()).unwrap();
             let wanted = p.check.refuse(&outside).unwrap();
             match config.validate() {

@@ -342,17 +342,6 @@ pub enum Value {
     Seed(u64),
 }
 
-impl Value {
-    pub fn kind(&self) -> ValueKind {
-        match self {
-            Value::Text(_) => ValueKind::Text,
-            Value::Float(_) => ValueKind::Float,
-            Value::Int(_) => ValueKind::Int,
-            Value::Seed(_) => ValueKind::Seed,
-        }
-    }
-}
-
 /// Floats compare by their bits, so that values read back from a file compare as written.
 impl PartialEq for Value {
     fn eq(&self, other: &Value) -> bool {
