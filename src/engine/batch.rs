@@ -11,18 +11,19 @@
 //! finishes the step and already observes its next state (phase 1 of the following step).
 //! Then the learning arithmetic runs over all lanes and a short pass writes it back.
 
-use super::{at, at_mut, reference, Plan, Progress, Queue, Session, WorkerOutput};
-use crate::config::Interpretation;
+use super::plan::{at, at_mut};
+use super::{reference, Plan, Progress, Queue, Session, WorkerOutput};
 use crate::domain::MAX_ACTIONS;
 use crate::lane::{Wide, WIDTH};
 use crate::learner::contingency::NO_SIGNAL;
 use crate::learner::instruction::pu;
 use crate::learner::shaping::{candidates, confidence, greedy_value, instruction_model_acts};
 use crate::learner::task_model::{actor_change, critic, td_error};
+use crate::learner::Learner;
 use crate::measure::{CurveAccumulator, SessionResult};
 use std::time::Instant;
 
-use wide::{f32x8, i32x16};
+use wide::{f32x8, i32x16, u8x16};
 
 /// A bit per lane.
 type LaneSet = u32;
@@ -34,7 +35,8 @@ type LaneSet = u32;
 /// sessions otherwise keep a worker stepping nearly empty vectors.
 const TAIL_LANES: u32 = 3;
 
-// The gather transposes 8×8 blocks: two per vector, one row per action.
+// The gather transposes 8×8 blocks: two per vector, one row per action; `signalled` compares
+// the lanes' signals as one vector of 16 bytes.
 const _: () = assert!(WIDTH == 16 && MAX_ACTIONS == 8);
 
 /// Turns `WIDTH` rows of `N` values into `MAX_ACTIONS` lane vectors (zeros beyond `N`).
@@ -90,6 +92,14 @@ fn mask_of(set: LaneSet) -> Wide {
     wide::bytemuck::cast(on)
 }
 
+/// The lanes of `set` as all-ones/all-zeros bytes.
+#[inline(always)]
+fn mask_bytes(set: LaneSet) -> u8x16 {
+    let bits = u8x16::new(std::array::from_fn(|l| 1 << (l % 8)));
+    let halves = u8x16::new(std::array::from_fn(|l| (set >> (l / 8 * 8)) as u8));
+    (halves & bits).simd_eq(bits)
+}
+
 /// `WIDTH` sessions and the lane registers of the step in flight.
 struct Lanes {
     sessions: [Session; WIDTH],
@@ -104,6 +114,24 @@ fn has(set: LaneSet, l: usize) -> bool {
     set >> l & 1 == 1
 }
 
+/// The lanes of `set`, in increasing order.
+///
+/// PERF: a step visits only the lanes it needs, a few instructions each, where a loop over
+/// all `WIDTH` lanes tests every one (`benches/instructions.sh`).
+#[inline(always)]
+fn lanes(set: LaneSet) -> impl Iterator<Item = usize> {
+    let mut rest = set;
+    std::iter::from_fn(move || {
+        (rest != 0).then(|| {
+            // A set bit's index is below `WIDTH`; the remainder says so to the compiler,
+            // which then drops the bounds checks of the lane arrays.
+            let l = rest.trailing_zeros() as usize % WIDTH;
+            rest &= rest - 1;
+            l
+        })
+    })
+}
+
 impl Lanes {
     fn new(plan: &Plan) -> Self {
         Lanes {
@@ -115,23 +143,35 @@ impl Lanes {
 
     /// Phase 1 for lane `l`, whose session stands at the start of a step.
     #[inline(always)]
-    fn observe(&mut self, plan: &Plan, l: usize) {
-        self.shown[l] = self.sessions[l].observe(plan);
+    fn observe<L: Learner>(&mut self, plan: &Plan, l: usize) {
+        self.shown[l] = self.sessions[l].observe::<L>(plan);
     }
 
     /// The active lanes whose state shows a signal.
+    ///
+    /// PERF: one byte comparison and one mask move for all lanes (`benches/instructions.sh`).
     #[inline(always)]
     fn signalled(&self) -> LaneSet {
-        let shows = (0..WIDTH).fold(0, |set, l| {
-            set | LaneSet::from(self.shown[l] != NO_SIGNAL) << l
-        });
-        shows & self.active
+        let silent = u8x16::new(self.shown).simd_eq(u8x16::splat(NO_SIGNAL));
+        !silent.to_bitmask() & self.active
     }
 
     /// Phase 2, over lanes: the greedy candidates of the model that acts, as action bits.
     #[inline(always)]
-    fn decide(&self, plan: &Plan, signalled: LaneSet) -> [i32; WIDTH] {
-        let n = plan.domain.n_actions;
+    fn decide<L: Learner>(&self, plan: &Plan, signalled: LaneSet) -> [i32; WIDTH] {
+        // PERF: the shipped domains' numbers of actions get a copy of the phase each, with
+        // `n` a constant, so the loops over actions unroll and their bit values fold
+        // (`benches/instructions.sh`); any other number takes the general copy.
+        match plan.domain.n_actions {
+            MAX_ACTIONS => self.decide_among::<L>(plan, signalled, MAX_ACTIONS),
+            4 => self.decide_among::<L>(plan, signalled, 4),
+            n => self.decide_among::<L>(plan, signalled, n),
+        }
+    }
+
+    /// [`Lanes::decide`] for a domain of `n` actions.
+    #[inline(always)]
+    fn decide_among<L: Learner>(&self, plan: &Plan, signalled: LaneSet, n: usize) -> [i32; WIDTH] {
         // An idle lane reads the row of the last state its session was in: it exists, and the
         // lane's result is never used.
         let task_rows = std::array::from_fn(|l| {
@@ -141,17 +181,18 @@ impl Lanes {
         // SAFETY: row `s_t` of `p` is `n` values of the table (see `super::at`).
         let task = unsafe { gather_rows(&task_rows, n) };
         let task_ties = candidates(&task[..n], greedy_value(&task[..n]));
-        if signalled == 0 {
+        if !L::INSTRUCTED || signalled == 0 {
             return task_ties.round_int().to_array();
         }
         // A lane without a signal reads row 0, and its values are not selected.
+        // PERF: the rows are chosen for all lanes at once, without a branch per lane.
+        let keep = mask_bytes(signalled);
+        let rows = (u8x16::new(self.shown) & keep).to_array();
         let signal_rows = std::array::from_fn(|l| {
-            let row = if has(signalled, l) {
-                self.shown[l] as usize
-            } else {
-                0
-            };
-            self.sessions[l].p_signal.as_ptr().wrapping_add(row * n)
+            self.sessions[l]
+                .p_signal
+                .as_ptr()
+                .wrapping_add(rows[l] as usize * n)
         });
         // SAFETY: a shown signal is an action's id, so its row of `p_I` is `n` values of the
         // table, which has `n` rows whenever signals are shown (see `super::at`).
@@ -177,25 +218,22 @@ impl Lanes {
 
     /// Runs the sessions still in lanes to their ends one at a time, as the reference engine
     /// does (the same phases, so the same bits); returns the steps taken.
-    fn finish_alone(
+    fn finish_alone<L: Learner>(
         &mut self,
         plan: &Plan,
         curves: &mut CurveAccumulator,
         mut done: impl FnMut(&Session),
     ) -> u64 {
         let mut steps = 0;
-        for l in 0..WIDTH {
-            if !has(self.active, l) {
-                continue;
-            }
+        for l in lanes(self.active) {
             let session = &mut self.sessions[l];
             let before = session.steps();
             let mut shown = self.shown[l];
             while !matches!(
-                reference::step_observed(plan, session, shown, curves),
+                reference::step_observed::<L>(plan, session, shown, curves),
                 Progress::Finished(_)
             ) {
-                shown = session.observe(plan);
+                shown = session.observe::<L>(plan);
             }
             steps += session.steps() - before;
             done(session);
@@ -206,7 +244,7 @@ impl Lanes {
 
     /// One step of every active lane. Finished sessions are handed to `done`, and their lanes
     /// refilled from `queue`.
-    fn step(
+    fn step<L: Learner>(
         &mut self,
         plan: &Plan,
         queue: &Queue,
@@ -214,9 +252,8 @@ impl Lanes {
         mut done: impl FnMut(&Session),
     ) {
         let n = plan.domain.n_actions;
-        let pu_model = plan.interpretation == Some(Interpretation::Pu);
-        let signalled = self.signalled();
-        let ties = self.decide(plan, signalled);
+        let signalled = if L::INSTRUCTED { self.signalled() } else { 0 };
+        let ties = self.decide::<L>(plan, signalled);
 
         // Phases 3, 4 and 6, per lane: the action, the domain's response, the feedback, what
         // phase 5 reads and where it writes; the step's bookkeeping; and phase 1 of the
@@ -232,29 +269,28 @@ impl Lanes {
         let mut here = [0usize; WIDTH];
         let mut pair = [0usize; WIDTH];
         let mut signal_pair = [0usize; WIDTH];
-        let pu_lanes = if pu_model { signalled } else { 0 };
+        let pu_lanes = if L::PU { signalled } else { 0 };
         let mut finished: LaneSet = 0;
-        for l in 0..WIDTH {
-            if !has(self.active, l) {
-                continue;
-            }
+        for l in lanes(self.active) {
             let session = &mut self.sessions[l];
             let action = session.act(plan, ties[l] as u32);
-            let out = session.outcome(plan, action);
+            let out = session.outcome::<L>(plan, action);
             let s = session.state as usize;
             here[l] = s;
             pair[l] = s * n + action as usize;
             if has(pu_lanes, l) {
                 signal_pair[l] = self.shown[l] as usize * n + action as usize;
             }
-            reward[l] = out.reward;
-            continues[l] = if out.outcome.is_terminal() { 0.0 } else { 1.0 };
+            if L::RL {
+                reward[l] = out.reward;
+                continues[l] = if out.outcome.is_terminal() { 0.0 } else { 1.0 };
+            }
             feedback[l] = out.feedback;
             // SAFETY (all reads): `s` and `out.next` are states, `action` an action and a
             // shown signal an action's id of the plan's domain (see `super::at`); `V` is
             // read with RL only and `p_I` with PU only, the models that have them.
             unsafe {
-                if plan.rl {
+                if L::RL {
                     v_here[l] = at(&session.v, s);
                     v_next[l] = at(&session.v, out.next as usize);
                 }
@@ -263,14 +299,14 @@ impl Lanes {
                     p_signal_old[l] = at(&session.p_signal, signal_pair[l]);
                 }
             }
-            match session.finish_step(plan, self.shown[l], &out, curves) {
+            match session.finish_step::<L>(plan, self.shown[l], &out, curves) {
                 Progress::Finished(_) => finished |= 1 << l,
-                _ => self.observe(plan, l),
+                _ => self.observe::<L>(plan, l),
             }
         }
 
         // Phase 5, over lanes: TD error, critic, actor change, PU.
-        let (delta, v_new) = if plan.rl {
+        let (delta, v_new) = if L::RL {
             let v_here = Wide::new(v_here);
             let delta = td_error(
                 Wide::new(reward),
@@ -291,14 +327,11 @@ impl Lanes {
         let p_signal_new = pu(Wide::new(p_signal_old), change).to_array();
 
         // Phase 5's scatter; then a finished lane takes the next session.
-        for l in 0..WIDTH {
-            if !has(self.active, l) {
-                continue;
-            }
+        for l in lanes(self.active) {
             let session = &mut self.sessions[l];
             // SAFETY (all writes): the entries read above.
             unsafe {
-                if plan.rl {
+                if L::RL {
                     *at_mut(&mut session.v, here[l]) = v_new[l];
                 }
                 *at_mut(&mut session.p, pair[l]) = p_new[l];
@@ -307,15 +340,12 @@ impl Lanes {
                 }
             }
         }
-        for l in 0..WIDTH {
-            if !has(finished, l) {
-                continue;
-            }
+        for l in lanes(finished) {
             done(&self.sessions[l]);
             match queue.take() {
                 Some(index) => {
                     self.sessions[l].begin(plan, index);
-                    self.observe(plan, l);
+                    self.observe::<L>(plan, l);
                 }
                 None => self.active &= !(1 << l),
             }
@@ -325,7 +355,7 @@ impl Lanes {
 
 /// A worker: keeps its lanes filled from the queue until it runs dry; `None` when it found
 /// no session to run.
-pub(crate) fn work(
+pub(crate) fn work<L: Learner>(
     plan: &Plan,
     queue: &Queue,
     progress: Option<&(dyn Fn(u64) + Sync)>,
@@ -340,7 +370,7 @@ pub(crate) fn work(
     for (l, index) in pending.take(WIDTH).enumerate() {
         lanes_.sessions[l].begin(plan, index);
         lanes_.active |= 1 << l;
-        lanes_.observe(plan, l);
+        lanes_.observe::<L>(plan, l);
     }
     let mut done = |session: &Session| {
         if let Some(report) = progress {
@@ -350,10 +380,10 @@ pub(crate) fn work(
     };
     while lanes_.active != 0 {
         if lanes_.active.count_ones() <= TAIL_LANES {
-            lane_steps += lanes_.finish_alone(plan, &mut curves, &mut done);
+            lane_steps += lanes_.finish_alone::<L>(plan, &mut curves, &mut done);
             break;
         }
-        lanes_.step(plan, queue, &mut curves, &mut done);
+        lanes_.step::<L>(plan, queue, &mut curves, &mut done);
         lane_steps += WIDTH as u64;
     }
     Some(WorkerOutput {
