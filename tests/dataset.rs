@@ -199,7 +199,7 @@ fn parquet_round_trip_keeps_the_experiment() {
     let dir = tempfile::tempdir().unwrap();
     let sweep = sweep::parse("tiny.toml", TINY, Path::new("")).unwrap();
     let point = &sweep.points[0];
-    let domain = point.config.build_domain().unwrap();
+    let domain = tics::shell::maps::load_domain(&point.config).unwrap();
     let experiment =
         engine::run(&point.config, &domain, &RunOptions::new(EngineKind::Batch)).unwrap();
     let results = ResultsDir::new(dir.path());
