@@ -480,50 +480,27 @@ fn wrong_kind(name: &str, value: &Value, kind: ValueKind) -> Error {
     Error::param(name, format!("`{value}` is not {}", kind.describe()))
 }
 
-impl Field for f64 {
-    const KIND: ValueKind = ValueKind::Float;
+/// The numeric fields: each is one [`Value`] variant of its own type.
+macro_rules! numeric_field {
+    ($($ty:ty => $variant:ident),* $(,)?) => {$(
+        impl Field for $ty {
+            const KIND: ValueKind = ValueKind::$variant;
 
-    fn to_value(&self) -> Option<Value> {
-        Some(Value::Float(*self))
-    }
+            fn to_value(&self) -> Option<Value> {
+                Some(Value::$variant(*self))
+            }
 
-    fn from_value(name: &str, value: Value) -> Result<Self, Error> {
-        match value {
-            Value::Float(v) => Ok(v),
-            other => Err(wrong_kind(name, &other, Self::KIND)),
+            fn from_value(name: &str, value: Value) -> Result<Self, Error> {
+                match value {
+                    Value::$variant(v) => Ok(v),
+                    other => Err(wrong_kind(name, &other, Self::KIND)),
+                }
+            }
         }
-    }
+    )*};
 }
 
-impl Field for u32 {
-    const KIND: ValueKind = ValueKind::Int;
-
-    fn to_value(&self) -> Option<Value> {
-        Some(Value::Int(*self))
-    }
-
-    fn from_value(name: &str, value: Value) -> Result<Self, Error> {
-        match value {
-            Value::Int(v) => Ok(v),
-            other => Err(wrong_kind(name, &other, Self::KIND)),
-        }
-    }
-}
-
-impl Field for u64 {
-    const KIND: ValueKind = ValueKind::Seed;
-
-    fn to_value(&self) -> Option<Value> {
-        Some(Value::Seed(*self))
-    }
-
-    fn from_value(name: &str, value: Value) -> Result<Self, Error> {
-        match value {
-            Value::Seed(v) => Ok(v),
-            other => Err(wrong_kind(name, &other, Self::KIND)),
-        }
-    }
-}
+numeric_field!(f64 => Float, u32 => Int, u64 => Seed);
 
 /// The text of a text value, or the error for another kind.
 fn text(name: &str, value: Value) -> Result<String, Error> {
