@@ -4,10 +4,12 @@
 
 pub mod convergence;
 pub mod curves;
+pub mod interval;
 pub mod summary;
 
 pub use convergence::{Convergence, EpisodeRecord, SessionRecorder, SessionResult, Tracker};
 pub use curves::{CurveAccumulator, CurvePoint, CURVE_RELATIVE_ERROR, EXACT_STEPS};
+pub use interval::{bootstrap, iqm, percentile_interval, wilson, CriterionIntervals, Interval, RESAMPLES};
 pub use summary::{
     paper_cell, percentile, samples, summarize, Converged, CriterionSample, CriterionSummary,
     SampleBuilder,
