@@ -281,7 +281,11 @@ mod tests {
             (0.95, 1.644_853_627),
             (0.01, -2.326_347_874),
         ] {
-            assert!((normal_quantile(p) - z).abs() < 1e-8, "{p}: {}", normal_quantile(p));
+            assert!(
+                (normal_quantile(p) - z).abs() < 1e-8,
+                "{p}: {}",
+                normal_quantile(p)
+            );
         }
     }
 
@@ -356,7 +360,13 @@ mod tests {
     fn a_sample_of_equal_sessions_has_a_point_interval() {
         let s = sample("c", &[Some(42); 30]);
         let i = percentile_interval(&s, 99.0, 0.95);
-        assert_eq!(i, Interval { lo: Some(42.0), hi: Some(42.0) });
+        assert_eq!(
+            i,
+            Interval {
+                lo: Some(42.0),
+                hi: Some(42.0)
+            }
+        );
     }
 
     /// One session of three converged: a resample has none with probability (2/3)³ ≈ 0.30,
@@ -366,7 +376,10 @@ mod tests {
         let s = sample("c", &[Some(10), None, None]);
         assert_eq!(
             percentile_interval(&s, 50.0, 0.95),
-            Interval { lo: Some(10.0), hi: None }
+            Interval {
+                lo: Some(10.0),
+                hi: None
+            }
         );
         // One of 100 converged: a resample misses it with probability 0.99^100 ≈ e^-1, below
         // the lower tail's 50 % even at the lowest confidence, so the interval has its lower end.
@@ -375,12 +388,18 @@ mod tests {
         let one = sample("c", &steps);
         assert_eq!(
             percentile_interval(&one, 50.0, 0.95),
-            Interval { lo: Some(5.0), hi: None }
+            Interval {
+                lo: Some(5.0),
+                hi: None
+            }
         );
         // At 1 %, the upper quantile (50.5 %) lies among the resamples that have a figure.
         assert_eq!(
             percentile_interval(&one, 50.0, 0.01),
-            Interval { lo: Some(5.0), hi: Some(5.0) }
+            Interval {
+                lo: Some(5.0),
+                hi: Some(5.0)
+            }
         );
         let none = sample("c", &[None, None]);
         assert_eq!(percentile_interval(&none, 50.0, 0.95), Interval::NONE);
@@ -398,12 +417,22 @@ mod tests {
         let s = sample("c", &[Some(100), Some(300)]);
         let i = percentile_interval(&s, 50.0, 0.95);
         // Resamples {100, 100}, {100, 300}, {300, 300}: medians 100, 200, 300.
-        assert_eq!(i, Interval { lo: Some(100.0), hi: Some(300.0) });
+        assert_eq!(
+            i,
+            Interval {
+                lo: Some(100.0),
+                hi: Some(300.0)
+            }
+        );
         let seen = std::cell::RefCell::new(Vec::new());
-        bootstrap(&s, 0.95, &[&|steps: &[u64]| {
-            seen.borrow_mut().push(steps.to_vec());
-            percentile(steps, 50.0)
-        }]);
+        bootstrap(
+            &s,
+            0.95,
+            &[&|steps: &[u64]| {
+                seen.borrow_mut().push(steps.to_vec());
+                percentile(steps, 50.0)
+            }],
+        );
         let seen = seen.into_inner();
         assert_eq!(seen.len(), RESAMPLES);
         assert!(seen

@@ -9,7 +9,9 @@ pub mod summary;
 
 pub use convergence::{Convergence, EpisodeRecord, SessionRecorder, SessionResult, Tracker};
 pub use curves::{CurveAccumulator, CurvePoint, CURVE_RELATIVE_ERROR, EXACT_STEPS};
-pub use interval::{bootstrap, iqm, percentile_interval, wilson, CriterionIntervals, Interval, RESAMPLES};
+pub use interval::{
+    bootstrap, iqm, percentile_interval, wilson, CriterionIntervals, Interval, RESAMPLES,
+};
 pub use summary::{
     paper_cell, percentile, samples, summarize, Converged, CriterionSample, CriterionSummary,
     SampleBuilder,

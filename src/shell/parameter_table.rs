@@ -238,7 +238,7 @@ fn the_report_reads_back_every_parameter() {
             );
         }
     }
-    let csv = report::csv(&records, 99.0);
+    let csv = report::csv(&records, 99.0, None);
     for p in tested {
         let varies =
             p.swept && p.default_value().is_some() && Config::default().model.uses(p.relevance);

@@ -15,6 +15,13 @@
 //!
 //! [`Format::Csv`] is one long table instead, a row per configuration × criterion, in a
 //! layout that the Python analysis reproduces exactly: do not change it lightly.
+//!
+//! With a confidence ([`Options::ci`], `--ci`), each percentile cell gains its bootstrap
+//! interval (`503 [481, 530]`, `inf` for an interval open above; see
+//! [`crate::measure::interval`]), each experiment gains a table of the interquartile mean of
+//! steps to convergence and one of the share of sessions not converged, each with its
+//! interval, and the CSV gains the columns of [`CSV_INTERVAL_COLUMNS`]. Without it the output
+//! is what it was, byte for byte.
 
 use std::collections::HashMap;
 use std::fmt::Write as _;
@@ -26,7 +33,9 @@ use arrow::record_batch::RecordBatch;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
 use crate::config::{Parameter, Relevance, Value, ValueKind, PARAMETERS};
-use crate::measure::{paper_cell, Converged, CriterionSample, SampleBuilder};
+use crate::measure::{
+    paper_cell, Converged, CriterionIntervals, CriterionSample, Interval, SampleBuilder,
+};
 use crate::shell::dataset::Kind;
 use crate::shell::store::{self, ResultsDir, MANIFEST, RESULTS_VERSION};
 use crate::shell::sweep::Sweep;
@@ -48,6 +57,13 @@ pub fn swept_name(i: usize) -> &'static str {
 
 /// The header of [`Format::Csv`].
 pub const CSV_HEADER: &str = "experiment,domain,criterion,decision,model,parameter,value,sessions,not_converged,percentile,steps,max_feedback,max_instructions,max_signals";
+
+/// The columns [`Format::Csv`] appends to [`CSV_HEADER`] with a confidence: the confidence in
+/// percent, the interval of `steps`, the IQM of steps to convergence and its interval, and
+/// Wilson's interval of the share of sessions not converged. Empty where there is no figure;
+/// `inf` for an upper end that is open.
+pub const CSV_INTERVAL_COLUMNS: &str =
+    "ci,lo,hi,iqm,iqm_lo,iqm_hi,not_converged_lo,not_converged_hi";
 
 /// How the report is printed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -139,6 +155,8 @@ pub struct Options {
     pub skip_bad: bool,
     /// Merge files written with different results versions.
     pub allow_mixed: bool,
+    /// The confidence of the intervals, in percent (in (0, 100)); `None`: no intervals.
+    pub ci: Option<f64>,
 }
 
 /// A report and what the reader should know about the files behind it.
@@ -496,8 +514,8 @@ fn varying(configs: &[&ConfigRecord]) -> Vec<usize> {
 pub fn render(dir: &Path, format: Format, q: f64, options: Options) -> Result<Rendered, Error> {
     let (records, warnings) = read_sessions(dir, options)?;
     let text = match format {
-        Format::Csv => csv(&records, q),
-        Format::Table | Format::Markdown => tables(&records, format, q),
+        Format::Csv => csv(&records, q, options.ci),
+        Format::Table | Format::Markdown => tables(&records, format, q, options.ci),
     };
     Ok(Rendered { text, warnings })
 }
@@ -518,9 +536,14 @@ fn count(value: Option<u64>) -> String {
     value.map_or_else(String::new, |v| v.to_string())
 }
 
-/// The long table of [`Format::Csv`]; `records` are sorted by experiment, config_index.
-pub fn csv(records: &[ConfigRecord], q: f64) -> String {
+/// The long table of [`Format::Csv`]; `records` are sorted by experiment, config_index. With
+/// confidence `ci` (percent), each row gains [`CSV_INTERVAL_COLUMNS`].
+pub fn csv(records: &[ConfigRecord], q: f64, ci: Option<f64>) -> String {
     let mut out = String::from(CSV_HEADER);
+    if ci.is_some() {
+        out.push(',');
+        out.push_str(CSV_INTERVAL_COLUMNS);
+    }
     out.push('\n');
     for (experiment, configs) in by_experiment(records) {
         let swept = varying(&configs).first().copied();
@@ -533,7 +556,7 @@ pub fn csv(records: &[ConfigRecord], q: f64) -> String {
                 let steps = s
                     .percentile(q)
                     .map_or_else(String::new, |v| format!("{v:.2}"));
-                let _ = writeln!(
+                let _ = write!(
                     out,
                     "{experiment},{},{},{},{},{parameter},{value},{},{},{q},{steps},{},{},{}",
                     c.domain(),
@@ -546,10 +569,76 @@ pub fn csv(records: &[ConfigRecord], q: f64) -> String {
                     count(s.max_instructions()),
                     count(s.max_signals()),
                 );
+                if let Some(ci) = ci {
+                    let _ = write!(out, ",{ci},{}", csv_intervals(s, q, ci));
+                }
+                out.push('\n');
             }
         }
     }
     out
+}
+
+/// The cells of [`CSV_INTERVAL_COLUMNS`] after `ci`.
+fn csv_intervals(s: &CriterionSample, q: f64, ci: f64) -> String {
+    let intervals = CriterionIntervals::new(s, &[q], ci);
+    let figure = |v: Option<f64>| v.map_or_else(String::new, |v| format!("{v:.2}"));
+    let ends = |i: Interval| match (i.lo, i.hi) {
+        (Some(lo), None) => format!("{lo:.2},inf"),
+        (lo, hi) => format!("{},{}", figure(lo), figure(hi)),
+    };
+    let (share_lo, share_hi) = intervals
+        .not_converged_share
+        .map_or((String::new(), String::new()), |(lo, hi)| {
+            (format!("{lo:.4}"), format!("{hi:.4}"))
+        });
+    format!(
+        "{},{},{},{share_lo},{share_hi}",
+        ends(intervals.percentile(q)),
+        figure(intervals.iqm),
+        ends(intervals.iqm_interval)
+    )
+}
+
+/// An interval as the tables write it, in the paper's style of figures: `[481, 530]`,
+/// `[481, inf]` when open above, empty when there is none.
+pub fn interval_text(interval: Interval) -> String {
+    let figure = |v: f64| paper_cell(Some(v), 0);
+    match (interval.lo, interval.hi) {
+        (Some(lo), Some(hi)) => format!("[{}, {}]", figure(lo), figure(hi)),
+        (Some(lo), None) => format!("[{}, inf]", figure(lo)),
+        _ => String::new(),
+    }
+}
+
+/// A cell with its interval: `503 [481, 530]`, `430 [400, 470] (6)`, or `NA`.
+pub fn interval_cell(value: Option<f64>, interval: Interval, not_converged: u32) -> String {
+    let Some(value) = value else {
+        return "NA".to_string();
+    };
+    let mut cell = paper_cell(Some(value), 0);
+    let interval = interval_text(interval);
+    if !interval.is_empty() {
+        cell.push(' ');
+        cell.push_str(&interval);
+    }
+    if not_converged > 0 {
+        let _ = write!(cell, " ({not_converged})");
+    }
+    cell
+}
+
+/// The share of sessions not converged and its Wilson interval, in percent: `0.6 % [0.3, 1.3]`.
+fn share_cell(s: &CriterionSample, intervals: &CriterionIntervals) -> String {
+    match intervals.not_converged_share {
+        None => "NA".to_string(),
+        Some((lo, hi)) => format!(
+            "{:.1} % [{:.1}, {:.1}]",
+            100.0 * f64::from(s.not_converged()) / f64::from(s.sessions()),
+            100.0 * lo,
+            100.0 * hi
+        ),
+    }
 }
 
 /// First-appearance ranks of a label over configurations in sweep order.
@@ -566,7 +655,7 @@ fn ranks<'a>(
 }
 
 /// The per-experiment tables, experiments in sweep order.
-fn tables(records: &[ConfigRecord], format: Format, q: f64) -> String {
+fn tables(records: &[ConfigRecord], format: Format, q: f64, ci: Option<f64>) -> String {
     let mut groups = by_experiment(records);
     groups.sort_by_key(|(_, configs)| configs.first().map_or(0, |c| c.config_index));
     let mut out = String::new();
@@ -574,6 +663,13 @@ fn tables(records: &[ConfigRecord], format: Format, q: f64) -> String {
         out,
         "p{q} of steps to convergence over converged sessions; (n): sessions that did not converge; NA: none converged"
     );
+    if let Some(ci) = ci {
+        let _ = writeln!(
+            out,
+            "[lo, hi]: {ci} % percentile-bootstrap interval over sessions ({} resamples); inf: open above, as too many resamples have no converged session",
+            crate::measure::RESAMPLES
+        );
+    }
     for (experiment, configs) in groups {
         let vary = varying(&configs);
         let swept = vary.first().copied();
@@ -608,11 +704,12 @@ fn tables(records: &[ConfigRecord], format: Format, q: f64) -> String {
                 }
             }
         }
-        // Row key → (sort key, label cells, a cell per column).
+        // Row key → (sort key, label cells, a cell per column; with `ci`, also per column
+        // the IQM's cell and the not-converged share's).
         type Row = (
             (usize, usize, usize, usize, usize),
             Vec<String>,
-            Vec<String>,
+            [Vec<String>; 3],
         );
         let mut rows: Vec<Row> = Vec::new();
         let mut load: Vec<Row> = Vec::new();
@@ -643,31 +740,52 @@ fn tables(records: &[ConfigRecord], format: Format, q: f64) -> String {
                     model_rank[c.model()],
                     extra_rank[&extra_label(c)],
                 );
-                let cell = paper_cell(s.percentile(q), s.not_converged());
+                let cells = match ci {
+                    None => [
+                        paper_cell(s.percentile(q), s.not_converged()),
+                        String::new(),
+                        String::new(),
+                    ],
+                    Some(ci) => {
+                        let intervals = CriterionIntervals::new(s, &[q], ci);
+                        [
+                            interval_cell(
+                                s.percentile(q),
+                                intervals.percentile(q),
+                                s.not_converged(),
+                            ),
+                            interval_cell(intervals.iqm, intervals.iqm_interval, 0),
+                            share_cell(s, &intervals),
+                        ]
+                    }
+                };
                 let row = match rows.iter().position(|(k2, _, _)| *k2 == key) {
                     Some(row) => row,
                     None => {
-                        rows.push((
-                            key,
-                            label.clone(),
-                            vec![String::new(); columns.len().max(1)],
-                        ));
+                        let empty = vec![String::new(); columns.len().max(1)];
+                        rows.push((key, label.clone(), [empty.clone(), empty.clone(), empty]));
                         rows.len() - 1
                     }
                 };
                 for &column in &cells_of {
-                    rows[row].2[column] = cell.clone();
+                    for (table, cell) in rows[row].2.iter_mut().zip(&cells) {
+                        table[column] = cell.clone();
+                    }
                 }
                 if swept.is_none() {
                     load.push((
                         key,
                         label,
-                        vec![
-                            s.sessions().to_string(),
-                            s.not_converged().to_string(),
-                            or_na(s.max_feedback()),
-                            or_na(s.max_instructions()),
-                            or_na(s.max_signals()),
+                        [
+                            vec![
+                                s.sessions().to_string(),
+                                s.not_converged().to_string(),
+                                or_na(s.max_feedback()),
+                                or_na(s.max_instructions()),
+                                or_na(s.max_signals()),
+                            ],
+                            Vec::new(),
+                            Vec::new(),
                         ],
                     ));
                 }
@@ -694,14 +812,35 @@ fn tables(records: &[ConfigRecord], format: Format, q: f64) -> String {
             _ => format!("\n{experiment}\n"),
         };
         out.push_str(&title);
-        let body: Vec<Vec<String>> = rows
-            .into_iter()
-            .map(|(_, mut label, cells)| {
-                label.extend(cells);
-                label
-            })
-            .collect();
-        out.push_str(&grid(&main_header, &body, labels, format));
+        let body = |k: usize| -> Vec<Vec<String>> {
+            rows.iter()
+                .map(|(_, label, cells)| {
+                    let mut line = label.clone();
+                    line.extend(cells[k].iter().cloned());
+                    line
+                })
+                .collect()
+        };
+        out.push_str(&grid(&main_header, &body(0), labels, format));
+        if let Some(ci) = ci {
+            for (k, what) in [
+                (
+                    1,
+                    "interquartile mean of steps to convergence over converged sessions",
+                ),
+                (2, "sessions not converged (Wilson interval)"),
+            ] {
+                let _ = match format {
+                    Format::Markdown => writeln!(out, "\n### {experiment}: {what}, {ci} %\n"),
+                    _ => writeln!(out, "\n{experiment}: {what}, {ci} %"),
+                };
+                let mut header = main_header.clone();
+                if swept.is_none() {
+                    header[labels] = if k == 1 { "IQM" } else { "not converged" }.to_string();
+                }
+                out.push_str(&grid(&header, &body(k), labels, format));
+            }
+        }
         if swept.is_none() {
             let _ = match format {
                 Format::Markdown => writeln!(
@@ -726,7 +865,7 @@ fn tables(records: &[ConfigRecord], format: Format, q: f64) -> String {
             );
             let body: Vec<Vec<String>> = load
                 .into_iter()
-                .map(|(_, mut label, cells)| {
+                .map(|(_, mut label, [cells, _, _])| {
                     label.extend(cells);
                     label
                 })

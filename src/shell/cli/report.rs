@@ -24,6 +24,21 @@ pub struct ReportArgs {
     /// comparable); without it such a mix is refused, naming the files.
     #[arg(long)]
     allow_mixed: bool,
+    /// Add confidence intervals at this level in percent (e.g. 95): a bootstrap interval to
+    /// each percentile, the interquartile mean with its interval, and Wilson's interval of the
+    /// share not converged; CSV gains their columns.
+    #[arg(long, value_name = "PERCENT", value_parser = parse_ci)]
+    ci: Option<f64>,
+}
+
+/// A confidence level in percent for `--ci`, strictly between 0 and 100.
+pub(super) fn parse_ci(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(ci) if ci > 0.0 && ci < 100.0 => Ok(ci),
+        _ => Err(format!(
+            "`{text}` is not a confidence level; give a percentage above 0 and below 100, such as 95"
+        )),
+    }
 }
 
 fn parse_percentile(text: &str) -> Result<f64, String> {
@@ -39,6 +54,7 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
     let options = Options {
         skip_bad: args.skip_bad,
         allow_mixed: args.allow_mixed,
+        ci: args.ci,
     };
     print(&args.dir, args.format, args.percentile, options)
 }
