@@ -19,7 +19,7 @@ use serde::Serialize;
 use crate::config::{Config, Parameter, Value, PARAMETERS};
 use crate::domain::Domain;
 use crate::engine::{self, EngineKind, Experiment, RunOptions};
-use crate::measure::CriterionSummary;
+use crate::measure::{samples, CriterionIntervals, CriterionSummary, Interval};
 
 use super::progress;
 
@@ -37,6 +37,10 @@ pub struct RunArgs {
     /// Print one JSON object on stdout instead of the table.
     #[arg(long)]
     json: bool,
+    /// Add confidence intervals at this level in percent (e.g. 95): a bootstrap interval to
+    /// p50, p90 and p99, and the interquartile mean of steps to convergence with its interval.
+    #[arg(long, value_name = "PERCENT", value_parser = super::report::parse_ci)]
+    ci: Option<f64>,
 }
 
 /// The configuration's flags, one `--NAME VALUE` per entry of the table of parameters
@@ -130,10 +134,30 @@ impl TypedValueParser for FlagParser {
     }
 }
 
+/// One criterion's figures and, with `--ci`, their intervals (`intervals` in `--json`).
+#[derive(Serialize)]
+struct CriterionReport {
+    #[serde(flatten)]
+    summary: CriterionSummary,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    intervals: Option<RunIntervals>,
+}
+
+/// The intervals `--ci` adds to a criterion; an interval's `hi` is `null` when it is open
+/// above, both ends are `null` when no session converged.
+#[derive(Serialize)]
+struct RunIntervals {
+    p50: Interval,
+    p90: Interval,
+    p99: Interval,
+    #[serde(flatten)]
+    rest: CriterionIntervals,
+}
+
 /// What `--json` prints.
 #[derive(Serialize)]
 struct Report {
-    criteria: Vec<CriterionSummary>,
+    criteria: Vec<CriterionReport>,
     session_steps: u64,
     wall_seconds: f64,
     session_steps_per_second: f64,
@@ -151,9 +175,25 @@ impl Report {
         wall: f64,
         engine: EngineKind,
         threads: usize,
+        ci: Option<f64>,
     ) -> Report {
+        let criteria = samples(&domain.criteria, &experiment.sessions)
+            .iter()
+            .map(|sample| CriterionReport {
+                summary: sample.summary(),
+                intervals: ci.map(|ci| {
+                    let rest = CriterionIntervals::new(sample, &[50.0, 90.0, 99.0], ci);
+                    RunIntervals {
+                        p50: rest.percentile(50.0),
+                        p90: rest.percentile(90.0),
+                        p99: rest.percentile(99.0),
+                        rest,
+                    }
+                }),
+            })
+            .collect();
         Report {
-            criteria: experiment.summary(domain),
+            criteria,
             session_steps: experiment.session_steps,
             wall_seconds: wall,
             session_steps_per_second: experiment.session_steps as f64 / wall.max(1e-9),
@@ -201,7 +241,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let experiment = engine::run(&config, &domain, &options).context("running the sessions")?;
     let wall = started.elapsed().as_secs_f64();
     bar.finish_and_clear();
-    let summary = Report::new(&experiment, &domain, wall, args.engine, threads);
+    let summary = Report::new(&experiment, &domain, wall, args.engine, threads, args.ci);
     let text = if args.json {
         format!("{}\n", serde_json::to_string(&summary)?)
     } else {
@@ -224,6 +264,19 @@ fn count(value: Option<u64>) -> String {
     value.map_or_else(|| "NA".to_string(), |v| v.to_string())
 }
 
+/// A figure with its interval, `503.0 [481.0, 530.0]` (`inf`: open above), or the figure
+/// alone without `--ci`.
+fn figure_with(value: Option<f64>, interval: Option<Interval>) -> String {
+    match (value, interval) {
+        (Some(_), Some(Interval { lo: Some(lo), hi })) => format!(
+            "{} [{lo:.1}, {}]",
+            figure(value),
+            hi.map_or_else(|| "inf".to_string(), |hi| format!("{hi:.1}"))
+        ),
+        _ => figure(value),
+    }
+}
+
 /// The human-readable report: a header, one row per criterion, a line of diverged sessions
 /// when there are any, and the speed.
 fn table(config: &Config, domain: &str, report: &Report) -> String {
@@ -234,9 +287,12 @@ fn table(config: &Config, domain: &str, report: &Report) -> String {
         "{domain} {} {}, {} sessions × {} episodes, seed {}",
         config.model, config.decision, config.sessions, config.episodes, config.seed
     );
-    let _ = writeln!(
+    let ci = report.criteria.iter().find_map(|c| c.intervals.as_ref());
+    // Figures with their intervals need room for three numbers.
+    let w = if ci.is_some() { 26 } else { 10 };
+    let _ = write!(
         out,
-        "{:<9} {:>8} {:>13} {:>10} {:>10} {:>10} {:>12} {:>16} {:>11}",
+        "{:<9} {:>8} {:>13} {:>w$} {:>w$} {:>w$} {:>12} {:>16} {:>11}",
         "criterion",
         "sessions",
         "not converged",
@@ -247,19 +303,41 @@ fn table(config: &Config, domain: &str, report: &Report) -> String {
         "max instructions",
         "max signals"
     );
+    if ci.is_some() {
+        let _ = write!(out, " {:>w$}", "IQM");
+    }
+    out.push('\n');
     for c in &report.criteria {
+        let s = &c.summary;
+        let i = c.intervals.as_ref();
+        let _ = write!(
+            out,
+            "{:<9} {:>8} {:>13} {:>w$} {:>w$} {:>w$} {:>12} {:>16} {:>11}",
+            s.criterion,
+            s.sessions,
+            s.not_converged,
+            figure_with(s.p50, i.map(|i| i.p50)),
+            figure_with(s.p90, i.map(|i| i.p90)),
+            figure_with(s.p99, i.map(|i| i.p99)),
+            count(s.max_feedback),
+            count(s.max_instructions),
+            count(s.max_signals)
+        );
+        if let Some(i) = i {
+            let _ = write!(
+                out,
+                " {:>w$}",
+                figure_with(i.rest.iqm, Some(i.rest.iqm_interval))
+            );
+        }
+        out.push('\n');
+    }
+    if let Some(i) = ci {
         let _ = writeln!(
             out,
-            "{:<9} {:>8} {:>13} {:>10} {:>10} {:>10} {:>12} {:>16} {:>11}",
-            c.criterion,
-            c.sessions,
-            c.not_converged,
-            figure(c.p50),
-            figure(c.p90),
-            figure(c.p99),
-            count(c.max_feedback),
-            count(c.max_instructions),
-            count(c.max_signals)
+            "[lo, hi]: {} % percentile-bootstrap intervals over sessions ({} resamples); IQM: interquartile mean of steps to convergence",
+            i.rest.ci,
+            crate::measure::RESAMPLES
         );
     }
     if report.diverged > 0 {
@@ -307,7 +385,7 @@ mod tests {
         let mut experiment =
             engine::run(&config, &domain, &RunOptions::new(EngineKind::Batch)).unwrap();
         let table_of = |experiment: &Experiment| {
-            let report = Report::new(experiment, &domain, 1.0, EngineKind::Batch, 1);
+            let report = Report::new(experiment, &domain, 1.0, EngineKind::Batch, 1, None);
             (report.diverged, table(&config, &domain.name, &report))
         };
         let (diverged, text) = table_of(&experiment);
