@@ -455,3 +455,64 @@ fn a_user_map_runs() {
     ]);
     assert_eq!(json["criteria"][0]["not_converged"], 0);
 }
+
+/// `--ci` adds each criterion's intervals to `--json`, around the estimates; without it the
+/// object is as it was.
+#[test]
+fn run_ci_adds_intervals_to_json() {
+    let args = [
+        "run",
+        "--sessions",
+        "40",
+        "--episodes",
+        "100",
+        "--stable-episodes",
+        "10",
+    ];
+    let with = tics_json(&[&args[..], &["--json", "--ci", "95"]].concat());
+    let plain = tics_json(&[&args[..], &["--json"]].concat());
+    assert!(plain["criteria"][0].get("intervals").is_none());
+    for (c, p) in with["criteria"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(plain["criteria"].as_array().unwrap())
+    {
+        let mut figures = c.clone();
+        let intervals = figures
+            .as_object_mut()
+            .unwrap()
+            .remove("intervals")
+            .unwrap();
+        assert_eq!(&figures, p);
+        assert_eq!(intervals["ci"], 95.0);
+        for q in ["p50", "p90", "p99"] {
+            let (lo, hi) = (intervals[q]["lo"].as_f64(), intervals[q]["hi"].as_f64());
+            let point = c[q].as_f64().unwrap();
+            assert!(
+                lo.unwrap() <= point && hi.is_none_or(|hi| point <= hi),
+                "{c}"
+            );
+        }
+        let iqm = intervals["iqm"].as_f64().unwrap();
+        assert!(intervals["iqm_interval"]["lo"].as_f64().unwrap() <= iqm);
+        let share = intervals["not_converged_share"].as_array().unwrap();
+        assert!(share[0].as_f64().unwrap() <= share[1].as_f64().unwrap());
+    }
+    let table = tics(&[&args[..], &["--ci", "95"]].concat());
+    let text = String::from_utf8(table.stdout).unwrap();
+    assert!(
+        text.contains("IQM") && text.contains("95 % percentile-bootstrap"),
+        "{text}"
+    );
+}
+
+#[test]
+fn a_confidence_outside_0_to_100_exits_2_naming_the_flag() {
+    let wanted = ["--ci", "percentage above 0 and below 100"];
+    for bad in ["0", "100", "-5", "120", "ninety"] {
+        let flag = format!("--ci={bad}");
+        refused(&strs(&small(&[&flag])), &wanted);
+        refused(&["report", ".", &flag], &wanted);
+    }
+}

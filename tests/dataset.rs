@@ -815,3 +815,73 @@ fn a_map_is_recorded_relative_to_the_sweep_file() {
     let decision = batches[0].column_by_name("decision").unwrap();
     assert_eq!(decision.null_count(), decision.len());
 }
+
+/// `--ci` adds interval columns after the default CSV's, whose cells stay as they were, and
+/// intervals to the tables' cells; without it nothing changes.
+#[test]
+fn report_ci_appends_interval_columns_and_cells() {
+    let work = tempfile::tempdir().unwrap();
+    std::fs::write(work.path().join("tiny.toml"), TINY).unwrap();
+    assert!(tics(work.path(), &["sweep", "tiny.toml", "--out", "dir"])
+        .status
+        .success());
+    let stdout = |args: &[&str]| {
+        let out = tics(work.path(), args);
+        assert!(out.status.success(), "{args:?}");
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let plain = stdout(&["report", "dir", "--format", "csv"]);
+    let with = stdout(&["report", "dir", "--format", "csv", "--ci", "95"]);
+    assert!(!plain.contains(",lo,"));
+    let (plain, with): (Vec<&str>, Vec<&str>) = (plain.lines().collect(), with.lines().collect());
+    assert_eq!(plain.len(), with.len());
+    assert_eq!(
+        with[0],
+        format!("{},{}", report::CSV_HEADER, report::CSV_INTERVAL_COLUMNS)
+    );
+    let header: Vec<&str> = with[0].split(',').collect();
+    let at = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let mut intervals = 0;
+    for (p, w) in plain[1..].iter().zip(&with[1..]) {
+        let cells: Vec<&str> = w.split(',').collect();
+        assert_eq!(cells.len(), header.len(), "{w}");
+        assert_eq!(cells[..14].join(","), *p);
+        assert_eq!(cells[at("ci")], "95");
+        let number = |name: &str| cells[at(name)].parse::<f64>().ok();
+        if let Some(steps) = number("steps") {
+            let (lo, hi) = (number("lo").unwrap(), number("hi").unwrap());
+            assert!(lo <= steps + 0.01 && steps <= hi + 0.01, "{w}");
+            let iqm = number("iqm").unwrap();
+            assert!(number("iqm_lo").unwrap() <= iqm && iqm <= number("iqm_hi").unwrap());
+            intervals += 1;
+        } else {
+            assert_eq!((cells[at("lo")], cells[at("iqm")]), ("", ""), "{w}");
+        }
+        let share = number("not_converged").unwrap() / number("sessions").unwrap();
+        let (lo, hi) = (
+            number("not_converged_lo").unwrap(),
+            number("not_converged_hi").unwrap(),
+        );
+        assert!(
+            lo <= share && share <= hi && (0.0..=1.0).contains(&hi),
+            "{w}"
+        );
+    }
+    assert!(intervals > 0);
+    let table = stdout(&["report", "dir", "--ci", "95"]);
+    assert!(
+        table.contains("95 % percentile-bootstrap interval"),
+        "{table}"
+    );
+    assert!(table.contains("interquartile mean"), "{table}");
+    assert!(
+        table.contains("sessions not converged (Wilson interval)"),
+        "{table}"
+    );
+    let markdown = stdout(&["report", "dir", "--ci", "90", "--format", "markdown"]);
+    assert!(
+        markdown.contains("### alpha: interquartile mean"),
+        "{markdown}"
+    );
+    assert!(!stdout(&["report", "dir"]).contains(" ["));
+}
