@@ -31,6 +31,10 @@ use crate::rng::{below, Stream};
 /// resampled values each, which moves an endpoint by well under its own sampling error.
 pub const RESAMPLES: usize = 2000;
 
+/// A statistic of a resample: a function of its converged sessions' sorted steps to
+/// convergence, `None` where it has no figure.
+pub type Statistic<'a> = dyn Fn(&[u64]) -> Option<f64> + 'a;
+
 /// A confidence interval of a figure; `lo <= hi` when both are given.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct Interval {
@@ -74,7 +78,7 @@ pub fn iqm(sorted: &[u64]) -> Option<f64> {
 pub fn bootstrap(
     sample: &CriterionSample,
     confidence: f64,
-    statistics: &[&dyn Fn(&[u64]) -> Option<f64>],
+    statistics: &[&Statistic<'_>],
 ) -> Vec<Interval> {
     let n = sample.sessions() as usize;
     if n == 0 {
@@ -170,12 +174,11 @@ impl CriterionIntervals {
     /// (in (0, 100)), all from the same resamples.
     pub fn new(sample: &CriterionSample, qs: &[f64], ci: f64) -> CriterionIntervals {
         let confidence = ci / 100.0;
-        let percentiles: Vec<Box<dyn Fn(&[u64]) -> Option<f64>>> = qs
+        let percentiles: Vec<Box<Statistic<'static>>> = qs
             .iter()
             .map(|&q| Box::new(move |s: &[u64]| percentile(s, q)) as Box<_>)
             .collect();
-        let mut statistics: Vec<&dyn Fn(&[u64]) -> Option<f64>> =
-            percentiles.iter().map(|f| f.as_ref()).collect();
+        let mut statistics: Vec<&Statistic<'_>> = percentiles.iter().map(|f| f.as_ref()).collect();
         statistics.push(&iqm);
         let mut intervals = bootstrap(sample, confidence, &statistics);
         let iqm_interval = intervals.pop().unwrap_or(Interval::NONE);
