@@ -526,37 +526,28 @@ impl Field for Model {
     }
 }
 
-impl Field for DomainKind {
-    const KIND: ValueKind = ValueKind::Text;
+/// The named enums: each is a text from its fixed list of names.
+macro_rules! named_field {
+    ($($ty:ty),* $(,)?) => {$(
+        impl Field for $ty {
+            const KIND: ValueKind = ValueKind::Text;
 
-    fn to_value(&self) -> Option<Value> {
-        Some(Value::Text(self.name().to_string()))
-    }
+            fn to_value(&self) -> Option<Value> {
+                Some(Value::Text(self.name().to_string()))
+            }
 
-    fn from_value(name: &str, value: Value) -> Result<Self, Error> {
-        text(name, value)?.parse()
-    }
+            fn from_value(name: &str, value: Value) -> Result<Self, Error> {
+                text(name, value)?.parse()
+            }
 
-    fn choices() -> Vec<&'static str> {
-        DomainKind::ALL.iter().map(|d| d.name()).collect()
-    }
+            fn choices() -> Vec<&'static str> {
+                <$ty>::ALL.iter().map(|d| d.name()).collect()
+            }
+        }
+    )*};
 }
 
-impl Field for Decision {
-    const KIND: ValueKind = ValueKind::Text;
-
-    fn to_value(&self) -> Option<Value> {
-        Some(Value::Text(self.name().to_string()))
-    }
-
-    fn from_value(name: &str, value: Value) -> Result<Self, Error> {
-        text(name, value)?.parse()
-    }
-
-    fn choices() -> Vec<&'static str> {
-        Decision::ALL.iter().map(|d| d.name()).collect()
-    }
-}
+named_field!(DomainKind, Decision);
 
 impl Field for Option<PathBuf> {
     const KIND: ValueKind = ValueKind::Text;
