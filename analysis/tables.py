@@ -25,7 +25,8 @@ import polars as pl
 PARAMETERS = [
     "instruction_rate", "instruction_error", "feedback_rate", "feedback_error",
     "gamma", "alpha", "beta", "epsilon", "epsilon_decay",
-    "episodes", "max_steps", "stable_episodes",
+    "episodes", "max_steps", "stable_episodes", "horizon",
+    "convergence",
 ]
 CRITERIA = ["sort4", "sort5", "horizon"]
 CSV_COLUMNS = [

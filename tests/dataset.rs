@@ -154,6 +154,8 @@ fn schemas_are_pinned() {
         ("criterion", Utf8, false),
         ("converged", Boolean, false),
         ("stable_episodes", UInt32, false),
+        ("horizon", UInt32, true),
+        ("convergence", Utf8, false),
         ("convergence_episode", UInt32, true),
         ("steps_to_convergence", UInt64, true),
         ("feedback_to_convergence", UInt64, true),
@@ -165,6 +167,8 @@ fn schemas_are_pinned() {
     ]);
     let mut curves = config;
     curves.push(("stable_episodes", UInt32, false));
+    curves.push(("horizon", UInt32, true));
+    curves.push(("convergence", Utf8, false));
     curves.push(("episode", UInt32, false));
     for name in [
         "steps_median",

@@ -237,6 +237,48 @@ impl FromStr for Decision {
     }
 }
 
+/// How a session's convergence episode `k*` is read from its episodes (SPEC §5).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ConvergenceRule {
+    /// The first episode that starts a run of `stable-episodes` episodes all meeting the
+    /// criterion: the study's reading, and the default.
+    Window,
+    /// The first episode at which the mean steps of the last `stable-episodes` episodes
+    /// (fewer at the start) is at most the criterion's threshold.
+    TrailingMean,
+}
+
+impl ConvergenceRule {
+    pub const ALL: [ConvergenceRule; 2] = [ConvergenceRule::Window, ConvergenceRule::TrailingMean];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            ConvergenceRule::Window => "window",
+            ConvergenceRule::TrailingMean => "trailing-mean",
+        }
+    }
+}
+
+impl fmt::Display for ConvergenceRule {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for ConvergenceRule {
+    type Err = Error;
+
+    fn from_str(text: &str) -> Result<Self, Error> {
+        one_of(
+            &ConvergenceRule::ALL,
+            ConvergenceRule::name,
+            text,
+            "convergence",
+        )
+    }
+}
+
 /// Which part of the learner a parameter needs in order to matter (SPEC §6).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Relevance {
@@ -280,6 +322,12 @@ impl Config {
         }
         if self.map.is_some() && self.domain != DomainKind::Maze {
             return Err(map_without_maze(self.domain));
+        }
+        if self.horizon.is_some() && self.domain == DomainKind::Sorting {
+            return Err(Error::param(
+                "horizon",
+                "sets the maze criterion's threshold H, and sorting has none; remove it or choose a maze domain",
+            ));
         }
         Ok(())
     }

@@ -36,7 +36,7 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
-use super::{Decision, DomainKind, Interpretation, Model, Relevance};
+use super::{ConvergenceRule, Decision, DomainKind, Interpretation, Model, Relevance};
 use crate::Error;
 
 parameters! {
@@ -129,6 +129,19 @@ parameters! {
     /// Length of the run of good episodes that marks convergence.
     stable_episodes: u32 = 100 => {
         name: "stable-episodes", spec: "§5", check: AtLeastOne,
+        stream: No, matters: Always, column: Measures, swept: true,
+    },
+    /// `H`, the maze criterion's threshold in steps, replacing the map's largest distance to
+    /// the goal; only with a maze domain.
+    horizon: Option<u32> = None => {
+        name: "horizon", spec: "§5", check: AtLeastOne,
+        stream: No, matters: Always, column: Measures, swept: true,
+    },
+    /// How the convergence episode is read: `window`, the first run of `stable-episodes`
+    /// episodes all meeting the criterion, or `trailing-mean`, the first episode where the
+    /// mean steps of the last `stable-episodes` episodes is within the criterion's threshold.
+    convergence: ConvergenceRule = ConvergenceRule::Window => {
+        name: "convergence", spec: "§5", check: None,
         stream: No, matters: Always, column: Measures, swept: true,
     },
     /// The seed every session's random stream derives from.
@@ -297,6 +310,7 @@ impl Parameter {
                         .to_string(),
                 )
             }
+            None if self.kind == ValueKind::Int => Value::Int(30),
             None => Value::Text("moved.map".to_string()),
         }
     }
@@ -547,7 +561,20 @@ macro_rules! named_field {
     )*};
 }
 
-named_field!(DomainKind, Decision);
+named_field!(DomainKind, Decision, ConvergenceRule);
+
+impl Field for Option<u32> {
+    const KIND: ValueKind = ValueKind::Int;
+    const OPTIONAL: bool = true;
+
+    fn to_value(&self) -> Option<Value> {
+        self.map(Value::Int)
+    }
+
+    fn from_value(name: &str, value: Value) -> Result<Self, Error> {
+        u32::from_value(name, value).map(Some)
+    }
+}
 
 impl Field for Option<PathBuf> {
     const KIND: ValueKind = ValueKind::Text;

@@ -150,7 +150,8 @@ pub fn estimate(jobs: &[(&Config, &Domain)], engine: EngineKind, threads: usize)
 
 /// What one lane's [`Session`] holds, measured on one built for `config`.
 fn session_bytes(config: &Config, domain: &Domain) -> u64 {
-    let s = Session::new(&Plan::new(config, domain));
+    let plan = Plan::new(config, domain);
+    let s = Session::new(&plan);
     let heap = s.v.capacity() * size_of::<f32>()
         + s.p.capacity() * size_of::<f32>()
         + s.counts.capacity() * size_of::<u32>()
@@ -160,7 +161,8 @@ fn session_bytes(config: &Config, domain: &Domain) -> u64 {
         + s.teacher.signal_of.capacity()
         + s.teacher.instructable.capacity() * size_of::<bool>()
         + s.teacher.evaluated.capacity() * size_of::<bool>()
-        + domain.criteria.len() * size_of::<Tracker>();
+        + domain.criteria.len() * size_of::<Tracker>()
+        + plan.measure.window_bytes();
     (size_of::<Session>() + heap) as u64
 }
 

@@ -6,6 +6,7 @@ use crate::config::{Config, Decision, Model};
 use crate::domain::{Domain, MAX_ACTIONS};
 use crate::learner::shaping::epsilon_at;
 use crate::learner::task_model::Params;
+use crate::measure::Measure;
 use crate::teacher::Rates;
 
 /// A configuration compiled for stepping: everything the step reads, in the types it uses.
@@ -27,7 +28,8 @@ pub struct Plan<'a> {
     pub explore_steps: u64,
     pub episodes: u32,
     pub max_steps: u32,
-    pub stable_episodes: u32,
+    /// The criteria, window and rule convergence is measured by (SPEC §5).
+    pub measure: Measure,
     pub stream_key: u64,
 }
 
@@ -60,7 +62,7 @@ impl<'a> Plan<'a> {
             explore_steps: explore_steps(config.epsilon, config.epsilon_decay),
             episodes: config.episodes,
             max_steps: config.max_steps,
-            stable_episodes: config.stable_episodes,
+            measure: Measure::new(config, domain),
             stream_key: config.stream_key(domain),
         }
     }

@@ -93,7 +93,7 @@ impl Session {
             session_steps: 0,
             episode_feedback: 0,
             episode_instructions: 0,
-            recorder: SessionRecorder::new(d.criteria.len()),
+            recorder: SessionRecorder::new(&plan.measure),
         }
     }
 
@@ -110,7 +110,7 @@ impl Session {
         self.p_signal.fill(0.0);
         self.episode = 0;
         self.session_steps = 0;
-        self.recorder = SessionRecorder::new(plan.domain.criteria.len());
+        self.recorder = SessionRecorder::new(&plan.measure);
         self.begin_episode(plan);
     }
 
@@ -276,8 +276,7 @@ impl Session {
             feedback: self.episode_feedback,
             instructions: self.episode_instructions,
         };
-        self.recorder
-            .push(&record, &plan.domain.criteria, plan.stable_episodes);
+        self.recorder.push(&record, &plan.measure);
         curves.push(self.episode, &record);
         self.episode += 1;
         if self.episode == plan.episodes {

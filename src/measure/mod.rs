@@ -7,7 +7,9 @@ pub mod curves;
 pub mod interval;
 pub mod summary;
 
-pub use convergence::{Convergence, EpisodeRecord, SessionRecorder, SessionResult, Tracker};
+pub use convergence::{
+    Convergence, EpisodeRecord, Measure, SessionRecorder, SessionResult, Tracker,
+};
 pub use curves::{CurveAccumulator, CurvePoint, CURVE_RELATIVE_ERROR, EXACT_STEPS};
 pub use interval::{
     bootstrap, iqm, percentile_interval, wilson, CriterionIntervals, Interval, RESAMPLES,

@@ -46,7 +46,7 @@ use crate::Error;
 /// `analysis/tables.py` tries them in too).
 fn swept_parameters() -> Vec<&'static Parameter> {
     let mut swept: Vec<&Parameter> = PARAMETERS.iter().filter(|p| p.swept).collect();
-    swept.sort_by_key(|p| p.kind);
+    swept.sort_by_key(|p| (p.kind == ValueKind::Text, p.kind));
     swept
 }
 

@@ -56,7 +56,9 @@ pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 ///
 /// Version 2: parameters a model ignores are normalised away (SPEC §6), which changed the
 /// sessions of such configurations, and are written as null.
-pub const RESULTS_VERSION: u32 = 2;
+/// Version 3: the measures' columns gain `horizon` and `convergence` (SPEC §5's alternative
+/// readings), so a file of version 2 lacks columns its configuration now has.
+pub const RESULTS_VERSION: u32 = 3;
 
 /// The git commit the binary was built from, when `build.rs` could find one.
 pub const COMMIT: Option<&str> = option_env!("TICS_COMMIT");

@@ -33,6 +33,8 @@ SESSIONS_SCHEMA = pa.schema(CONFIG_FIELDS + [
     ("criterion", pa.string()),
     ("converged", pa.bool_()),
     ("stable_episodes", pa.uint32()),
+    ("horizon", pa.uint32()),
+    ("convergence", pa.string()),
     ("convergence_episode", pa.uint32()),
     ("steps_to_convergence", pa.uint64()),
     ("feedback_to_convergence", pa.uint64()),
@@ -44,6 +46,8 @@ SESSIONS_SCHEMA = pa.schema(CONFIG_FIELDS + [
 ])
 CURVES_SCHEMA = pa.schema(CONFIG_FIELDS + [
     ("stable_episodes", pa.uint32()),
+    ("horizon", pa.uint32()),
+    ("convergence", pa.string()),
     # The contract lists `sessions` again after `episode`; a file cannot hold two columns of
     # one name, so it is the configuration's `sessions` above.
     ("episode", pa.uint32()),
@@ -57,6 +61,7 @@ DEFAULTS = dict(
     map=None, decision="arbitrate", instruction_rate=1.0, instruction_error=0.0,
     feedback_rate=1.0, feedback_error=0.0, gamma=0.9, alpha=0.3, beta=1.0, epsilon=0.1,
     epsilon_decay=1.0, episodes=40, max_steps=100, seed=7, stable_episodes=5,
+    horizon=None, convergence="window",
 )
 
 # Steps to convergence per session and criterion; None = did not converge. The lists are
