@@ -16,10 +16,10 @@ use std::collections::VecDeque;
 use proptest::prelude::*;
 use proptest::test_runner::{RngSeed, TestCaseError, TestRunner};
 
-use tics::config::{Config, Decision, DomainKind, Model};
+use tics::config::{Config, ConvergenceRule, Decision, DomainKind, Model};
 use tics::domain::{maze, Domain, Outcome};
 use tics::engine::{self, reference, EngineKind, Experiment, RunOptions};
-use tics::measure::EpisodeRecord;
+use tics::measure::{EpisodeRecord, Measure};
 
 /// The runner's seed when `PROPTEST_RNG_SEED` is not set.
 const RUNNER_SEED: u64 = 0x7105_2026;
@@ -79,7 +79,7 @@ fn models() -> impl Strategy<Value = Model> {
 /// Any small configuration that validation accepts.
 fn configs() -> impl Strategy<Value = Config> {
     (
-        (domains(), models(), any::<bool>()),
+        (domains(), models(), any::<bool>(), any::<bool>(), 1u32..=60),
         (1u32..=40, 1u32..=30, 1u32..=50, 0.0..=1.0f64),
         (unit(), unit(), unit(), unit()),
         (unit(), unit(), unit(), unit(), 0.0..=0.05f64),
@@ -87,7 +87,7 @@ fn configs() -> impl Strategy<Value = Config> {
     )
         .prop_map(
             |(
-                (domain, model, im_only),
+                (domain, model, im_only, trailing, horizon),
                 (sessions, episodes, max_steps, window),
                 (instruction_rate, instruction_error, feedback_rate, feedback_error),
                 (gamma, alpha, beta, epsilon, epsilon_decay),
@@ -115,6 +115,14 @@ fn configs() -> impl Strategy<Value = Config> {
                 epsilon_decay,
                 // Short windows mostly, so that sessions converge and the rule is exercised.
                 stable_episodes: 1 + (window * window * f64::from(episodes - 1)) as u32,
+                // Half the mazes under another threshold, half the configurations under the
+                // other reading.
+                horizon: (domain != DomainKind::Sorting && horizon % 2 == 0).then_some(horizon),
+                convergence: if trailing {
+                    ConvergenceRule::TrailingMean
+                } else {
+                    ConvergenceRule::Window
+                },
                 seed,
             },
         )
@@ -315,6 +323,17 @@ fn full_feedback_is_one_feedback_per_step() {
     });
 }
 
+/// The convergence episode by the trailing-mean rule, recomputed from the records: the first
+/// episode `k` whose trailing window of up to `window` episodes averages at most `threshold`
+/// steps.
+fn first_trailing(records: &[EpisodeRecord], window: usize, threshold: u32) -> Option<usize> {
+    (0..records.len()).find(|&k| {
+        let part = &records[(k + 1).saturating_sub(window)..=k];
+        let sum: u64 = part.iter().map(|r| u64::from(r.steps)).sum();
+        sum <= u64::from(threshold) * part.len() as u64
+    })
+}
+
 /// The convergence episode by the SPEC §5 rule, recomputed from the records: the first
 /// episode that starts `window` consecutive episodes all meeting `met`.
 fn first_window(
@@ -355,19 +374,27 @@ fn convergence_is_the_start_of_the_first_full_window() {
                 }
             }
 
-            for (criterion, convergence) in domain.criteria.iter().zip(&result.convergence) {
+            let measure = Measure::new(&config, &domain);
+            for (criterion, convergence) in measure.criteria.iter().zip(&result.convergence) {
                 let met = |r: &EpisodeRecord| {
                     r.outcome == criterion.outcome && r.steps <= criterion.max_steps
                 };
-                let expected = first_window(&records, window, met);
+                let trailing = config.convergence == ConvergenceRule::TrailingMean;
+                let expected = if trailing {
+                    first_trailing(&records, window, criterion.max_steps)
+                } else {
+                    first_window(&records, window, met)
+                };
                 let got = convergence.map(|c| c.episode as usize);
                 prop_assert_eq!(got, expected, "{} (window {})", criterion.name, window);
                 let (Some(c), Some(k)) = (convergence, expected) else {
                     continue;
                 };
                 converged.set(converged.get() + 1);
-                prop_assert!(records[k..k + window].iter().all(met));
-                if k > 0 {
+                if !trailing {
+                    prop_assert!(records[k..k + window].iter().all(met));
+                }
+                if k > 0 && !trailing {
                     late.set(late.get() + 1);
                     prop_assert!(
                         !met(&records[k - 1]),

@@ -45,7 +45,10 @@ fn both_engines_agree_under_every_reading() {
             };
             let reference = run(&config, EngineKind::Reference);
             let batch = run(&config, EngineKind::Batch);
-            assert_eq!(reference.sessions, batch.sessions, "{model} {horizon:?} {rule}");
+            assert_eq!(
+                reference.sessions, batch.sessions,
+                "{model} {horizon:?} {rule}"
+            );
         }
     }
 }
@@ -61,7 +64,10 @@ fn a_reading_changes_the_measures_not_the_sessions() {
         },
         EngineKind::Batch,
     );
-    assert_eq!(base.curves, other.curves, "the episodes themselves are the same");
+    assert_eq!(
+        base.curves, other.curves,
+        "the episodes themselves are the same"
+    );
     for (a, b) in base.sessions.iter().zip(&other.sessions) {
         assert_eq!(
             (a.steps_total, a.feedback_total, a.instructions_total),
