@@ -80,9 +80,32 @@ pub fn bootstrap(
     confidence: f64,
     statistics: &[&Statistic<'_>],
 ) -> Vec<Interval> {
-    let n = sample.sessions() as usize;
-    if n == 0 {
+    if sample.sessions() == 0 {
         return vec![Interval::NONE; statistics.len()];
+    }
+    resample(sample, stream_key(sample.criterion()), statistics)
+        .into_iter()
+        .map(|values| interval_of(values, confidence))
+        .collect()
+}
+
+/// The key of a criterion's bootstrap stream: the FNV-1a hash of its name.
+pub fn stream_key(criterion: &str) -> u64 {
+    fnv1a(criterion.as_bytes())
+}
+
+/// Each of `statistics` on each of [`RESAMPLES`] resamples of `sample`, in resample order;
+/// the draws come from the [`Stream`] of `key` and the number of sessions. Empty lists for a
+/// sample without sessions.
+pub fn resample(
+    sample: &CriterionSample,
+    key: u64,
+    statistics: &[&Statistic<'_>],
+) -> Vec<Vec<Option<f64>>> {
+    let n = sample.sessions() as usize;
+    let mut values: Vec<Vec<Option<f64>>> = vec![Vec::with_capacity(RESAMPLES); statistics.len()];
+    if n == 0 {
+        return values;
     }
     // The converged sessions in order of their steps: a resample's sorted steps are then this
     // order with each session repeated as often as it was drawn, with no sort per resample.
@@ -90,10 +113,9 @@ pub fn bootstrap(
         .filter_map(|i| sample.session(i).0.map(|c| (c.steps, i)))
         .collect();
     order.sort_unstable();
-    let mut stream = Stream::for_session(fnv1a(sample.criterion().as_bytes()), n as u32);
+    let mut stream = Stream::for_session(key, n as u32);
     let mut drawn = vec![0u32; n];
     let mut steps: Vec<u64> = Vec::with_capacity(n);
-    let mut values: Vec<Vec<Option<f64>>> = vec![Vec::with_capacity(RESAMPLES); statistics.len()];
     for _ in 0..RESAMPLES {
         drawn.fill(0);
         for _ in 0..n {
@@ -108,20 +130,23 @@ pub fn bootstrap(
         }
     }
     values
-        .into_iter()
-        .map(|mut v| {
-            // `None` sorts after every figure: a resample without one ranks above all.
-            v.sort_unstable_by(|a, b| match (a, b) {
-                (Some(a), Some(b)) => a.total_cmp(b),
-                (a, b) => b.is_some().cmp(&a.is_some()),
-            });
-            let tail = (1.0 - confidence) / 2.0;
-            Interval {
-                lo: quantile(&v, tail),
-                hi: quantile(&v, 1.0 - tail),
-            }
-        })
-        .collect()
+}
+
+/// The percentile interval at confidence `confidence` of resampled values, where `None` (no
+/// figure) ranks above every figure.
+pub fn interval_of(mut values: Vec<Option<f64>>, confidence: f64) -> Interval {
+    if values.is_empty() {
+        return Interval::NONE;
+    }
+    values.sort_unstable_by(|a, b| match (a, b) {
+        (Some(a), Some(b)) => a.total_cmp(b),
+        (a, b) => b.is_some().cmp(&a.is_some()),
+    });
+    let tail = (1.0 - confidence) / 2.0;
+    Interval {
+        lo: quantile(&values, tail),
+        hi: quantile(&values, 1.0 - tail),
+    }
 }
 
 /// The `p`-quantile (in [0, 1]) of `sorted`, figures first: linear interpolation between the
@@ -131,7 +156,15 @@ fn quantile(sorted: &[Option<f64>], p: f64) -> Option<f64> {
     let lo = pos.floor() as usize;
     let hi = (lo + 1).min(sorted.len() - 1);
     let (a, b) = (sorted[lo]?, sorted[hi]?);
-    Some(a + (b - a) * (pos - lo as f64))
+    // An infinite end (a ratio or difference against no figure, `compare`) is the
+    // quantile: interpolating towards it would give NaN, and the interval only widens.
+    Some(if a == b || a.is_infinite() {
+        a
+    } else if b.is_infinite() {
+        b
+    } else {
+        a + (b - a) * (pos - lo as f64)
+    })
 }
 
 /// The interval of the `q`-th percentile of steps to convergence ([`bootstrap`]).

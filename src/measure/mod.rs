@@ -2,6 +2,7 @@
 //! over an experiment's sessions. Everything is computed online, so memory is bounded by the
 //! sessions in flight, not by sessions × episodes.
 
+pub mod compare;
 pub mod convergence;
 pub mod curves;
 pub mod interval;

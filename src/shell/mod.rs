@@ -8,9 +8,11 @@
 //! * [`dataset`] writes their results as a Hive-partitioned Parquet dataset, atomically and
 //!   resumably;
 //! * [`report`] reads a dataset back into the paper's tables;
+//! * [`compare`] matches two datasets' cells and compares their figures;
 //! * [`cli`] is the `tics` command line: flags, threads, progress bars, exit status.
 
 pub mod cli;
+pub mod compare;
 pub mod dataset;
 pub mod maps;
 #[cfg(test)]

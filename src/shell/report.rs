@@ -142,7 +142,7 @@ impl ConfigRecord {
         self.decision().unwrap_or("-").to_string()
     }
 
-    fn domain_label(&self) -> String {
+    pub(crate) fn domain_label(&self) -> String {
         self.text("map").unwrap_or(self.domain()).to_string()
     }
 }
@@ -499,7 +499,7 @@ fn read_file(experiment: &str, path: &Path) -> Result<ConfigRecord, Error> {
 /// A parameter varies when it takes two values; a model that ignores it (null) takes
 /// none, so the FB baseline beside FB+PU does not make `decision` or the instruction rates
 /// vary.
-fn varying(configs: &[&ConfigRecord]) -> Vec<usize> {
+pub(crate) fn varying(configs: &[&ConfigRecord]) -> Vec<usize> {
     (0..swept_parameters().len())
         .filter(|&i| {
             let mut values = configs.iter().filter_map(|c| c.parameter(i));
@@ -521,7 +521,7 @@ pub fn render(dir: &Path, format: Format, q: f64, options: Options) -> Result<Re
 }
 
 /// Groups records by experiment, keeping `records`' order.
-fn by_experiment(records: &[ConfigRecord]) -> Vec<(&str, Vec<&ConfigRecord>)> {
+pub(crate) fn by_experiment(records: &[ConfigRecord]) -> Vec<(&str, Vec<&ConfigRecord>)> {
     let mut groups: Vec<(&str, Vec<&ConfigRecord>)> = Vec::new();
     for r in records {
         match groups.iter_mut().find(|(name, _)| *name == r.experiment) {
@@ -881,7 +881,12 @@ fn or_na(value: Option<u64>) -> String {
 }
 
 /// A table: the first `labels` columns left-aligned, the figures right-aligned.
-fn grid(header: &[String], rows: &[Vec<String>], labels: usize, format: Format) -> String {
+pub(crate) fn grid(
+    header: &[String],
+    rows: &[Vec<String>],
+    labels: usize,
+    format: Format,
+) -> String {
     let width = |i: usize| {
         rows.iter()
             .map(|r| r[i].chars().count())

@@ -5,6 +5,7 @@
 //! ([`crate::Error::exit_code`]). clap gives usage errors 2 itself.
 
 mod bench;
+mod compare;
 mod memory;
 mod progress;
 mod report;
@@ -44,6 +45,8 @@ enum Command {
     Sweep(sweep::SweepArgs),
     /// Print the paper's tables from a results directory's Parquet files.
     Report(report::ReportArgs),
+    /// Compare two results directories (or two experiments) cell by cell, with intervals.
+    Compare(compare::CompareArgs),
     /// Print this machine's throughput: both engines on four configurations.
     Bench(bench::BenchArgs),
 }
@@ -54,6 +57,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Run(args)) => run::run(args),
         Some(Command::Sweep(args)) => sweep::run(args),
         Some(Command::Report(args)) => report::run(args),
+        Some(Command::Compare(args)) => compare::run(args),
         Some(Command::Bench(args)) => bench::bench(args),
         None => sweep::paper(),
     }
@@ -77,6 +81,23 @@ fn exit_code(error: &anyhow::Error) -> u8 {
         .chain()
         .find_map(|cause| cause.downcast_ref::<crate::Error>())
         .map_or(crate::error::EXIT_FAILURE, crate::Error::exit_code)
+}
+
+/// Writes a command's output on stdout. A reader that went away (`tics report DIR | head`)
+/// read what it wanted, so that is success; any other failure to write is one while running
+/// (exit status 1), never a panic.
+pub(crate) fn write_stdout(text: &str) -> anyhow::Result<()> {
+    use std::io::Write as _;
+    let mut stdout = std::io::stdout().lock();
+    match stdout
+        .write_all(text.as_bytes())
+        .and_then(|()| stdout.flush())
+    {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            Err(anyhow::Error::new(e).context("writing the output to stdout"))
+        }
+        _ => Ok(()),
+    }
 }
 
 /// A flag's value parser for a core enum, whose values are `all` under their `name`s: the

@@ -71,6 +71,5 @@ pub fn print(
     for warning in &rendered.warnings {
         eprintln!("warning: {warning}");
     }
-    print!("{}", rendered.text);
-    Ok(())
+    super::write_stdout(&rendered.text)
 }

@@ -6,7 +6,6 @@
 
 use std::ffi::OsStr;
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::time::Instant;
 
 use anyhow::Context;
@@ -247,13 +246,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     } else {
         table(&config, &domain.name, &summary)
     };
-    // A report that cannot be written is a failure while running (exit status 1), not a panic.
-    let mut stdout = std::io::stdout().lock();
-    stdout
-        .write_all(text.as_bytes())
-        .and_then(|()| stdout.flush())
-        .context("writing the report to stdout")?;
-    Ok(())
+    super::write_stdout(&text)
 }
 
 fn figure(value: Option<f64>) -> String {
