@@ -2,12 +2,15 @@
 //! over an experiment's sessions. Everything is computed online, so memory is bounded by the
 //! sessions in flight, not by sessions × episodes.
 
+pub mod compare;
 pub mod convergence;
 pub mod curves;
 pub mod interval;
 pub mod summary;
 
-pub use convergence::{Convergence, EpisodeRecord, SessionRecorder, SessionResult, Tracker};
+pub use convergence::{
+    Convergence, EpisodeRecord, Measure, SessionRecorder, SessionResult, Tracker,
+};
 pub use curves::{CurveAccumulator, CurvePoint, CURVE_RELATIVE_ERROR, EXACT_STEPS};
 pub use interval::{
     bootstrap, iqm, percentile_interval, wilson, CriterionIntervals, Interval, RESAMPLES,
