@@ -121,3 +121,12 @@ def tics_dataset(tics, tmp_path_factory):
 def dataset(request):
     """Each dataset test runs on the synthetic data and on the real binary's output."""
     return request.getfixturevalue(f"{request.param}_dataset")
+
+
+@pytest.fixture(scope="session")
+def quick_results(tics, tmp_path_factory):
+    """`tics sweep sweeps/quick.toml`: the shipped quick sweep (100 sessions x 300 episodes
+    per configuration, about 15 s)."""
+    out = tmp_path_factory.mktemp("quick") / "out"
+    run(tics, "sweep", REPO / "sweeps" / "quick.toml", "--out", out)
+    return out
