@@ -178,7 +178,8 @@ def convergence_cdfs(sessions, out):
 
 
 # Resamples and seed of the profiles' bootstrap: fixed, so that a figure is a function of the
-# dataset alone. 1000 resamples put a 2.5 % percentile within about 0.5 % of its limit.
+# dataset alone. With 1000 resamples a band's 2.5 % tail rests on 25 curves: a Monte Carlo
+# error of about sqrt(0.025 x 0.975 / 1000) = 0.5 percentage points of coverage.
 PROFILE_RESAMPLES = 1000
 PROFILE_SEED = 0
 PROFILE_KEY = ["experiment", "domain", "criterion", "config_index", "model", "decision",
