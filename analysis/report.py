@@ -44,6 +44,7 @@ STYLE = """
 body { font-family: system-ui, sans-serif; margin: 1.5em; color: #222; }
 header dl { display: grid; grid-template-columns: max-content auto; gap: 0.2em 1em; }
 header dt { font-weight: bold; }
+.scroll { overflow-x: auto; }
 table { border-collapse: collapse; margin: 0.5em 0 1.5em; font-size: 0.9em; }
 th, td { border: 1px solid #bbb; padding: 0.2em 0.5em; }
 th { background: #eee; }
@@ -166,7 +167,7 @@ def paper_layout(rows, cell):
 def _table(header, body, figures_from):
     """An HTML table; cells from column `figures_from` on are right-aligned figures."""
     head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
-    lines = [f"<table><thead><tr>{head}</tr></thead><tbody>"]
+    lines = [f'<div class="scroll"><table><thead><tr>{head}</tr></thead><tbody>']
     for row in body:
         tds = "".join(
             f'<td class="figure">{html.escape(c)}</td>' if i >= figures_from
@@ -174,7 +175,7 @@ def _table(header, body, figures_from):
             for i, c in enumerate(row)
         )
         lines.append(f"<tr>{tds}</tr>")
-    lines.append("</tbody></table>")
+    lines.append("</tbody></table></div>")
     return "\n".join(lines)
 
 
