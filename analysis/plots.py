@@ -309,9 +309,12 @@ def performance_profiles(sessions, out, level=95, resamples=PROFILE_RESAMPLES,
     return paths
 
 
-# What `tics compare A B --format csv` writes besides the columns that name a cell.
+# What `tics compare A B --format csv` writes besides the columns that name a cell: the
+# contract the forest plot needs, then what it does not draw.
 COMPARE_VALUES = ["statistic", "a", "a_lo", "a_hi", "b", "b_lo", "b_hi",
                   "ratio", "ratio_lo", "ratio_hi", "differs"]
+COMPARE_UNDRAWN = ["experiment_b", "ci", "sessions_a", "not_converged_a", "sessions_b",
+                   "not_converged_b", "diff_lo", "diff_hi"]
 STATISTICS = ["p50", "p90", "p99", "iqm"]
 # Cell columns printed bare in a row's label; any other is printed as `name = value`.
 BARE = ["domain", "criterion", "decision", "model"]
@@ -337,9 +340,15 @@ def forest_rows(compare):
     if bad.height:
         raise ValueError(f"`differs` must be `true` or `false`, got {bad['differs'][0]!r} in "
                          f"row {compare['differs'].to_list().index(bad['differs'][0]) + 2}")
-    names = [c for c in compare.columns if c not in COMPARE_VALUES and c != "experiment"]
+    names = [c for c in compare.columns
+             if c not in COMPARE_VALUES + COMPARE_UNDRAWN + ["experiment", "value"]]
     parts = [
-        pl.col(c) if c in BARE else pl.format(f"{c} = {{}}", pl.col(c)) for c in names
+        # `tics compare` names the swept parameter in `parameter` and its value in `value`.
+        pl.format("{} = {}", pl.col("parameter"), pl.col("value"))
+        if c == "parameter" and "value" in compare.columns
+        else pl.col(c) if c in BARE + ["other"]
+        else pl.format(f"{c} = {{}}", pl.col(c))
+        for c in names
     ]
     return compare.select(
         "experiment",

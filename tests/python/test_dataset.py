@@ -14,7 +14,9 @@ import tables
 from synthetic import CURVES_SCHEMA, INERT_UNLESS, SESSIONS_SCHEMA
 
 SCHEMAS = {"sessions": SESSIONS_SCHEMA, "curves": CURVES_SCHEMA}
-NULLABLE = {"map", "convergence_episode", "steps_to_convergence", "feedback_to_convergence"}
+# Optional parameters (null when unset) and the measures of a session that did not converge.
+NULLABLE = {"map", "horizon", "convergence_episode", "steps_to_convergence",
+            "feedback_to_convergence"}
 # Parameters a model ignores are null (SPEC §6), and only those.
 METADATA_KEYS = ["tics.version", "tics.sweep", "tics.sweep_name", "tics.seed", "tics.config",
                  "tics.wall_seconds"]
@@ -57,7 +59,7 @@ def test_sessions_nulls_where_not_converged(dataset):
             assert (data[column].is_null() == ~uses).all(), column
         elif column not in NULLABLE:
             assert data[column].null_count() == 0, column
-    for column in NULLABLE - {"map"}:
+    for column in NULLABLE - {"map", "horizon"}:
         assert (data[column].is_null() == ~data["converged"]).all(), column
 
 

@@ -12,7 +12,7 @@ import pytest
 
 import plots
 import tables
-from conftest import ANALYSIS, run
+from conftest import ANALYSIS, REPO, run
 
 
 def expected_names(dataset):
@@ -245,6 +245,32 @@ def test_forest_plots_write_one_png_per_experiment(compare_csv, tmp_path):
     for path in paths:
         image = matplotlib.image.imread(path)
         assert image[..., :3].std() > 0.05, path
+
+
+def test_forest_rows_read_what_tics_compare_writes(tics, quick_results, tmp_path):
+    """The real CSV: two seeds of the quick sweep's ideal experiment, through the binary."""
+    sweep = REPO / "sweeps" / "quick.toml"
+    text = sweep.read_text().replace("seed = 1", "seed = 2", 1)
+    other_sweep = tmp_path / "quick2.toml"
+    other_sweep.write_text(text)
+    other = tmp_path / "quick2"
+    subprocess.run([tics, "sweep", other_sweep, "--out", other], check=True,
+                   capture_output=True)
+    out = subprocess.run([tics, "compare", quick_results, other, "--format", "csv",
+                          "--statistics", "p50,p99"], check=True, capture_output=True, text=True)
+    path = tmp_path / "compare.csv"
+    path.write_text(out.stdout)
+    compare = plots.read_compare(path)
+    rows = plots.forest_rows(compare)
+    assert rows.height == compare.height > 0
+    # Labels hold the swept parameter as `name = value` and none of the undrawn columns.
+    sparse = rows.filter(pl.col("experiment") == "sparse-instructions")
+    assert sparse["cell"].str.contains("instruction_rate = 0.5").any()
+    assert not rows["cell"].str.contains("sessions_a|diff_lo|experiment_b").any()
+    assert set(rows["statistic"]) == {"p50", "p99"}
+    (tmp_path / "forest").mkdir()
+    paths = plots.forest_plots(compare, tmp_path / "forest")
+    assert len(paths) == compare["experiment"].n_unique()
 
 
 def test_forest_refuses_what_is_not_a_compare_csv(tmp_path):
