@@ -94,7 +94,7 @@ pub(crate) fn write_stdout(text: &str) -> anyhow::Result<()> {
         .and_then(|()| stdout.flush())
     {
         Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
-            Err(anyhow::Error::new(e).context("writing the output to stdout"))
+            Err(anyhow::Error::new(e).context("writing the report to stdout"))
         }
         _ => Ok(()),
     }
