@@ -3,7 +3,8 @@
 //! thread count and with session counts that leave lanes empty.
 
 use tics::config::{Config, Decision, DomainKind, Model};
-use tics::engine::{self, EngineKind, Experiment, RunOptions};
+use tics::domain::Outcome;
+use tics::engine::{self, EngineKind, Experiment, Job, RunOptions};
 
 fn run(config: &Config, engine: EngineKind, threads: usize) -> Experiment {
     let domain = config.build_domain(None).unwrap();
@@ -141,7 +142,11 @@ fn configurations_run_back_to_back_give_what_each_gives_alone() {
         .iter()
         .map(|(_, c)| c.build_domain(None).unwrap())
         .collect();
-    let jobs: Vec<_> = configs.iter().map(|(_, c)| c).zip(&domains).collect();
+    let jobs: Vec<_> = configs
+        .iter()
+        .zip(&domains)
+        .map(|((_, c), d)| Job::new(c, d))
+        .collect();
     for (engine, threads) in [
         (EngineKind::Batch, 1),
         (EngineKind::Batch, 3),
@@ -175,7 +180,11 @@ fn a_failing_consumer_stops_the_run_and_its_error_is_returned() {
         .iter()
         .map(|c| c.build_domain(None).unwrap())
         .collect();
-    let jobs: Vec<_> = configs.iter().zip(&domains).collect();
+    let jobs: Vec<_> = configs
+        .iter()
+        .zip(&domains)
+        .map(|(c, d)| Job::new(c, d))
+        .collect();
     let sessions_run = std::sync::atomic::AtomicU32::new(0);
     let count = |_steps: u64| {
         sessions_run.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
@@ -204,4 +213,67 @@ fn a_failing_consumer_stops_the_run_and_its_error_is_returned() {
     let all: u32 = configs.iter().map(|c| c.sessions).sum();
     let run = sessions_run.into_inner();
     assert!(run < all, "{run} of {all} sessions ran");
+}
+
+fn run_recording(config: &Config, engine: EngineKind, threads: usize) -> Experiment {
+    let domain = config.build_domain(None).unwrap();
+    let options = RunOptions {
+        engine,
+        threads,
+        progress: None,
+    };
+    engine::run_job(Job::new(config, &domain).recording_episodes(), &options).unwrap()
+}
+
+/// Recorded episodes: the same rows from both engines, on any thread count, and the rows are
+/// the sessions they come from — recording changes no other result.
+#[test]
+fn both_engines_record_the_same_episodes() {
+    let mut returns = std::collections::HashSet::new();
+    for (name, config) in scenarios().into_iter().step_by(3) {
+        let plain = run(&config, EngineKind::Batch, 1);
+        let reference = run_recording(&config, EngineKind::Reference, 1);
+        let batch = run_recording(&config, EngineKind::Batch, 2);
+        assert_same(&name, &plain, &reference);
+        assert_same(&name, &plain, &batch);
+        assert!(plain.episodes.is_empty(), "{name}: recorded unasked");
+        assert_eq!(reference.episodes, batch.episodes, "{name}");
+        assert_eq!(batch.episodes.len(), config.sessions as usize, "{name}");
+        for (k, (rows, session)) in batch.episodes.iter().zip(&batch.sessions).enumerate() {
+            assert_eq!(rows.session as usize, k, "{name}: in session order");
+            assert_eq!(rows.len(), config.episodes as usize, "{name}");
+            let sum = |column: &[u32]| column.iter().map(|&x| u64::from(x)).sum::<u64>();
+            assert_eq!(sum(&rows.steps), session.steps_total, "{name}");
+            assert_eq!(sum(&rows.feedback), session.feedback_total, "{name}");
+            assert_eq!(
+                sum(&rows.instructions),
+                session.instructions_total,
+                "{name}"
+            );
+            let cut = rows.outcome.iter().filter(|&&o| o == Outcome::Cut).count();
+            assert_eq!(cut as u32, session.episodes_cut, "{name}");
+            for e in 0..rows.len() {
+                let record = rows.record(e);
+                // Every step but a terminal one costs the domain's step reward; a terminal
+                // step gives the outcome's reward.
+                let (step_cost, last) = match (config.domain, record.outcome) {
+                    (DomainKind::Sorting, Outcome::Success) => (-0.1f32, 1.0f32),
+                    (DomainKind::Sorting, Outcome::Failure) => (-0.1, -1.0),
+                    (DomainKind::Sorting, _) => (-0.1, -0.1),
+                    (_, Outcome::Goal) => (-0.01, 1.0),
+                    _ => (-0.01, -0.01),
+                };
+                let expected = (1..record.steps).fold(0.0f64, |sum, _| sum + f64::from(step_cost))
+                    + f64::from(last);
+                assert_eq!(
+                    record.return_,
+                    Some(expected),
+                    "{name}: session {k} episode {e}"
+                );
+                returns.insert(expected.to_bits());
+            }
+        }
+    }
+    // Not one return repeated: episodes of many lengths and outcomes occurred.
+    assert!(returns.len() > 50, "{} distinct returns", returns.len());
 }

@@ -18,7 +18,7 @@ use proptest::test_runner::{RngSeed, TestCaseError, TestRunner};
 
 use tics::config::{Config, Decision, DomainKind, Model};
 use tics::domain::{maze, Domain, Outcome};
-use tics::engine::{self, reference, EngineKind, Experiment, RunOptions};
+use tics::engine::{self, EngineKind, Experiment, Job, RunOptions};
 use tics::measure::EpisodeRecord;
 
 /// The runner's seed when `PROPTEST_RNG_SEED` is not set.
@@ -333,11 +333,17 @@ fn convergence_is_the_start_of_the_first_full_window() {
     let late = Cell::new(0u32);
     check(ENGINE_CASES, configs(), |config| {
         let (domain, experiment) = batch(&config);
+        let episodes = engine::run_job(
+            Job::new(&config, &domain).recording_episodes(),
+            &RunOptions::new(EngineKind::Reference),
+        )
+        .unwrap();
         let window = config.stable_episodes as usize;
         for result in &experiment.sessions {
-            let records = reference::trace(&config, &domain, result.session).unwrap();
+            let rows = &episodes.episodes[result.session as usize];
+            let records: Vec<EpisodeRecord> = (0..rows.len()).map(|k| rows.record(k)).collect();
             prop_assert_eq!(records.len(), config.episodes as usize);
-            // The trace is the session that the engine ran.
+            // The recorded episodes are the session that the engine ran.
             let sum = |f: fn(&EpisodeRecord) -> u64| records.iter().map(f).sum::<u64>();
             prop_assert_eq!(sum(|r| u64::from(r.steps)), result.steps_total);
             prop_assert_eq!(sum(|r| u64::from(r.feedback)), result.feedback_total);

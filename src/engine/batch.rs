@@ -16,6 +16,7 @@
 //! Every step is generic over the [`Learner`]: each model gets its own copy, with no test of
 //! its components left in it.
 
+use super::episodes::{Recording, SessionEpisodes};
 use super::plan::{at, at_mut};
 use super::{reference, Plan, Progress, Queue, Session, WorkerOutput};
 use crate::domain::MAX_ACTIONS;
@@ -223,11 +224,11 @@ impl Lanes {
 
     /// Runs the sessions still in lanes to their ends one at a time, as the reference engine
     /// does (the same phases, so the same bits); returns the steps taken.
-    fn finish_alone<L: Learner>(
+    fn finish_alone<L: Learner, R: Recording>(
         &mut self,
         plan: &Plan,
         curves: &mut CurveAccumulator,
-        mut done: impl FnMut(&Session),
+        mut done: impl FnMut(&mut Session),
     ) -> u64 {
         let mut steps = 0;
         for l in lanes(self.active) {
@@ -235,7 +236,7 @@ impl Lanes {
             let before = session.steps();
             let mut shown = self.shown[l];
             while !matches!(
-                reference::step_observed::<L>(plan, session, shown, curves),
+                reference::step_observed::<L, R>(plan, session, shown, curves),
                 Progress::Finished(_)
             ) {
                 shown = session.observe::<L>(plan);
@@ -249,12 +250,12 @@ impl Lanes {
 
     /// One step of every active lane. Finished sessions are handed to `done`, and their lanes
     /// refilled from `queue`.
-    fn step<L: Learner>(
+    fn step<L: Learner, R: Recording>(
         &mut self,
         plan: &Plan,
         queue: &Queue,
         curves: &mut CurveAccumulator,
-        mut done: impl FnMut(&Session),
+        mut done: impl FnMut(&mut Session),
     ) {
         let n = plan.domain.n_actions;
         let signalled = if L::INSTRUCTED { self.signalled() } else { 0 };
@@ -315,7 +316,7 @@ impl Lanes {
                     }
                 }
             }
-            match session.finish_step::<L>(plan, self.shown[l], &out, curves) {
+            match session.finish_step::<L, R>(plan, self.shown[l], &out, curves) {
                 Progress::Finished(_) => finished |= 1 << l,
                 _ => self.observe::<L>(plan, l),
             }
@@ -350,7 +351,7 @@ impl Lanes {
         }
         // A finished lane takes the next session.
         for l in lanes(finished) {
-            done(&self.sessions[l]);
+            done(&mut self.sessions[l]);
             match queue.take() {
                 Some(index) => {
                     self.sessions[l].begin(plan, index);
@@ -364,7 +365,7 @@ impl Lanes {
 
 /// A worker: keeps its lanes filled from the queue until it runs dry; `None` when it found
 /// no session to run.
-pub(crate) fn work<L: Learner>(
+pub(crate) fn work<L: Learner, R: Recording>(
     plan: &Plan,
     queue: &Queue,
     progress: Option<&(dyn Fn(u64) + Sync)>,
@@ -374,6 +375,7 @@ pub(crate) fn work<L: Learner>(
     let mut curves = CurveAccumulator::new(plan.episodes, plan.max_steps);
     let mut lanes_ = Lanes::new(plan);
     let mut sessions: Vec<SessionResult> = Vec::new();
+    let mut episodes: Vec<SessionEpisodes> = Vec::new();
     let mut lane_steps = 0u64;
     let pending = std::iter::once(first).chain(std::iter::from_fn(|| queue.take()));
     for (l, index) in pending.take(WIDTH).enumerate() {
@@ -381,22 +383,26 @@ pub(crate) fn work<L: Learner>(
         lanes_.active |= 1 << l;
         lanes_.observe::<L>(plan, l);
     }
-    let mut done = |session: &Session| {
+    let mut done = |session: &mut Session| {
         if let Some(report) = progress {
             report(session.steps());
         }
         sessions.push(session.result());
+        if R::ON {
+            episodes.push(session.take_episodes());
+        }
     };
     while lanes_.active != 0 {
         if lanes_.active.count_ones() <= TAIL_LANES {
-            lane_steps += lanes_.finish_alone::<L>(plan, &mut curves, &mut done);
+            lane_steps += lanes_.finish_alone::<L, R>(plan, &mut curves, &mut done);
             break;
         }
-        lanes_.step::<L>(plan, queue, &mut curves, &mut done);
+        lanes_.step::<L, R>(plan, queue, &mut curves, &mut done);
         lane_steps += WIDTH as u64;
     }
     Some(WorkerOutput {
         sessions,
+        episodes,
         curves,
         lane_steps,
         started,

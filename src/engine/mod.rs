@@ -29,8 +29,12 @@
 //! so thread count and order of work never change a bit. [`run`] runs one configuration;
 //! [`run_each`] runs many back to back on the same workers, which go on to the next
 //! configuration as soon as the current one has no session left to hand out.
+//!
+//! A [`Job`] may ask for every episode's row ([`episodes`]): the engines then run a copy of
+//! the step that keeps them, and the experiment hands them back in session order.
 
 pub mod batch;
+pub mod episodes;
 pub mod memory;
 mod plan;
 pub mod reference;
@@ -44,6 +48,7 @@ use crate::domain::Domain;
 use crate::measure::{summarize, CriterionSummary, CurveAccumulator, SessionResult};
 use crate::Error;
 
+pub use episodes::{SessionEpisodes, ROW_BYTES};
 pub use plan::Plan;
 pub use schedule::run_each;
 use schedule::{Queue, WorkerOutput};
@@ -89,11 +94,41 @@ impl RunOptions<'_> {
     }
 }
 
+/// One configuration to run on a domain, and whether to keep every episode's row.
+#[derive(Clone, Copy, Debug)]
+pub struct Job<'a> {
+    pub config: &'a Config,
+    pub domain: &'a Domain,
+    /// Keep every episode of every session ([`Experiment::episodes`]); no result changes.
+    pub record_episodes: bool,
+}
+
+impl<'a> Job<'a> {
+    /// `config` on `domain`, without recording episodes.
+    pub fn new(config: &'a Config, domain: &'a Domain) -> Self {
+        Job {
+            config,
+            domain,
+            record_episodes: false,
+        }
+    }
+
+    /// The same job, keeping every episode's row.
+    pub fn recording_episodes(self) -> Self {
+        Job {
+            record_episodes: true,
+            ..self
+        }
+    }
+}
+
 /// An experiment's results: every session's measures and the learning curves.
 #[derive(Clone, Debug)]
 pub struct Experiment {
     /// Indexed by session.
     pub sessions: Vec<SessionResult>,
+    /// Indexed by session, when the job recorded episodes; empty otherwise.
+    pub episodes: Vec<SessionEpisodes>,
     pub curves: CurveAccumulator,
     /// Steps simulated, over all sessions.
     pub session_steps: u64,
@@ -124,8 +159,13 @@ impl Experiment {
 
 /// Runs every session of `config` on `domain`.
 pub fn run(config: &Config, domain: &Domain, options: &RunOptions) -> Result<Experiment, Error> {
+    run_job(Job::new(config, domain), options)
+}
+
+/// Runs every session of `job`.
+pub fn run_job(job: Job, options: &RunOptions) -> Result<Experiment, Error> {
     let mut result = None;
-    run_each(&[(config, domain)], options, |_, experiment| {
+    run_each(&[job], options, |_, experiment| {
         result = Some(experiment);
         Ok::<(), Error>(())
     })?;
@@ -157,8 +197,12 @@ mod tests {
         let run = |engine: EngineKind| {
             let queue = Queue::new(config.sessions);
             let output = match engine {
-                EngineKind::Reference => reference::work::<crate::learner::Rl>(&plan, &queue, None),
-                EngineKind::Batch => batch::work::<crate::learner::Rl>(&plan, &queue, None),
+                EngineKind::Reference => {
+                    reference::work::<crate::learner::Rl, episodes::Off>(&plan, &queue, None)
+                }
+                EngineKind::Batch => {
+                    batch::work::<crate::learner::Rl, episodes::Off>(&plan, &queue, None)
+                }
             };
             let mut sessions = output.unwrap().sessions;
             sessions.sort_unstable_by_key(|s| s.session);

@@ -29,6 +29,8 @@ pub struct Plan<'a> {
     pub max_steps: u32,
     pub stable_episodes: u32,
     pub stream_key: u64,
+    /// Keep every episode's row ([`super::Job::record_episodes`]); it changes no result.
+    pub record_episodes: bool,
 }
 
 impl<'a> Plan<'a> {
@@ -62,6 +64,7 @@ impl<'a> Plan<'a> {
             max_steps: config.max_steps,
             stable_episodes: config.stable_episodes,
             stream_key: config.stream_key(domain),
+            record_episodes: false,
         }
     }
 }

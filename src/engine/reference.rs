@@ -3,30 +3,28 @@
 
 use std::time::Instant;
 
+use super::episodes::Recording;
 use super::{Plan, Progress, Queue, Session, WorkerOutput};
-use crate::config::Config;
-use crate::domain::Domain;
 use crate::learner::contingency::NO_SIGNAL;
 use crate::learner::instruction::pu;
 use crate::learner::shaping::{candidates, confidence, greedy_value, instruction_model_acts};
 use crate::learner::task_model::{actor_change, critic, td_error};
-use crate::learner::{with_learner, Learner};
-use crate::measure::{CurveAccumulator, EpisodeRecord};
-use crate::Error;
+use crate::learner::Learner;
+use crate::measure::CurveAccumulator;
 
 /// One step of one session (SPEC §4, phases as in [`crate::engine`]). A session that has
 /// returned [`Progress::Finished`] must be begun again before it steps.
-pub(crate) fn step<L: Learner>(
+pub(crate) fn step<L: Learner, R: Recording>(
     plan: &Plan,
     session: &mut Session,
     curves: &mut CurveAccumulator,
 ) -> Progress {
     let shown = session.observe::<L>(plan);
-    step_observed::<L>(plan, session, shown, curves)
+    step_observed::<L, R>(plan, session, shown, curves)
 }
 
 /// Phases 2 to 6 of a step whose phase 1 showed `shown`.
-pub(crate) fn step_observed<L: Learner>(
+pub(crate) fn step_observed<L: Learner, R: Recording>(
     plan: &Plan,
     session: &mut Session,
     shown: u8,
@@ -78,12 +76,12 @@ pub(crate) fn step_observed<L: Learner>(
         session.p_signal[ia] = pu(session.p_signal[ia], change);
     }
 
-    session.finish_step::<L>(plan, shown, &out, curves)
+    session.finish_step::<L, R>(plan, shown, &out, curves)
 }
 
 /// A worker: takes sessions from the queue and runs each to its end; `None` when it found
 /// no session to run.
-pub(crate) fn work<L: Learner>(
+pub(crate) fn work<L: Learner, R: Recording>(
     plan: &Plan,
     queue: &Queue,
     progress: Option<&(dyn Fn(u64) + Sync)>,
@@ -93,11 +91,12 @@ pub(crate) fn work<L: Learner>(
     let mut curves = CurveAccumulator::new(plan.episodes, plan.max_steps);
     let mut session = Session::new(plan);
     let mut sessions = Vec::new();
+    let mut episodes = Vec::new();
     let mut lane_steps = 0;
     for index in std::iter::once(first).chain(std::iter::from_fn(|| queue.take())) {
         session.begin(plan, index);
         while !matches!(
-            step::<L>(plan, &mut session, &mut curves),
+            step::<L, R>(plan, &mut session, &mut curves),
             Progress::Finished(_)
         ) {}
         lane_steps += session.steps();
@@ -105,43 +104,25 @@ pub(crate) fn work<L: Learner>(
             report(session.steps());
         }
         sessions.push(session.result());
+        if R::ON {
+            episodes.push(session.take_episodes());
+        }
     }
     Some(WorkerOutput {
         sessions,
+        episodes,
         curves,
         lane_steps,
         started,
     })
 }
 
-/// Every episode of one session, for looking at a single learner closely.
-pub fn trace(config: &Config, domain: &Domain, index: u32) -> Result<Vec<EpisodeRecord>, Error> {
-    config.validate()?;
-    let plan = Plan::new(config, domain);
-    Ok(with_learner!(config.model, L => trace_session::<L>(&plan, index)))
-}
-
-fn trace_session<L: Learner>(plan: &Plan, index: u32) -> Vec<EpisodeRecord> {
-    let mut curves = CurveAccumulator::new(plan.episodes, plan.max_steps);
-    let mut session = Session::new(plan);
-    session.begin(plan, index);
-    let mut episodes = Vec::with_capacity(plan.episodes as usize);
-    loop {
-        match step::<L>(plan, &mut session, &mut curves) {
-            Progress::Running => {}
-            Progress::EpisodeEnded(record) => episodes.push(record),
-            Progress::Finished(record) => {
-                episodes.push(record);
-                return episodes;
-            }
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Model;
+    use crate::config::{Config, Model};
+    use crate::engine::episodes::Off;
+    use crate::learner::with_learner;
 
     #[test]
     fn pu_mirrors_every_task_update_onto_the_shown_signal() {
@@ -162,7 +143,7 @@ mod tests {
         for _ in 0..300 {
             let (p, p_signal) = (session.p.clone(), session.p_signal.clone());
             let s = session.state as usize;
-            with_learner!(plan.model, L => step::<L>(&plan, &mut session, &mut curves));
+            with_learner!(plan.model, L => step::<L, Off>(&plan, &mut session, &mut curves));
             let changed: Vec<usize> = (0..p.len()).filter(|&k| p[k] != session.p[k]).collect();
             let signal_changed: Vec<usize> = (0..p_signal.len())
                 .filter(|&k| p_signal[k] != session.p_signal[k])

@@ -13,6 +13,7 @@
 
 use std::collections::HashMap;
 
+use super::episodes::Off;
 use super::reference::step_observed;
 use super::{Plan, Progress, Session};
 use crate::config::{Config, Decision, Model};
@@ -174,7 +175,7 @@ fn ru_session(model: &str, domain: &Domain, index: u32) -> HashMap<&'static str,
         // Phases 2 to 6 of step t+1: a terminal step updates at once with V_I(j) = 0, a cut
         // one with the signal its last state shows; any other step leaves its update pending.
         let (p_task, shown_all) = (session.p.clone(), session.shown.clone());
-        let progress = with_learner!(plan.model, L => step_observed::<L>(&plan, &mut session, shown, &mut curves));
+        let progress = with_learner!(plan.model, L => step_observed::<L, Off>(&plan, &mut session, shown, &mut curves));
         let action = action_taken(&p_task, &session.p, s, n);
         let sa = s * n + action as usize;
         let feedback = if action == domain.teacher[s] {
@@ -319,7 +320,7 @@ fn step_from(
     let signal = (shown != NO_SIGNAL).then(|| session.p_signal[shown as usize * n..][..n].to_vec());
     let before = session.p.clone();
     let mut curves = CurveAccumulator::new(plan.episodes, plan.max_steps);
-    with_learner!(plan.model, L => step_observed::<L>(plan, session, shown, &mut curves));
+    with_learner!(plan.model, L => step_observed::<L, Off>(plan, session, shown, &mut curves));
     (
         action_taken(&before, &session.p, s as usize, n),
         task,
@@ -424,7 +425,7 @@ fn instructions_per_state(config: &Config, domain: &Domain, index: u32) -> HashM
         }
         *given.entry(s).or_default() += instructed;
         total += u64::from(instructed);
-        if let Progress::Finished(_) = with_learner!(plan.model, L => step_observed::<L>(&plan, &mut session, shown_now, &mut curves))
+        if let Progress::Finished(_) = with_learner!(plan.model, L => step_observed::<L, Off>(&plan, &mut session, shown_now, &mut curves))
         {
             assert_eq!(
                 session.result().instructions_total,

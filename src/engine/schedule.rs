@@ -6,9 +6,8 @@ use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::sync::{Condvar, Mutex};
 use std::time::Instant;
 
-use super::{batch, reference, EngineKind, Experiment, Plan, RunOptions};
-use crate::config::Config;
-use crate::domain::Domain;
+use super::episodes::{Off, On, SessionEpisodes};
+use super::{batch, reference, EngineKind, Experiment, Job, Plan, RunOptions};
 use crate::measure::{CurveAccumulator, SessionResult};
 use crate::Error;
 
@@ -23,12 +22,12 @@ pub(crate) const IN_FLIGHT: usize = 8;
 /// configuration is checked before any session runs; after `finished` fails, no further
 /// configuration is started and its error is returned.
 pub fn run_each<E: From<Error>>(
-    jobs: &[(&Config, &Domain)],
+    jobs: &[Job],
     options: &RunOptions,
     mut finished: impl FnMut(usize, Experiment) -> Result<(), E>,
 ) -> Result<(), E> {
-    for (config, _) in jobs {
-        config.validate()?;
+    for job in jobs {
+        job.config.validate()?;
     }
     let threads = if options.threads == 0 {
         std::thread::available_parallelism().map_or(1, |n| n.get())
@@ -39,10 +38,7 @@ pub fn run_each<E: From<Error>>(
         .num_threads(threads)
         .build()
         .map_err(|e| Error::param("threads", e.to_string()))?;
-    let slots: Vec<Slot> = jobs
-        .iter()
-        .map(|&(config, domain)| Slot::new(config, domain))
-        .collect();
+    let slots: Vec<Slot> = jobs.iter().map(Slot::new).collect();
     let flow = Flow {
         completed: Mutex::new(0),
         changed: Condvar::new(),
@@ -125,21 +121,25 @@ struct Partial {
 }
 
 impl<'a> Slot<'a> {
-    fn new(config: &Config, domain: &'a Domain) -> Self {
+    fn new(job: &Job<'a>) -> Self {
+        let mut plan = Plan::new(job.config, job.domain);
+        plan.record_episodes = job.record_episodes;
         Slot {
-            plan: Plan::new(config, domain),
-            queue: Queue::new(config.sessions),
+            plan,
+            queue: Queue::new(job.config.sessions),
             partial: Mutex::new(Partial::default()),
         }
     }
 
     /// Runs this worker's share of the configuration's sessions, with the step of its
-    /// model and engine.
+    /// model and engine, recording episodes or not.
     fn work(&self, options: &RunOptions) -> Option<WorkerOutput> {
         let (plan, queue, progress) = (&self.plan, &self.queue, options.progress);
-        crate::learner::with_learner!(plan.model, L => match options.engine {
-            EngineKind::Reference => reference::work::<L>(plan, queue, progress),
-            EngineKind::Batch => batch::work::<L>(plan, queue, progress),
+        crate::learner::with_learner!(plan.model, L => match (options.engine, plan.record_episodes) {
+            (EngineKind::Reference, false) => reference::work::<L, Off>(plan, queue, progress),
+            (EngineKind::Reference, true) => reference::work::<L, On>(plan, queue, progress),
+            (EngineKind::Batch, false) => batch::work::<L, Off>(plan, queue, progress),
+            (EngineKind::Batch, true) => batch::work::<L, On>(plan, queue, progress),
         })
     }
 
@@ -157,11 +157,13 @@ impl<'a> Slot<'a> {
                 Some(experiment) => {
                     experiment.curves.merge(&output.curves);
                     experiment.sessions.extend(output.sessions);
+                    experiment.episodes.extend(output.episodes);
                     experiment.lane_steps += output.lane_steps;
                 }
                 none => {
                     *none = Some(Experiment {
                         sessions: output.sessions,
+                        episodes: output.episodes,
                         curves: output.curves,
                         session_steps: 0,
                         lane_steps: output.lane_steps,
@@ -181,6 +183,7 @@ impl<'a> Slot<'a> {
             .expect("a configuration has sessions, so some worker ran the first");
         experiment.session_steps = experiment.sessions.iter().map(|s| s.steps_total).sum();
         experiment.sessions.sort_unstable_by_key(|s| s.session);
+        experiment.episodes.sort_unstable_by_key(|e| e.session);
         experiment.wall_seconds = wall;
         Some(experiment)
     }
@@ -242,6 +245,8 @@ impl Queue {
 /// What one worker hands back.
 pub(crate) struct WorkerOutput {
     pub sessions: Vec<SessionResult>,
+    /// Each session's episodes, when recorded; else empty.
+    pub episodes: Vec<SessionEpisodes>,
     pub curves: CurveAccumulator,
     pub lane_steps: u64,
     /// When it began its first session.

@@ -2,6 +2,7 @@
 //! (phase 1), act (3), outcome (4) and finish (6). The arithmetic phases, decide (2) and learn
 //! (5), are each engine's own, over `f32` or over SIMD lanes.
 
+use super::episodes::{Recording, SessionEpisodes};
 use super::plan::{at, Plan};
 use crate::domain::Outcome;
 use crate::learner::contingency::{perceive, NO_SIGNAL};
@@ -58,7 +59,11 @@ pub struct Session {
     pub(crate) session_steps: u64,
     pub(crate) episode_feedback: u32,
     pub(crate) episode_instructions: u32,
+    /// The current episode's return, summed only while recording.
+    pub(crate) episode_return: f64,
     pub(crate) recorder: SessionRecorder,
+    /// The session's recorded episodes so far (nothing unless the plan records them).
+    pub(crate) episodes: SessionEpisodes,
 }
 
 impl Session {
@@ -93,7 +98,9 @@ impl Session {
             session_steps: 0,
             episode_feedback: 0,
             episode_instructions: 0,
+            episode_return: 0.0,
             recorder: SessionRecorder::new(d.criteria.len()),
+            episodes: SessionEpisodes::default(),
         }
     }
 
@@ -111,6 +118,10 @@ impl Session {
         self.episode = 0;
         self.session_steps = 0;
         self.recorder = SessionRecorder::new(plan.domain.criteria.len());
+        self.episode_return = 0.0;
+        if plan.record_episodes {
+            self.episodes = SessionEpisodes::with_capacity(index, plan.episodes);
+        }
         self.begin_episode(plan);
     }
 
@@ -217,9 +228,10 @@ impl Session {
     }
 
     /// Phase 6: RU's update for this step, the step's bookkeeping, and the episode's and
-    /// session's ends. `shown` is `i*(s_t)` of phase 1.
+    /// session's ends. `shown` is `i*(s_t)` of phase 1. With `R` [`On`](super::episodes::On)
+    /// it also sums the return and keeps the episode's row.
     #[inline(always)]
-    pub(crate) fn finish_step<L: Learner>(
+    pub(crate) fn finish_step<L: Learner, R: Recording>(
         &mut self,
         plan: &Plan,
         shown: u8,
@@ -250,6 +262,10 @@ impl Session {
         self.episode_steps += 1;
         self.session_steps += 1;
         self.episode_feedback += u32::from(step.feedback_given);
+        if R::ON {
+            // In step order, in both engines alike, so the sums are the same bits.
+            self.episode_return += f64::from(step.reward);
+        }
         self.state = step.next;
         if !terminal && self.episode_steps < plan.max_steps {
             return Progress::Running;
@@ -275,7 +291,12 @@ impl Session {
             outcome: if terminal { step.outcome } else { Outcome::Cut },
             feedback: self.episode_feedback,
             instructions: self.episode_instructions,
+            return_: R::ON.then_some(self.episode_return),
         };
+        if R::ON {
+            self.episodes.push(&record, self.episode_return);
+            self.episode_return = 0.0;
+        }
         self.recorder
             .push(&record, &plan.domain.criteria, plan.stable_episodes);
         curves.push(self.episode, &record);
@@ -294,6 +315,11 @@ impl Session {
             .iter()
             .all(|table| table.iter().fold(true, |ok, x| ok & x.is_finite()));
         self.recorder.finish(self.index, !finite)
+    }
+
+    /// The finished session's recorded episodes, leaving none behind.
+    pub(crate) fn take_episodes(&mut self) -> SessionEpisodes {
+        std::mem::take(&mut self.episodes)
     }
 
     /// Steps taken in this session so far.

@@ -12,6 +12,11 @@ pub struct EpisodeRecord {
     pub outcome: Outcome,
     pub feedback: u32,
     pub instructions: u32,
+    /// The episode's return (SPEC §5): the sum of the domain's reward `r` over its steps, in
+    /// step order, in `f64` — the reward function's, whatever the model learns from (feedback
+    /// is counted in `feedback`, not here). `None` when the engine did not record the episode:
+    /// the default path does not sum it, so that it costs nothing.
+    pub return_: Option<f64>,
 }
 
 /// Online convergence detection for one criterion.

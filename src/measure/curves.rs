@@ -289,6 +289,7 @@ mod tests {
             outcome: Outcome::Goal,
             feedback: steps % 3,
             instructions: steps % 5,
+            return_: None,
         }
     }
 

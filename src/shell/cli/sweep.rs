@@ -12,7 +12,7 @@ use clap::Args;
 
 use crate::config::DomainKind;
 use crate::domain::Domain;
-use crate::engine::{self, EngineKind, RunOptions};
+use crate::engine::{self, EngineKind, Job, RunOptions};
 use crate::measure::paper_cell;
 use crate::shell::dataset::{self, Kind};
 use crate::shell::report::{Format, Options};
@@ -184,6 +184,10 @@ pub fn execute(plan: &Plan) -> anyhow::Result<()> {
         .map(|(g, config)| (config, domain_of(g[0])))
         .collect();
     super::memory::ensure_fits(&jobs, EngineKind::Batch, plan.threads)?;
+    let jobs: Vec<_> = jobs
+        .iter()
+        .map(|&(config, domain)| Job::new(config, domain))
+        .collect();
 
     let bar = progress::configurations(state.compute.len() as u64);
     let started = Instant::now();
@@ -202,7 +206,7 @@ pub fn execute(plan: &Plan) -> anyhow::Result<()> {
     // Configurations follow one another on the same workers; each is written as soon as its
     // last session ends, while the workers go on with the next ones.
     let outcome = engine::run_each(&jobs, &options, |n, experiment| {
-        let domain = jobs[n].1;
+        let domain = jobs[n].domain;
         for &point in &groups[n] {
             let identity = Identity::of(sweep, point, domain);
             let metadata =
