@@ -885,3 +885,305 @@ fn report_ci_appends_interval_columns_and_cells() {
     );
     assert!(!stdout(&["report", "dir"]).contains(" ["));
 }
+
+/// The columns of `batches` (one file's), concatenated over batches.
+fn column_u32(batches: &[RecordBatch], name: &str) -> Vec<u32> {
+    batches
+        .iter()
+        .flat_map(|b| {
+            b.column_by_name(name)
+                .unwrap()
+                .as_any()
+                .downcast_ref::<UInt32Array>()
+                .unwrap()
+                .values()
+                .to_vec()
+        })
+        .collect()
+}
+
+fn column_f64(batches: &[RecordBatch], name: &str) -> Vec<f64> {
+    batches
+        .iter()
+        .flat_map(|b| {
+            b.column_by_name(name)
+                .unwrap()
+                .as_any()
+                .downcast_ref::<Float64Array>()
+                .unwrap()
+                .values()
+                .to_vec()
+        })
+        .collect()
+}
+
+fn column_text(batches: &[RecordBatch], name: &str) -> Vec<String> {
+    batches
+        .iter()
+        .flat_map(|b| {
+            let a = b.column_by_name(name).unwrap();
+            let a = a.as_any().downcast_ref::<StringArray>().unwrap();
+            (0..a.len())
+                .map(|i| a.value(i).to_string())
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+/// TINY with its first experiment recording episodes.
+fn tiny_recording() -> String {
+    TINY.replacen(
+        "name = \"zeta\"\n",
+        "name = \"zeta\"\nrecord-episodes = true\n",
+        1,
+    )
+}
+
+#[test]
+fn the_episodes_schema_is_pinned() {
+    use DataType::*;
+    let fields: Vec<(String, DataType, bool)> = dataset::episodes_schema()
+        .fields()
+        .iter()
+        .map(|f| (f.name().clone(), f.data_type().clone(), f.is_nullable()))
+        .collect();
+    // The configuration columns are those of the other datasets.
+    let sessions = dataset::sessions_schema();
+    let config = sessions
+        .fields()
+        .iter()
+        .take_while(|f| f.name() != "session");
+    let mut expected: Vec<(String, DataType, bool)> = config
+        .map(|f| (f.name().clone(), f.data_type().clone(), f.is_nullable()))
+        .collect();
+    assert_eq!(expected.len(), 18);
+    for (name, kind) in [
+        ("stable_episodes", UInt32),
+        ("session", UInt32),
+        ("episode", UInt32),
+        ("steps", UInt32),
+        ("outcome", Utf8),
+        ("return", Float64),
+        ("feedback", UInt32),
+        ("instructions", UInt32),
+    ] {
+        expected.push((name.to_string(), kind, false));
+    }
+    assert_eq!(fields, expected);
+}
+
+/// A sweep with `record-episodes = true` in one experiment: that experiment's
+/// configurations get an episodes file whose rows are the engine's, session by session; the
+/// other experiment's get none; the sessions and curves files are those of the sweep without
+/// the key.
+#[test]
+fn recorded_episodes_are_the_sessions_episode_by_episode() {
+    let work = tempfile::tempdir().unwrap();
+    let w = work.path();
+    std::fs::write(w.join("plain.toml"), TINY).unwrap();
+    std::fs::write(w.join("recording.toml"), tiny_recording()).unwrap();
+    sweep_into(w, "plain.toml", "plain");
+    sweep_into(w, "recording.toml", "recording");
+    let recording = w.join("recording");
+    let episodes_files: Vec<PathBuf> = parquet_files(&recording)
+        .into_iter()
+        .filter(|p| p.starts_with("episodes"))
+        .collect();
+    let expected: Vec<PathBuf> = (0..4)
+        .map(|i| PathBuf::from(format!("episodes/experiment=zeta/config-{i:04}.parquet")))
+        .collect();
+    assert_eq!(episodes_files, expected);
+    for f in parquet_files(&w.join("plain")) {
+        assert_eq!(
+            read(&w.join("plain").join(&f)).0,
+            read(&recording.join(&f)).0
+        );
+    }
+
+    let sweep = sweep::parse("recording.toml", &tiny_recording(), Path::new("")).unwrap();
+    for point in sweep.points.iter().filter(|p| p.record_episodes) {
+        let domain = tics::shell::maps::load_domain(&point.config).unwrap();
+        let experiment = engine::run_job(
+            engine::Job::new(&point.config, &domain).recording_episodes(),
+            &RunOptions::new(EngineKind::Reference),
+        )
+        .unwrap();
+        let path = ResultsDir::new(&recording).episodes_path(point);
+        let info = store::inspect(&path);
+        let identity = store::Identity::of(&sweep, point, &domain);
+        assert_eq!(
+            store::judge(&info, &identity, dataset::Kind::Episodes),
+            store::Verdict::Valid
+        );
+        let (batches, meta) = read(&path);
+        assert_eq!(meta["tics.experiment"], "zeta");
+        let rows = (point.config.sessions * point.config.episodes) as usize;
+        assert_eq!(column_u32(&batches, "session").len(), rows);
+        let (session, episode) = (
+            column_u32(&batches, "session"),
+            column_u32(&batches, "episode"),
+        );
+        let (steps, feedback, instructions) = (
+            column_u32(&batches, "steps"),
+            column_u32(&batches, "feedback"),
+            column_u32(&batches, "instructions"),
+        );
+        let (outcome, returns) = (
+            column_text(&batches, "outcome"),
+            column_f64(&batches, "return"),
+        );
+        let mut row = 0;
+        for (s, rows) in experiment.episodes.iter().enumerate() {
+            for k in 0..rows.len() {
+                let record = rows.record(k);
+                assert_eq!((session[row], episode[row]), (s as u32, k as u32));
+                assert_eq!(steps[row], record.steps);
+                assert_eq!(outcome[row], record.outcome.name());
+                assert_eq!(Some(returns[row]), record.return_);
+                assert_eq!(feedback[row], record.feedback);
+                assert_eq!(instructions[row], record.instructions);
+                row += 1;
+            }
+        }
+        assert!(outcome
+            .iter()
+            .all(|o| ["success", "failure", "goal", "cut"].contains(&o.as_str())));
+    }
+}
+
+/// `record-episodes` added to a finished sweep: the configurations it covers lack their
+/// episodes files, so they are simulated again and the directory ends as a fresh run's;
+/// taken away again, the episodes files are moved aside, not deleted.
+#[test]
+fn a_missing_episodes_file_is_completed_on_resume() {
+    let work = tempfile::tempdir().unwrap();
+    let w = work.path();
+    std::fs::write(w.join("tiny.toml"), TINY).unwrap();
+    sweep_into(w, "tiny.toml", "dir");
+    std::fs::write(w.join("tiny.toml"), tiny_recording()).unwrap();
+    let stderr = sweep_into(w, "tiny.toml", "dir");
+    assert!(
+        stderr.contains("4 of 8 configurations already done, 4 to run"),
+        "{stderr}"
+    );
+    std::fs::write(w.join("fresh.toml"), tiny_recording()).unwrap();
+    sweep_into(w, "fresh.toml", "fresh");
+    assert_same_results_rows(&w.join("fresh"), &w.join("dir"));
+
+    // One episodes file lost: that configuration alone runs again.
+    std::fs::remove_file(w.join("dir/episodes/experiment=zeta/config-0002.parquet")).unwrap();
+    let stderr = sweep_into(w, "tiny.toml", "dir");
+    assert!(
+        stderr.contains("7 of 8 configurations already done, 1 to run"),
+        "{stderr}"
+    );
+    assert_same_results_rows(&w.join("fresh"), &w.join("dir"));
+
+    std::fs::write(w.join("tiny.toml"), TINY).unwrap();
+    let stderr = sweep_into(w, "tiny.toml", "dir");
+    assert!(
+        stderr.contains("8 of 8 configurations already done"),
+        "{stderr}"
+    );
+    assert!(!w
+        .join("dir/episodes/experiment=zeta/config-0000.parquet")
+        .exists());
+    let aside = parquet_files(&w.join("dir/superseded"));
+    assert_eq!(
+        aside
+            .iter()
+            .filter(|p| p.to_string_lossy().contains("episodes"))
+            .count(),
+        4
+    );
+}
+
+/// `tics run --episodes-out DIR`: the sweep's layout and rows for one configuration, into a
+/// directory that is new, empty or this run's; any other is refused before anything runs.
+#[test]
+fn tics_run_writes_the_episodes_of_its_configuration() {
+    let work = tempfile::tempdir().unwrap();
+    let w = work.path();
+    let args = [
+        "run",
+        "--domain",
+        "maze",
+        "--model",
+        "FB+PU",
+        "--sessions",
+        "5",
+        "--episodes",
+        "20",
+        "--stable-episodes",
+        "5",
+        "--seed",
+        "5",
+        "--episodes-out",
+        "one",
+    ];
+    let out = tics(w, &args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let file = w.join("one/episodes/experiment=run/config-0000.parquet");
+    let (batches, meta) = read(&file);
+    assert_eq!(meta["tics.sweep_name"], "run");
+    assert_eq!(column_u32(&batches, "steps").len(), 100);
+    // The same configuration in a sweep gives the same rows, but for its `config_index`.
+    let sweep_text = "name = \"s\"\nseed = 5\n[[experiment]]\nname = \"e\"\nrecord-episodes = true\n\
+        domain = \"maze\"\nmodel = [\"FB\", \"FB+PU\"]\nsessions = 5\nepisodes = 20\nstable-episodes = 5\n";
+    std::fs::write(w.join("s.toml"), sweep_text).unwrap();
+    sweep_into(w, "s.toml", "swept");
+    let (swept, _) = read(&w.join("swept/episodes/experiment=e/config-0001.parquet"));
+    for name in ["session", "episode", "steps", "feedback", "instructions"] {
+        assert_eq!(
+            column_u32(&batches, name),
+            column_u32(&swept, name),
+            "{name}"
+        );
+    }
+    assert_eq!(column_f64(&batches, "return"), column_f64(&swept, "return"));
+    assert_eq!(
+        column_text(&batches, "outcome"),
+        column_text(&swept, "outcome")
+    );
+
+    // The same run again: the same data.
+    let again = tics(w, &args);
+    assert!(
+        again.status.success(),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+    assert_eq!(read(&file).0, batches);
+    // Another configuration, a sweep's directory, a directory of other files, a file.
+    let mut other = args.to_vec();
+    other[4] = "FB";
+    std::fs::create_dir(w.join("stuff")).unwrap();
+    std::fs::write(w.join("stuff/notes.txt"), "mine").unwrap();
+    std::fs::write(w.join("file"), "mine").unwrap();
+    for (args, dir) in [
+        (other.clone(), "one"),
+        (args.to_vec(), "swept"),
+        (args.to_vec(), "stuff"),
+        (args.to_vec(), "file"),
+    ] {
+        let mut args = args;
+        *args.last_mut().unwrap() = dir;
+        let out = tics(w, &args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{dir}: {stderr}");
+        assert!(
+            stderr.contains("give a new or empty directory"),
+            "{dir}: {stderr}"
+        );
+        assert!(!stderr.contains("session-steps"), "nothing ran: {stderr}");
+    }
+    assert_eq!(
+        std::fs::read_to_string(w.join("stuff/notes.txt")).unwrap(),
+        "mine"
+    );
+    assert_eq!(read(&file).0, batches);
+}

@@ -286,3 +286,104 @@ fn the_built_in_paper_sweep_is_the_file_and_has_every_experiment() {
         assert_eq!(same_shape, p.config);
     }
 }
+
+#[test]
+fn record_episodes_is_an_experiment_key_outside_the_configuration() {
+    let text = r#"
+name = "rec"
+seed = 3
+[defaults]
+record-episodes = true
+episodes = 10
+stable-episodes = 5
+[[experiment]]
+name = "inherits"
+model = ["FB", "FB+PU"]
+[[experiment]]
+name = "declines"
+record-episodes = false
+model = "FB+PU"
+"#;
+    let sweep = parse(text).unwrap();
+    let recorded: Vec<bool> = sweep.points.iter().map(|p| p.record_episodes).collect();
+    assert_eq!(recorded, [true, true, false]);
+    // Not a parameter: the configuration, and so its random stream, are those of a sweep
+    // without the key.
+    assert_eq!(sweep.points[1].config, sweep.points[2].config);
+    assert!(sweep.points[0]
+        .swept
+        .iter()
+        .all(|(k, _)| k != "record-episodes"));
+    let without = parse(&text.replace("record-episodes = true\n", "")).unwrap();
+    assert!(!without.points[0].record_episodes);
+    assert_eq!(without.points[0].config, sweep.points[0].config);
+}
+
+#[test]
+fn bad_record_episodes_values_are_refused_with_their_line() {
+    let block = |value: &str| {
+        format!("name = \"x\"\nseed = 1\n[[experiment]]\nname = \"e\"\nrecord-episodes = {value}\n")
+    };
+    for value in ["\"yes\"", "1", "[true, false]", "[true]"] {
+        let message = error_at(&block(value), Some(5));
+        assert!(
+            message.contains("`record-episodes` in an [[experiment]] takes `true` or `false`"),
+            "{value}: {message}"
+        );
+    }
+    let message = error_at(
+        "name = \"x\"\nseed = 1\n[defaults]\nrecord-episodes = \"on\"\n[[experiment]]\nname = \"e\"\n",
+        Some(4),
+    );
+    assert!(
+        message.contains("in [defaults] takes `true` or `false`"),
+        "{message}"
+    );
+    let message = error_at(
+        "name = \"x\"\nseed = 1\nrecord-episodes = true\n[[experiment]]\nname = \"e\"\n",
+        Some(3),
+    );
+    assert!(
+        message.contains("put it under `[defaults]` or in an `[[experiment]]`"),
+        "{message}"
+    );
+    let message = error_at(
+        "name = \"x\"\nseed = 1\n[[experiment]]\nname = \"e\"\nrecord_episodes = true\n",
+        Some(5),
+    );
+    assert!(
+        message.contains("unknown key `record_episodes`"),
+        "{message}"
+    );
+}
+
+/// `tics run --episodes-out` records its configuration as a sweep file: read back, it is the
+/// same configuration, whatever its values.
+#[test]
+fn a_run_recorded_as_a_sweep_reads_back_as_its_configuration() {
+    use tics::config::Config;
+    let configs = [
+        Config::default(),
+        Config {
+            domain: DomainKind::Maze,
+            model: "RL+FB+RU".parse().unwrap(),
+            decision: Decision::ImOnly,
+            instruction_rate: 0.3,
+            feedback_error: 0.1,
+            epsilon_decay: 1e-7,
+            gamma: 0.95,
+            sessions: 17,
+            max_steps: 333,
+            seed: u64::MAX,
+            ..Config::default()
+        },
+    ];
+    for config in configs {
+        let sweep = Sweep::of_run(&config).unwrap();
+        assert_eq!((sweep.name.as_str(), sweep.seed), ("run", config.seed));
+        assert_eq!(sweep.points.len(), 1);
+        assert_eq!(sweep.points[0].config, config, "{}", sweep.text);
+        assert_eq!(sweep.points[0].experiment, "run");
+        assert!(sweep.points[0].record_episodes);
+    }
+}

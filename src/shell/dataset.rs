@@ -5,6 +5,8 @@
 //! DIR/sweep.toml                                        the sweep's text: who owns DIR
 //! DIR/sessions/experiment=NAME/config-0007.parquet      a row per (session, criterion)
 //! DIR/curves/experiment=NAME/config-0007.parquet        a row per episode
+//! DIR/episodes/experiment=NAME/config-0007.parquet      a row per (session, episode), when
+//!                                                       the experiment records episodes
 //! ```
 //!
 //! The layout is Hive-partitioned: the `experiment` column comes from the path and is not
@@ -22,7 +24,7 @@ use arrow::datatypes::{DataType, Field, Schema, SchemaRef};
 
 use crate::config::{Column, Config, Parameter, Relevance, Value, ValueKind, PARAMETERS};
 use crate::domain::Domain;
-use crate::engine::Experiment;
+use crate::engine::{Experiment, SessionEpisodes};
 use crate::shell::sweep::Point;
 use crate::Error;
 
@@ -110,6 +112,23 @@ pub fn curves_schema() -> SchemaRef {
     ] {
         fields.push(Field::new(name, DataType::Float64, false));
     }
+    Arc::new(Schema::new(fields))
+}
+
+/// The schema of `DIR/episodes`: one row per (session, episode), SPEC §5's per-episode
+/// measures.
+pub fn episodes_schema() -> SchemaRef {
+    let mut fields = config_fields();
+    fields.extend(measure_parameters().map(parameter_field));
+    fields.extend([
+        Field::new("session", DataType::UInt32, false),
+        Field::new("episode", DataType::UInt32, false),
+        Field::new("steps", DataType::UInt32, false),
+        Field::new("outcome", DataType::Utf8, false),
+        Field::new("return", DataType::Float64, false),
+        Field::new("feedback", DataType::UInt32, false),
+        Field::new("instructions", DataType::UInt32, false),
+    ]);
     Arc::new(Schema::new(fields))
 }
 
@@ -247,23 +266,99 @@ pub fn curves_batch(point: &Point, experiment: &Experiment) -> Result<RecordBatc
     RecordBatch::try_new(curves_schema(), columns).map_err(|e| arrow_error(Path::new(""), e))
 }
 
-/// Which of a configuration's two files.
+/// The episodes of one configuration, one row per (session, episode) in that order, as
+/// batches of whole sessions of about `rows_per_batch` rows each, made one at a time, so
+/// that writing 10^6 rows never holds a second copy of them.
+pub fn episodes_batches<'a>(
+    point: &'a Point,
+    experiment: &'a Experiment,
+    rows_per_batch: usize,
+) -> impl Iterator<Item = Result<RecordBatch, Error>> + 'a {
+    let episodes = experiment.episodes.first().map_or(1, SessionEpisodes::len);
+    let sessions_per_batch = (rows_per_batch / episodes.max(1)).max(1);
+    let recorded = point.recorded_config();
+    experiment
+        .episodes
+        .chunks(sessions_per_batch)
+        .map(move |sessions| episodes_batch(point, &recorded, sessions))
+}
+
+/// The rows of `sessions`, episodes in order within each.
+fn episodes_batch(
+    point: &Point,
+    recorded: &Config,
+    sessions: &[SessionEpisodes],
+) -> Result<RecordBatch, Error> {
+    let rows = sessions.iter().map(SessionEpisodes::len).sum();
+    let mut columns = config_columns(point, rows);
+    columns.extend(measure_parameters().map(|p| parameter_column(p, recorded, rows)));
+    let u32s = |column: fn(&SessionEpisodes) -> &[u32]| -> ArrayRef {
+        Arc::new(UInt32Array::from_iter_values(
+            sessions.iter().flat_map(|s| column(s).iter().copied()),
+        ))
+    };
+    columns.push(Arc::new(UInt32Array::from_iter_values(
+        sessions
+            .iter()
+            .flat_map(|s| std::iter::repeat_n(s.session, s.len())),
+    )));
+    columns.push(Arc::new(UInt32Array::from_iter_values(
+        sessions.iter().flat_map(|s| 0..s.len() as u32),
+    )));
+    columns.push(u32s(|s| &s.steps));
+    columns.push(Arc::new(StringArray::from_iter_values(
+        sessions
+            .iter()
+            .flat_map(|s| s.outcome.iter().map(|o| o.name())),
+    )));
+    columns.push(Arc::new(Float64Array::from_iter_values(
+        sessions.iter().flat_map(|s| s.return_.iter().copied()),
+    )));
+    columns.push(u32s(|s| &s.feedback));
+    columns.push(u32s(|s| &s.instructions));
+    RecordBatch::try_new(episodes_schema(), columns).map_err(|e| arrow_error(Path::new(""), e))
+}
+
+/// Which of a configuration's files.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Kind {
     /// `DIR/sessions`: a row per (session, criterion).
     Sessions,
     /// `DIR/curves`: a row per episode.
     Curves,
+    /// `DIR/episodes`: a row per (session, episode), only for experiments that record them.
+    Episodes,
 }
 
 impl Kind {
+    /// The files every configuration has.
     pub const BOTH: [Kind; 2] = [Kind::Sessions, Kind::Curves];
+
+    pub const ALL: [Kind; 3] = [Kind::Sessions, Kind::Curves, Kind::Episodes];
+
+    /// The files `point` has: the episodes too when its experiment records them.
+    pub fn of(point: &Point) -> &'static [Kind] {
+        if point.record_episodes {
+            &Kind::ALL
+        } else {
+            &Kind::BOTH
+        }
+    }
 
     /// The dataset's directory under the results directory.
     pub fn dir(self) -> &'static str {
         match self {
             Kind::Sessions => "sessions",
             Kind::Curves => "curves",
+            Kind::Episodes => "episodes",
+        }
+    }
+
+    pub fn schema(self) -> SchemaRef {
+        match self {
+            Kind::Sessions => sessions_schema(),
+            Kind::Curves => curves_schema(),
+            Kind::Episodes => episodes_schema(),
         }
     }
 }

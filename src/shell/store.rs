@@ -23,20 +23,22 @@ use std::sync::{Arc, Mutex};
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use arrow::array::{RecordBatch, UInt32Array};
+use arrow::datatypes::SchemaRef;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
 
-use super::dataset::{arrow_error, curves_schema, sessions_schema, Kind};
+use super::dataset::{arrow_error, Kind};
 use crate::domain::Domain;
 use crate::shell::sweep::{Point, Sweep};
 use crate::Error;
 
 /// Rows per Parquet row group. A paper configuration has at most 2000 session rows and 1000
-/// curve rows, so a file is one row group; the limit only bounds the writer's memory for
-/// bigger sweeps while keeping groups large enough for fast scans.
+/// curve rows, so such a file is one row group; the limit bounds the writer's memory for
+/// bigger sweeps and for the episodes files (10^6 rows at the paper's scale, written in
+/// batches of this many rows) while keeping groups large enough for fast scans.
 pub const ROW_GROUP_ROWS: usize = 64 * 1024;
 
 /// zstd's level: 3 is zstd's own default, a good ratio at a speed far above the simulator's
@@ -77,6 +79,8 @@ pub struct Identity {
     pub sessions_rows: u64,
     /// One per episode.
     pub curves_rows: u64,
+    /// sessions × episodes.
+    pub episodes_rows: u64,
 }
 
 impl Identity {
@@ -94,6 +98,7 @@ impl Identity {
                 .join(","),
             sessions_rows: u64::from(config.sessions) * domain.criteria.len() as u64,
             curves_rows: u64::from(config.episodes),
+            episodes_rows: u64::from(config.sessions) * u64::from(config.episodes),
         }
     }
 
@@ -101,6 +106,7 @@ impl Identity {
         match kind {
             Kind::Sessions => self.sessions_rows,
             Kind::Curves => self.curves_rows,
+            Kind::Episodes => self.episodes_rows,
         }
     }
 
@@ -230,6 +236,26 @@ pub fn write_parquet(
     batches: &[RecordBatch],
     metadata: Vec<KeyValue>,
 ) -> Result<(), Error> {
+    let Some(first) = batches.first() else {
+        return Err(arrow_error(path, "no data to write"));
+    };
+    write_parquet_batches(
+        path,
+        first.schema(),
+        batches.iter().cloned().map(Ok),
+        metadata,
+    )
+}
+
+/// [`write_parquet`] for batches of `schema` made one at a time, so that a large file is
+/// written without holding all of its rows as Arrow arrays at once. A batch that fails
+/// leaves no file.
+pub fn write_parquet_batches(
+    path: &Path,
+    schema: SchemaRef,
+    batches: impl IntoIterator<Item = Result<RecordBatch, Error>>,
+    metadata: Vec<KeyValue>,
+) -> Result<(), Error> {
     let dir = path.parent().unwrap_or_else(|| Path::new("."));
     fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let tmp = Temporary::new(temporary_path(path));
@@ -243,15 +269,11 @@ pub fn write_parquet(
         .filter_map(|kv| kv.value.clone().map(|v| (kv.key.clone(), v)))
         .collect();
     let props = writer_properties(path, metadata)?;
-    let Some(first) = batches.first() else {
-        return Err(arrow_error(path, "no data to write"));
-    };
-    let schema = Arc::new(first.schema().as_ref().clone().with_metadata(provenance));
+    let schema = Arc::new(schema.as_ref().clone().with_metadata(provenance));
     let mut writer = ArrowWriter::try_new(file, schema.clone(), Some(props))
         .map_err(|e| write_error(path, e))?;
     for batch in batches {
-        let batch = batch
-            .clone()
+        let batch = batch?
             .with_schema(schema.clone())
             .map_err(|e| arrow_error(&tmp.0, e))?;
         writer.write(&batch).map_err(|e| write_error(path, e))?;
@@ -432,6 +454,10 @@ impl ResultsDir {
         self.path(Kind::Curves, point)
     }
 
+    pub fn episodes_path(&self, point: &Point) -> PathBuf {
+        self.path(Kind::Episodes, point)
+    }
+
     /// Every published file of `kind`: `DIR/KIND/experiment=*/*.parquet`, sorted.
     pub fn files(&self, kind: Kind) -> Result<Vec<PathBuf>, Error> {
         let root = self.root.join(kind.dir());
@@ -469,7 +495,7 @@ impl ResultsDir {
     /// leaving those of live processes alone; returns what it removed.
     pub fn remove_stale_temporaries(&self) -> Vec<PathBuf> {
         let mut dirs = vec![self.root.clone()];
-        for kind in Kind::BOTH {
+        for kind in Kind::ALL {
             if let Ok(parts) = fs::read_dir(self.root.join(kind.dir())) {
                 dirs.extend(parts.filter_map(|p| p.ok().map(|p| p.path())));
             }
@@ -551,21 +577,17 @@ impl ResultsDir {
             };
             kv.value = Some(value);
         }
-        let mut batches = Vec::new();
-        for batch in builder.build().map_err(|e| bad(&e))? {
+        // Batch by batch: an episodes file may hold 10^6 rows.
+        let batches = builder.build().map_err(|e| bad(&e))?.map(|batch| {
             let batch = batch.map_err(|e| bad(&e))?;
             let mut columns = batch.columns().to_vec();
             columns[0] = Arc::new(UInt32Array::from(vec![
                 point.config_index;
                 batch.num_rows()
             ]));
-            let schema = match kind {
-                Kind::Sessions => sessions_schema(),
-                Kind::Curves => curves_schema(),
-            };
-            batches.push(RecordBatch::try_new(schema, columns).map_err(|e| bad(&e))?);
-        }
-        write_parquet(&self.path(kind, point), &batches, metadata)
+            RecordBatch::try_new(kind.schema(), columns).map_err(|e| bad(&e))
+        });
+        write_parquet_batches(&self.path(kind, point), kind.schema(), batches, metadata)
     }
 
     /// Makes the directory the sweep's, refusing one that holds anything else.
@@ -634,6 +656,45 @@ impl ResultsDir {
                 ),
             )),
         }
+    }
+
+    /// Makes the directory `sweep`'s for a writer that owns it alone (`tics run
+    /// --episodes-out`): a new or empty directory, or one whose manifest is `sweep`'s very
+    /// text, whose files are then written again with the same data. Anything else — another
+    /// run's or sweep's results, or files without a manifest — is refused, since nothing a
+    /// user computed is ever overwritten.
+    pub fn claim_exact(&self, sweep: &Sweep) -> Result<(), Error> {
+        let manifest = self.root.join(MANIFEST);
+        let refuse = |why: &str| {
+            Err(Error::dataset(
+                &self.root,
+                format!("{why}; give a new or empty directory"),
+            ))
+        };
+        if self.root.exists() && !self.root.is_dir() {
+            return refuse("is a file, not a directory");
+        }
+        match self.owner()? {
+            Some(text) if text == sweep.text => return Ok(()),
+            Some(_) => {
+                return refuse(&format!(
+                    "holds the results of another run or sweep (its {MANIFEST} describes another configuration)"
+                ))
+            }
+            None if !self.is_empty()? => {
+                return refuse(&format!(
+                    "is not empty and has no {MANIFEST}, so it is not a results directory"
+                ))
+            }
+            None => {}
+        }
+        fs::create_dir_all(&self.root).map_err(|e| Error::io(&self.root, e))?;
+        if self.write_manifest(&sweep.text, &manifest, false)?
+            || self.owner()?.is_some_and(|text| text == sweep.text)
+        {
+            return Ok(());
+        }
+        refuse("was claimed at the same moment by another run or sweep")
     }
 
     /// The manifest's text, if there is one.

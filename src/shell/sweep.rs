@@ -2,9 +2,9 @@
 //! (the format is documented in `sweeps/README.md`).
 //!
 //! A sweep file names itself, fixes the seed of every session it runs (SPEC §6), sets
-//! optional `[defaults]` and lists `[[experiment]]` blocks. Every key other than `name` and
-//! `seed` is a [`Config`] key spelt as in `tics run` (`instruction-rate`, `max-steps`, …), and
-//! any value may be a list:
+//! optional `[defaults]` and lists `[[experiment]]` blocks. Every key other than `name`,
+//! `seed` and [`RECORD_EPISODES`] is a [`Config`] key spelt as in `tics run`
+//! (`instruction-rate`, `max-steps`, …), and any value of those may be a list:
 //!
 //! ```toml
 //! name = "demo"
@@ -64,6 +64,12 @@ pub const PAPER: &str = include_str!("../../sweeps/paper.toml");
 /// How [`PAPER`] is named in messages and in the `tics.sweep` provenance.
 pub const PAPER_SOURCE: &str = "sweeps/paper.toml (built in)";
 
+/// The experiment key that asks for the `DIR/episodes` dataset (`true` or `false`, never a
+/// list), in an `[[experiment]]` or under `[defaults]`. It says what to write, not what to
+/// simulate, so it is no parameter: it is not in the configuration, its stream key or its
+/// `tics.config`, and an experiment's results are the same bits with it or without it.
+pub const RECORD_EPISODES: &str = "record-episodes";
+
 /// A parsed and validated sweep.
 #[derive(Clone, Debug)]
 pub struct Sweep {
@@ -95,6 +101,8 @@ pub struct Point {
     /// whatever the working directory and however the path was typed, so that shards
     /// started from different directories record one map alike.
     pub map: Option<String>,
+    /// Its experiment sets [`RECORD_EPISODES`]: the point also has an episodes file.
+    pub record_episodes: bool,
 }
 
 impl Point {
@@ -138,6 +146,34 @@ impl Sweep {
         self.points
             .iter()
             .filter(move |p| shard.contains(p.config_index))
+    }
+}
+
+/// The name of the sweep, and of its one experiment, that `tics run --episodes-out` writes.
+pub const RUN: &str = "run";
+
+impl Sweep {
+    /// The one-configuration sweep that `tics run --episodes-out DIR` records as `DIR`'s
+    /// manifest, so that its files carry the same provenance as a sweep's: sweep and
+    /// experiment named [`RUN`], `config`'s seed, [`RECORD_EPISODES`], and every parameter of
+    /// `config` written out, so that the text pins the configuration whatever the defaults
+    /// become. A relative map path is taken from the working directory, as `tics run` takes
+    /// it.
+    pub fn of_run(config: &Config) -> Result<Sweep, Error> {
+        let mut text = format!(
+            "# `tics run --episodes-out`: its configuration as a sweep file\n\
+             name = \"{RUN}\"\nseed = {}\n\n[[experiment]]\nname = \"{RUN}\"\n{RECORD_EPISODES} = true\n",
+            config.seed
+        );
+        for p in PARAMETERS.iter().filter(|p| p.kind != ValueKind::Seed) {
+            let value = match p.get(config) {
+                None => continue,
+                Some(Value::Text(text)) => toml::Value::String(text).to_string(),
+                Some(number) => number.to_string(),
+            };
+            text.push_str(&format!("{} = {value}\n", p.name));
+        }
+        parse("tics run", &text, Path::new(""))
     }
 }
 
@@ -222,6 +258,7 @@ fn parse_with(source: &str, text: &str, base: &Path, load_maps: bool) -> Result<
     let mut name = None;
     let mut seed = None;
     let mut defaults: Vec<Axis> = Vec::new();
+    let mut default_record = None;
     let mut blocks = Vec::new();
     for (key, value) in by_position(root.get_ref()) {
         let at = Some(key.span().start);
@@ -246,7 +283,9 @@ fn parse_with(source: &str, text: &str, base: &Path, load_maps: bool) -> Result<
             }
             "defaults" => match value.get_ref() {
                 DeValue::Table(table) => {
-                    defaults = p.axes(table, "[defaults]", &config_keys)?.1;
+                    let block = p.axes(table, "[defaults]", &config_keys)?;
+                    defaults = block.axes;
+                    default_record = block.record_episodes;
                 }
                 _ => return Err(p.error(at, "`defaults` must be a table: write `[defaults]` on its own line, then its keys")),
             },
@@ -255,7 +294,9 @@ fn parse_with(source: &str, text: &str, base: &Path, load_maps: bool) -> Result<
                 _ => return Err(p.error(at, "`experiment` must be a list of tables: start each one with `[[experiment]]` (two brackets)")),
             },
             other => {
-                let hint = if config_keys.iter().any(|k| k == other) {
+                let hint = if other == RECORD_EPISODES {
+                    format!("`{other}` is an experiment's key: put it under `[defaults]` or in an `[[experiment]]`")
+                } else if config_keys.iter().any(|k| k == other) {
                     format!("`{other}` is a configuration key: put it under `[defaults]` or in an `[[experiment]]`")
                 } else {
                     "a sweep file has `name`, `seed`, `[defaults]` and `[[experiment]]` blocks".to_string()
@@ -292,7 +333,12 @@ fn parse_with(source: &str, text: &str, base: &Path, load_maps: bool) -> Result<
                 "an experiment must be a table: start it with `[[experiment]]`",
             ));
         };
-        let (exp_name, own) = p.axes(table, "an [[experiment]]", &config_keys)?;
+        let Block {
+            name: exp_name,
+            axes: own,
+            record_episodes,
+        } = p.axes(table, "an [[experiment]]", &config_keys)?;
+        let record_episodes = record_episodes.or(default_record).unwrap_or(false);
         let Some((exp_name, name_at)) = exp_name else {
             return Err(p.error(
                 Some(start),
@@ -320,6 +366,7 @@ fn parse_with(source: &str, text: &str, base: &Path, load_maps: bool) -> Result<
             at: name_at,
             base,
             seed,
+            record_episodes,
         };
         for choice in Odometer::new(axes.iter().map(|a| a.values.len()).collect()) {
             let config_index = u32::try_from(points.len())
@@ -400,6 +447,15 @@ struct ExperimentContext<'a> {
     at: usize,
     base: &'a Path,
     seed: u64,
+    record_episodes: bool,
+}
+
+/// An experiment's or the defaults' keys: the experiment's `name` with its place, the
+/// configuration keys as axes, and [`RECORD_EPISODES`] when given.
+struct Block<'i> {
+    name: Option<(String, usize)>,
+    axes: Vec<Axis<'i>>,
+    record_episodes: Option<bool>,
 }
 
 /// Domains already built, by (domain, map), so a map file is read and checked once.
@@ -430,15 +486,15 @@ impl Parser<'_> {
         }
     }
 
-    /// A block's keys as axes, and its `name` with its place when it has one.
-    #[allow(clippy::type_complexity)]
+    /// A block's keys.
     fn axes<'i>(
         &self,
         table: &DeTable<'i>,
         what: &str,
         config_keys: &[String],
-    ) -> Result<(Option<(String, usize)>, Vec<Axis<'i>>), Error> {
+    ) -> Result<Block<'i>, Error> {
         let mut name = None;
+        let mut record_episodes = None;
         let mut axes = Vec::new();
         for (key, value) in by_position(table) {
             let at = Some(key.span().start);
@@ -457,6 +513,16 @@ impl Parser<'_> {
                 }
                 continue;
             }
+            if k == RECORD_EPISODES {
+                let DeValue::Boolean(on) = value.get_ref() else {
+                    return Err(self.error(
+                        at,
+                        format!("`{RECORD_EPISODES}` in {what} takes `true` or `false`, one value (it says what to write, so it is not swept), e.g. `{RECORD_EPISODES} = true`"),
+                    ));
+                };
+                record_episodes = Some(*on);
+                continue;
+            }
             if k == "seed" {
                 return Err(self.error(
                     at,
@@ -465,12 +531,15 @@ impl Parser<'_> {
             }
             let Some(parameter) = parameter(k) else {
                 let dashed = k.replace('_', "-");
-                let hint = if config_keys.contains(&dashed) {
+                let hint = if config_keys.contains(&dashed) || dashed == RECORD_EPISODES {
                     format!("did you mean `{dashed}`? keys are written with `-` as in `tics run`")
                 } else if k == "name" {
                     "`[defaults]` cannot set an experiment's name".to_string()
                 } else {
-                    format!("the keys are `name`, {}", quoted(config_keys))
+                    format!(
+                        "the keys are `name`, `{RECORD_EPISODES}`, {}",
+                        quoted(config_keys)
+                    )
                 };
                 return Err(self.error(at, format!("unknown key `{k}` in {what}; {hint}")));
             };
@@ -492,7 +561,11 @@ impl Parser<'_> {
                 list,
             });
         }
-        Ok((name, axes))
+        Ok(Block {
+            name,
+            axes,
+            record_episodes,
+        })
     }
 
     /// Builds and checks the configuration at `choice` (one value index per axis).
@@ -573,6 +646,7 @@ impl Parser<'_> {
             config,
             swept,
             map: recorded_map,
+            record_episodes: ctx.record_episodes,
         })
     }
 }

@@ -7,6 +7,7 @@
 use std::ffi::OsStr;
 use std::fmt::Write as _;
 use std::io::Write as _;
+use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
@@ -18,8 +19,11 @@ use serde::Serialize;
 
 use crate::config::{Config, Parameter, Value, PARAMETERS};
 use crate::domain::Domain;
-use crate::engine::{self, EngineKind, Experiment, RunOptions};
+use crate::engine::{self, EngineKind, Experiment, Job, RunOptions};
 use crate::measure::{samples, CriterionIntervals, CriterionSummary, Interval};
+use crate::shell::dataset;
+use crate::shell::store::{self, Identity, ResultsDir};
+use crate::shell::sweep::Sweep;
 
 use super::progress;
 
@@ -41,6 +45,11 @@ pub struct RunArgs {
     /// p50, p90 and p99, and the interquartile mean of steps to convergence with its interval.
     #[arg(long, value_name = "PERCENT", value_parser = super::report::parse_ci)]
     ci: Option<f64>,
+    /// Also write every episode of every session to DIR/episodes/experiment=run/
+    /// config-0000.parquet, the layout and columns of a sweep's `record-episodes = true`
+    /// (analysis/README.md); DIR must be new, empty or this very run's.
+    #[arg(long, value_name = "DIR")]
+    episodes_out: Option<PathBuf>,
 }
 
 /// The configuration's flags, one `--NAME VALUE` per entry of the table of parameters
@@ -223,6 +232,17 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     } else {
         args.threads
     };
+    // The directory is checked before anything runs, as `tics sweep` checks its own.
+    let episodes_out = match &args.episodes_out {
+        Some(out) => {
+            let sweep = Sweep::of_run(&config).context("recording the configuration")?;
+            let dir = ResultsDir::new(out);
+            dir.claim_exact(&sweep)
+                .context("preparing the --episodes-out directory")?;
+            Some((sweep, dir))
+        }
+        None => None,
+    };
     super::memory::ensure_fits(&[(&config, &domain)], args.engine, threads)?;
     // The bar's length is a guess (sessions × episodes × the horizon); it only paces the bar.
     let estimate = u64::from(config.sessions)
@@ -238,9 +258,25 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         progress: Some(&report),
     };
     let started = Instant::now();
-    let experiment = engine::run(&config, &domain, &options).context("running the sessions")?;
+    let job = Job {
+        record_episodes: episodes_out.is_some(),
+        ..Job::new(&config, &domain)
+    };
+    let experiment = engine::run_job(job, &options).context("running the sessions")?;
     let wall = started.elapsed().as_secs_f64();
     bar.finish_and_clear();
+    if let Some((sweep, dir)) = &episodes_out {
+        let point = &sweep.points[0];
+        let identity = Identity::of(sweep, point, &domain);
+        let metadata = store::provenance(sweep, point, &identity, &domain, wall);
+        store::write_parquet_batches(
+            &dir.episodes_path(point),
+            dataset::episodes_schema(),
+            dataset::episodes_batches(point, &experiment, store::ROW_GROUP_ROWS),
+            metadata,
+        )
+        .context("writing the episodes")?;
+    }
     let summary = Report::new(&experiment, &domain, wall, args.engine, threads, args.ci);
     let text = if args.json {
         format!("{}\n", serde_json::to_string(&summary)?)

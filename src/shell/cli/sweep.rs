@@ -184,9 +184,14 @@ pub fn execute(plan: &Plan) -> anyhow::Result<()> {
         .map(|(g, config)| (config, domain_of(g[0])))
         .collect();
     super::memory::ensure_fits(&jobs, EngineKind::Batch, plan.threads)?;
+    // A configuration records its episodes when any point that names it asks for them.
     let jobs: Vec<_> = jobs
         .iter()
-        .map(|&(config, domain)| Job::new(config, domain))
+        .zip(&groups)
+        .map(|(&(config, domain), group)| Job {
+            record_episodes: group.iter().any(|p| p.record_episodes),
+            ..Job::new(config, domain)
+        })
         .collect();
 
     let bar = progress::configurations(state.compute.len() as u64);
@@ -211,7 +216,17 @@ pub fn execute(plan: &Plan) -> anyhow::Result<()> {
             let identity = Identity::of(sweep, point, domain);
             let metadata =
                 store::provenance(sweep, point, &identity, domain, experiment.wall_seconds);
-            // Curves first: the sessions file is what the report reads, so it appears last.
+            // Episodes and curves first: the sessions file is what the report reads, so it
+            // appears last.
+            if point.record_episodes {
+                let batches = dataset::episodes_batches(point, &experiment, store::ROW_GROUP_ROWS);
+                store::write_parquet_batches(
+                    &dir.episodes_path(point),
+                    dataset::episodes_schema(),
+                    batches,
+                    metadata.clone(),
+                )?;
+            }
             let curves = dataset::curves_batch(point, &experiment)?;
             store::write_parquet(&dir.curves_path(point), &[curves], metadata.clone())?;
             let sessions = dataset::sessions_batch(point, domain, &experiment)?;
@@ -268,7 +283,7 @@ pub fn execute(plan: &Plan) -> anyhow::Result<()> {
     let missing = sweep
         .points
         .iter()
-        .filter(|p| !dir.sessions_path(p).is_file() || !dir.curves_path(p).is_file())
+        .filter(|p| Kind::of(p).iter().any(|&k| !dir.path(k, p).is_file()))
         .count();
     if missing > 0 {
         eprintln!("{missing} configurations of the sweep are not in {} yet (other shards); the report covers those that are", plan.out.display());
@@ -285,7 +300,9 @@ struct Survey<'p> {
 }
 
 /// Judges the files of every point of this shard by what they hold ([`store::judge`]):
-/// valid files are kept; a point whose files are missing but whose results lie elsewhere in
+/// valid files are kept, and a point is done when every file it has ([`Kind::of`]) is valid —
+/// one whose experiment asks for episodes after its sessions and curves were written is
+/// simulated again, to write them; a point whose files are missing but whose results lie elsewhere in
 /// the directory (its configuration moved in the grid, or appears twice) gets a copy with its
 /// own `config_index`; files that are bad, of another configuration or of another results
 /// version, and files at places no point of the sweep writes to any more, are moved to
@@ -302,7 +319,7 @@ fn survey<'p>(
     let aside_dir = dir.root.join("superseded").join(&stamp);
     let mut inventory: HashMap<PathBuf, (Kind, Result<FileInfo, String>)> = HashMap::new();
     let mut by_key: HashMap<(Kind, String), Vec<PathBuf>> = HashMap::new();
-    for kind in Kind::BOTH {
+    for kind in Kind::ALL {
         for path in dir.files(kind)? {
             let info = store::inspect(&path);
             if let Ok(info) = &info {
@@ -324,10 +341,11 @@ fn survey<'p>(
     let mut owned: Vec<PathBuf> = Vec::new();
     for &point in points {
         let identity = Identity::of(sweep, point, domain_of(point));
+        let kinds = Kind::of(point);
         let mut sources = Vec::new();
-        // Both paths are the point's, even when the loop stops at the first.
-        owned.extend(Kind::BOTH.map(|kind| dir.path(kind, point)));
-        for kind in Kind::BOTH {
+        // All its paths are the point's, even when the loop stops at the first.
+        owned.extend(kinds.iter().map(|&kind| dir.path(kind, point)));
+        for &kind in kinds {
             let path = dir.path(kind, point);
             let verdict = inventory
                 .get(&path)
@@ -359,11 +377,11 @@ fn survey<'p>(
                 None => break,
             }
         }
-        if sources.len() < 2 {
+        if sources.len() < kinds.len() {
             compute.push(point);
             continue;
         }
-        for (kind, source) in Kind::BOTH.into_iter().zip(sources) {
+        for (&kind, source) in kinds.iter().zip(sources) {
             if let Some(from) = source {
                 copies.push((point, kind, from));
             }
