@@ -79,8 +79,8 @@ def test_the_snippet_recomputes_the_sessions_dataset(swept, capsys):
     mine = pl.concat([recompute(episodes, c, STABLE).collect()
                       for c in ("sort4", "sort5", "horizon")])
     mine = mine.join(sessions.select(keys), on=keys, how="semi")
-    expected = sessions.select(keys, "convergence_episode", "steps_to_convergence").sort(keys)
-    got = mine.select(keys, "convergence_episode", "steps_to_convergence").sort(keys)
+    expected = sessions.select(*keys, "convergence_episode", "steps_to_convergence").sort(keys)
+    got = mine.select(*keys, "convergence_episode", "steps_to_convergence").sort(keys)
     assert got.height == expected.height == 6 * SESSIONS + 3 * SESSIONS
     assert got["convergence_episode"].to_list() == expected["convergence_episode"].to_list()
     assert got["steps_to_convergence"].to_list() == expected["steps_to_convergence"].to_list()
