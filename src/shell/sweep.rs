@@ -70,6 +70,9 @@ pub const PAPER_SOURCE: &str = "sweeps/paper.toml (built in)";
 /// `tics.config`, and an experiment's results are the same bits with it or without it.
 pub const RECORD_EPISODES: &str = "record-episodes";
 
+/// The name of the sweep, and of its one experiment, that `tics run --episodes-out` writes.
+pub const RUN: &str = "run";
+
 /// A parsed and validated sweep.
 #[derive(Clone, Debug)]
 pub struct Sweep {
@@ -147,12 +150,7 @@ impl Sweep {
             .iter()
             .filter(move |p| shard.contains(p.config_index))
     }
-}
 
-/// The name of the sweep, and of its one experiment, that `tics run --episodes-out` writes.
-pub const RUN: &str = "run";
-
-impl Sweep {
     /// The one-configuration sweep that `tics run --episodes-out DIR` records as `DIR`'s
     /// manifest, so that its files carry the same provenance as a sweep's: sweep and
     /// experiment named [`RUN`], `config`'s seed, [`RECORD_EPISODES`], and every parameter of

@@ -300,13 +300,13 @@ struct Survey<'p> {
 }
 
 /// Judges the files of every point of this shard by what they hold ([`store::judge`]):
-/// valid files are kept, and a point is done when every file it has ([`Kind::of`]) is valid —
-/// one whose experiment asks for episodes after its sessions and curves were written is
-/// simulated again, to write them; a point whose files are missing but whose results lie elsewhere in
-/// the directory (its configuration moved in the grid, or appears twice) gets a copy with its
-/// own `config_index`; files that are bad, of another configuration or of another results
-/// version, and files at places no point of the sweep writes to any more, are moved to
-/// `DIR/superseded/<time>/`, never deleted. A file belongs to the shard of the index in its
+/// valid files are kept, and a point is done when every file it has ([`Kind::of`]) is valid
+/// (one whose experiment asks for episodes after its sessions and curves were written is
+/// simulated again, to write them); a point whose files are missing but whose results lie
+/// elsewhere in the directory (its configuration moved in the grid, or appears twice) gets a
+/// copy with its own `config_index`; files that are bad, of another configuration or of
+/// another results version, and files at places no point of the sweep writes to any more,
+/// are moved to `DIR/superseded/<time>/`, never deleted. A file belongs to the shard of the index in its
 /// name, so shards sharing a directory never move each other's files.
 fn survey<'p>(
     dir: &ResultsDir,
