@@ -31,6 +31,8 @@ pub struct Plan<'a> {
     /// The criteria, window and rule convergence is measured by (SPEC §5).
     pub measure: Measure,
     pub stream_key: u64,
+    /// Keep every episode's row ([`super::Job::record_episodes`]); it changes no result.
+    pub record_episodes: bool,
 }
 
 impl<'a> Plan<'a> {
@@ -64,6 +66,7 @@ impl<'a> Plan<'a> {
             max_steps: config.max_steps,
             measure: Measure::new(config, domain),
             stream_key: config.stream_key(domain),
+            record_episodes: false,
         }
     }
 }
