@@ -51,6 +51,7 @@ fn engines(c: &mut Criterion) {
                 engine,
                 threads,
                 progress: None,
+                cancel: None,
             };
             group.bench_function(BenchmarkId::new(id, threads), |b| {
                 b.iter(|| engine::run(black_box(&config), &d, &options).expect("runs"))

@@ -47,6 +47,10 @@ pub enum Error {
         path: PathBuf,
         cause: std::io::Error,
     },
+    /// A run stopped through [`crate::engine::RunOptions::cancel`] before its sessions ended;
+    /// the configurations it had not finished are dropped.
+    #[error("cancelled before the sessions ended; the unfinished configurations were dropped, run again to get them")]
+    Cancelled,
     /// A file that could not be read or written while running (the reason is in the message,
     /// as for [`Error::Read`]).
     #[error("{path}: {cause}")]
@@ -77,6 +81,7 @@ impl Error {
             | Error::Dataset { .. }
             | Error::Read { .. } => true,
             Error::Io { cause, .. } => cause.kind() == std::io::ErrorKind::NotADirectory,
+            Error::Cancelled => false,
         }
     }
 

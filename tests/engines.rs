@@ -11,6 +11,7 @@ fn run(config: &Config, engine: EngineKind, threads: usize) -> Experiment {
         engine,
         threads,
         progress: None,
+        cancel: None,
     };
     engine::run(config, &domain, &options).unwrap()
 }
@@ -151,6 +152,7 @@ fn configurations_run_back_to_back_give_what_each_gives_alone() {
             engine,
             threads,
             progress: None,
+            cancel: None,
         };
         let mut seen = Vec::new();
         engine::run_each(&jobs, &options, |index, experiment| {
@@ -184,6 +186,7 @@ fn a_failing_consumer_stops_the_run_and_its_error_is_returned() {
         engine: EngineKind::Batch,
         threads: 2,
         progress: Some(&count),
+        cancel: None,
     };
     let mut calls = 0;
     let result = engine::run_each(&jobs, &options, |index, _| {

@@ -125,6 +125,7 @@ fn run(config: &Config, domain: &Domain, engine: EngineKind, threads: usize) -> 
         engine,
         threads,
         progress: None,
+        cancel: None,
     };
     engine::run(config, domain, &options).expect("a valid configuration runs")
 }

@@ -39,6 +39,8 @@ mod scenarios;
 mod schedule;
 mod session;
 
+use std::sync::atomic::AtomicBool;
+
 use crate::config::Config;
 use crate::domain::Domain;
 use crate::measure::{summarize, CriterionSummary, CurveAccumulator, SessionResult};
@@ -77,6 +79,10 @@ pub struct RunOptions<'a> {
     pub threads: usize,
     /// Called from the workers with the session-steps of each finished session.
     pub progress: Option<&'a (dyn Fn(u64) + Sync)>,
+    /// Set from any thread to stop early: workers take no new session once it is true, finish
+    /// the ones they hold, and the run returns [`Error::Cancelled`]. A caller that polls for
+    /// an interruption (a signal, a notebook's stop button) sets it; the engines never do.
+    pub cancel: Option<&'a AtomicBool>,
 }
 
 impl RunOptions<'_> {
@@ -85,6 +91,7 @@ impl RunOptions<'_> {
             engine,
             threads: 0,
             progress: None,
+            cancel: None,
         }
     }
 }
@@ -171,6 +178,68 @@ mod tests {
         assert!(reference
             .iter()
             .all(|s| s.steps_total <= u64::from(config.episodes * config.max_steps)));
+    }
+
+    /// A cancelled run stops taking sessions and hands over no experiment it could not
+    /// finish, even with more configurations than may be in flight (workers waiting for room
+    /// must be woken, not left waiting for completions that never come).
+    #[test]
+    fn a_cancelled_run_stops_early_and_hands_over_nothing_unfinished() {
+        use std::sync::atomic::{AtomicU64, Ordering};
+        let config = Config {
+            sessions: 200,
+            episodes: 100,
+            stable_episodes: 10,
+            ..Config::default()
+        };
+        let domain = config.build_domain(None).unwrap();
+        let jobs: Vec<(&Config, &Domain)> = vec![(&config, &domain); 3 * schedule::IN_FLIGHT];
+        let cancel = AtomicBool::new(false);
+        let ran = AtomicU64::new(0);
+        let count = |_| {
+            if ran.fetch_add(1, Ordering::Relaxed) + 1 == 300 {
+                cancel.store(true, Ordering::Relaxed);
+            }
+        };
+        let options = RunOptions {
+            threads: 2,
+            progress: Some(&count),
+            cancel: Some(&cancel),
+            ..RunOptions::new(EngineKind::Batch)
+        };
+        let mut handed_over = Vec::new();
+        let outcome = run_each(&jobs, &options, |n, experiment| {
+            handed_over.push((n, experiment.sessions.len()));
+            Ok::<(), Error>(())
+        });
+        assert!(matches!(outcome, Err(Error::Cancelled)), "{outcome:?}");
+        // At most a worker's lanes of sessions were in flight when the 300th ended, so the
+        // third configuration's 200 never all ran.
+        assert!(handed_over.len() <= 2, "{handed_over:?}");
+        assert!(handed_over
+            .iter()
+            .enumerate()
+            .all(|(i, &(n, len))| n == i && len == 200));
+        let ran = ran.load(Ordering::Relaxed);
+        assert!(
+            ran < 300 + 2 * 2 * crate::lane::WIDTH as u64,
+            "{ran} sessions ran"
+        );
+
+        // Cancelled before the start: no session runs.
+        let ran_before = AtomicU64::new(0);
+        let count = |_| {
+            ran_before.fetch_add(1, Ordering::Relaxed);
+        };
+        let options = RunOptions {
+            progress: Some(&count),
+            ..options
+        };
+        assert!(matches!(
+            run(&config, &domain, &options),
+            Err(Error::Cancelled)
+        ));
+        assert_eq!(ran_before.load(Ordering::Relaxed), 0);
     }
 
     /// Issue 9's property: under erroneous teaching (e_f = e_i = 0.5, where nothing learns

@@ -21,7 +21,9 @@ pub(crate) const IN_FLIGHT: usize = 8;
 /// ends. A worker that finds no session left in one configuration goes on to the next while
 /// the others finish theirs, so no core waits for another core's last session. Every
 /// configuration is checked before any session runs; after `finished` fails, no further
-/// configuration is started and its error is returned.
+/// configuration is started and its error is returned. Once `options.cancel` is set, workers
+/// take no new session, the experiments in flight are dropped and [`Error::Cancelled`] is
+/// returned (unless every experiment had already been handed over).
 pub fn run_each<E: From<Error>>(
     jobs: &[(&Config, &Domain)],
     options: &RunOptions,
@@ -41,7 +43,7 @@ pub fn run_each<E: From<Error>>(
         .map_err(|e| Error::param("threads", e.to_string()))?;
     let slots: Vec<Slot> = jobs
         .iter()
-        .map(|&(config, domain)| Slot::new(config, domain))
+        .map(|&(config, domain)| Slot::new(config, domain, options.cancel))
         .collect();
     let flow = Flow {
         completed: Mutex::new(0),
@@ -51,6 +53,7 @@ pub fn run_each<E: From<Error>>(
     let (sender, receiver) = std::sync::mpsc::channel::<Message>();
     let (slots, flow) = (&slots, &flow);
     let mut outcome = Ok(());
+    let mut handed_over = 0;
     pool.in_place_scope(|scope| {
         scope.spawn_broadcast(move |_, _| {
             let _farewell = Farewell {
@@ -62,6 +65,12 @@ pub fn run_each<E: From<Error>>(
                     break;
                 }
                 let output = slot.work(options);
+                if slot.queue.cancelled() {
+                    // Its output may lack sessions that were never taken: nothing of this
+                    // configuration is handed over, and waiting workers are woken to stop.
+                    flow.halt();
+                    break;
+                }
                 if let Some(experiment) = slot.absorb(output, threads) {
                     // Sent before this worker moves on, so experiments arrive in order.
                     let _ = sender.send(Some((index, experiment)));
@@ -74,6 +83,7 @@ pub fn run_each<E: From<Error>>(
         while running > 0 {
             match receiver.recv() {
                 Ok(Some((index, experiment))) => {
+                    handed_over += 1;
                     if outcome.is_ok() {
                         outcome = finished(index, experiment);
                         if outcome.is_err() {
@@ -86,6 +96,10 @@ pub fn run_each<E: From<Error>>(
             }
         }
     });
+    let cancelled = options.cancel.is_some_and(|c| c.load(Ordering::Relaxed));
+    if outcome.is_ok() && cancelled && handed_over < jobs.len() {
+        return Err(Error::Cancelled.into());
+    }
     outcome
 }
 
@@ -110,7 +124,7 @@ impl Drop for Farewell<'_> {
 /// One configuration while workers pass through it.
 struct Slot<'a> {
     plan: Plan<'a>,
-    queue: Queue,
+    queue: Queue<'a>,
     partial: Mutex<Partial>,
 }
 
@@ -125,10 +139,13 @@ struct Partial {
 }
 
 impl<'a> Slot<'a> {
-    fn new(config: &Config, domain: &'a Domain) -> Self {
+    fn new(config: &Config, domain: &'a Domain, cancel: Option<&'a AtomicBool>) -> Self {
         Slot {
             plan: Plan::new(config, domain),
-            queue: Queue::new(config.sessions),
+            queue: Queue {
+                cancel,
+                ..Queue::new(config.sessions)
+            },
             partial: Mutex::new(Partial::default()),
         }
     }
@@ -219,23 +236,34 @@ impl Flow {
     }
 }
 
-/// The sessions still to run, handed out in index order to whichever worker asks.
-pub(crate) struct Queue {
+/// The sessions still to run, handed out in index order to whichever worker asks, until
+/// the run is cancelled.
+pub(crate) struct Queue<'a> {
     next: AtomicU32,
     end: u32,
+    cancel: Option<&'a AtomicBool>,
 }
 
-impl Queue {
+impl Queue<'_> {
     pub(crate) fn new(sessions: u32) -> Self {
         Queue {
             next: AtomicU32::new(0),
             end: sessions,
+            cancel: None,
         }
     }
 
     pub(crate) fn take(&self) -> Option<u32> {
+        if self.cancelled() {
+            return None;
+        }
         let index = self.next.fetch_add(1, Ordering::Relaxed);
         (index < self.end).then_some(index)
+    }
+
+    /// Whether the run was cancelled; once `take` has seen it, this sees it too.
+    fn cancelled(&self) -> bool {
+        self.cancel.is_some_and(|c| c.load(Ordering::Relaxed))
     }
 }
 

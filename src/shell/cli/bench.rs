@@ -41,6 +41,7 @@ fn measure(
         engine,
         threads,
         progress: None,
+        cancel: None,
     };
     let mut rates = Vec::with_capacity(runs);
     let mut utilisation = 1.0;

@@ -3,6 +3,9 @@
 //! The exit status is 0 on success, 2 when the input must be fixed and 1 when something failed
 //! while running; it is chosen here, once, from the library error the failure carries
 //! ([`crate::Error::exit_code`]). clap gives usage errors 2 itself.
+//!
+//! Other front ends (the Python module, `python/`) reuse what the subcommands do through the
+//! re-exports below, so that they check the same things with the same messages.
 
 mod bench;
 mod memory;
@@ -13,8 +16,11 @@ mod sweep;
 
 use std::process::ExitCode;
 
+pub use memory::ensure_fits;
+pub use report::{parse_ci, parse_percentile};
 #[cfg(test)]
 pub(crate) use run::ConfigArgs;
+pub use sweep::{simulate as simulate_sweep, Plan as SweepPlan};
 
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Parser, Subcommand};

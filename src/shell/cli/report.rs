@@ -32,7 +32,7 @@ pub struct ReportArgs {
 }
 
 /// A confidence level in percent for `--ci`, strictly between 0 and 100.
-pub(super) fn parse_ci(text: &str) -> Result<f64, String> {
+pub fn parse_ci(text: &str) -> Result<f64, String> {
     match text.parse::<f64>() {
         Ok(ci) if ci > 0.0 && ci < 100.0 => Ok(ci),
         _ => Err(format!(
@@ -41,7 +41,8 @@ pub(super) fn parse_ci(text: &str) -> Result<f64, String> {
     }
 }
 
-fn parse_percentile(text: &str) -> Result<f64, String> {
+/// A percentile for `--percentile`, from 0 to 100.
+pub fn parse_percentile(text: &str) -> Result<f64, String> {
     match text.parse::<f64>() {
         Ok(q) if (0.0..=100.0).contains(&q) => Ok(q),
         _ => Err(format!(

@@ -236,6 +236,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         engine: args.engine,
         threads,
         progress: Some(&report),
+        cancel: None,
     };
     let started = Instant::now();
     let experiment = engine::run(&config, &domain, &options).context("running the sessions")?;

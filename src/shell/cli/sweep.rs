@@ -4,7 +4,7 @@
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Instant;
 
 use anyhow::Context;
@@ -48,6 +48,9 @@ pub struct Plan<'a> {
     pub threads: usize,
     pub shard: Shard,
     pub force: bool,
+    /// Stops the sweep early once set, by a caller that watches for interruptions itself
+    /// (the Python module); `None`: Ctrl-C is handled here, by the process's own handler.
+    pub cancel: Option<&'a AtomicBool>,
 }
 
 pub fn run(args: SweepArgs) -> anyhow::Result<()> {
@@ -61,6 +64,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<()> {
         threads: args.threads,
         shard: args.shard.unwrap_or(Shard::ALL),
         force: args.force,
+        cancel: None,
     })
 }
 
@@ -73,10 +77,19 @@ pub fn paper() -> anyhow::Result<()> {
         threads: 0,
         shard: Shard::ALL,
         force: false,
+        cancel: None,
     })
 }
 
+/// Runs the sweep of `plan`, then prints its report.
 pub fn execute(plan: &Plan) -> anyhow::Result<()> {
+    simulate(plan)?;
+    report::print(&plan.out, Format::Table, 99.0, Options::default())
+}
+
+/// Runs the sweep of `plan` into its results directory, saying on stderr what it finds and
+/// does; the report is left to the caller.
+pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
     let sweep = plan.sweep;
     // The sweep was validated when parsed; the domains are built again here, once each.
     let mut domains: HashMap<(DomainKind, Option<PathBuf>), Domain> = HashMap::new();
@@ -94,7 +107,9 @@ pub fn execute(plan: &Plan) -> anyhow::Result<()> {
         .claim(sweep, plan.force)
         .context("preparing the results directory")?;
     let stale = dir.remove_stale_temporaries();
-    interrupt::install(&plan.out);
+    if plan.cancel.is_none() {
+        interrupt::install(&plan.out);
+    }
     let shard_points: Vec<&Point> = sweep.shard(plan.shard).collect();
     let state = survey(&dir, sweep, plan.shard, &shard_points, &domain_of)
         .context("checking the results already in the directory")?;
@@ -197,6 +212,7 @@ pub fn execute(plan: &Plan) -> anyhow::Result<()> {
         engine: EngineKind::Batch,
         threads: plan.threads,
         progress: Some(&speed),
+        cancel: plan.cancel,
     };
     let written = AtomicU64::new(0);
     // Configurations follow one another on the same workers; each is written as soon as its
@@ -269,7 +285,7 @@ pub fn execute(plan: &Plan) -> anyhow::Result<()> {
     if missing > 0 {
         eprintln!("{missing} configurations of the sweep are not in {} yet (other shards); the report covers those that are", plan.out.display());
     }
-    report::print(&plan.out, Format::Table, 99.0, Options::default())
+    Ok(())
 }
 
 /// What a sweep still has to do in its directory.
