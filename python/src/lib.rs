@@ -1,0 +1,582 @@
+//! `tics._tics`, the compiled half of the Python module `tics` (issue 13; the experiments are
+//! SPEC §1–§7's): `tics run`, `tics sweep` and `tics report` as Python functions. Each calls
+//! the library functions the command line calls (`src/shell/cli`), so it checks the same
+//! things with the same messages; the Python half (`python/tics/__init__.py`) gives them
+//! their signatures, derived from the core's table of parameters, and their docstrings.
+//!
+//! * Tables cross over through the Arrow C stream interface (the "PyCapsule interface"): an
+//!   [`ArrowStream`] hands its record batch's buffers to whoever calls
+//!   `__arrow_c_stream__` — `pyarrow.table`, polars, DuckDB — without a copy.
+//! * A simulation runs on a thread of its own with the GIL released, its sessions on the
+//!   crate's workers. The calling thread wakes every [`TICK`] to let Python run its signal
+//!   handlers — Ctrl-C raises `KeyboardInterrupt`, which sets the run's cancel flag
+//!   ([`RunOptions::cancel`]) — and to report progress to a Python callback.
+//! * Errors the user must fix (what the CLI exits 2 for) become `ValueError`, failures
+//!   while running `OSError` or `RuntimeError`, each with the CLI's message.
+
+use std::any::Any;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use arrow::array::{
+    ArrayRef, Float64Array, RecordBatch, RecordBatchIterator, StringArray, UInt32Array, UInt64Array,
+};
+use arrow::datatypes::{DataType, Field, Schema};
+use arrow::error::ArrowError;
+use arrow::ffi_stream::FFI_ArrowArrayStream;
+use clap::ValueEnum;
+use pyo3::exceptions::{PyOSError, PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyCapsule, PyDict, PyList};
+
+use tics::config::{Config, Value, ValueKind, PARAMETERS};
+use tics::domain::Domain;
+use tics::engine::{self, EngineKind, Experiment, RunOptions};
+use tics::measure::{samples, CriterionIntervals, CriterionSummary, Interval};
+use tics::shell::report::{self, Format, Options};
+use tics::shell::sweep::{Point, Shard, Sweep};
+use tics::shell::{cli, dataset, maps, store};
+
+/// How often the calling thread looks for Ctrl-C and reports progress while a simulation
+/// runs: well under the second a user waits.
+const TICK: Duration = Duration::from_millis(50);
+
+/// The percentiles `tics run` reports.
+const PERCENTILES: [f64; 3] = [50.0, 90.0, 99.0];
+
+/// The Python exception for a library error: `ValueError` for input to fix, `OSError` for a
+/// file that could not be written, `RuntimeError` otherwise.
+fn py_error(e: &tics::Error) -> PyErr {
+    exception(Some(e), e.to_string())
+}
+
+/// The Python exception for a failure of a CLI function, with the message the CLI prints
+/// after `error: `; its kind is that of the first library error in the chain, as the CLI's
+/// exit status is.
+fn py_anyhow(e: &anyhow::Error) -> PyErr {
+    let cause = e.chain().find_map(|c| c.downcast_ref::<tics::Error>());
+    exception(cause, format!("{e:#}"))
+}
+
+fn exception(cause: Option<&tics::Error>, message: String) -> PyErr {
+    match cause {
+        Some(e) if e.is_input() => PyValueError::new_err(message),
+        Some(tics::Error::Io { .. }) => PyOSError::new_err(message),
+        _ => PyRuntimeError::new_err(message),
+    }
+}
+
+/// `value` as text, as it would be typed after a flag: Python's `str()`, whose floats are the
+/// shortest text that reads back to the same bits, as Rust's are.
+fn text_of(value: &Bound<'_, PyAny>) -> PyResult<String> {
+    value.str()?.extract()
+}
+
+/// A table on its way to Python. `pyarrow.table(stream)` (or any reader of the Arrow
+/// PyCapsule interface) calls `__arrow_c_stream__` and takes the batch's buffers as they are.
+#[pyclass(frozen, module = "tics._tics")]
+struct ArrowStream {
+    batch: RecordBatch,
+}
+
+#[pymethods]
+impl ArrowStream {
+    /// A capsule `arrow_array_stream` holding one record batch; each call hands out a new
+    /// stream over the same buffers.
+    #[pyo3(signature = (requested_schema = None))]
+    fn __arrow_c_stream__<'py>(
+        &self,
+        py: Python<'py>,
+        requested_schema: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyCapsule>> {
+        // The protocol lets a producer keep its own schema: the dataset's is the contract.
+        let _ = requested_schema;
+        let reader = RecordBatchIterator::new([Ok(self.batch.clone())], self.batch.schema());
+        let stream = FFI_ArrowArrayStream::new(Box::new(reader));
+        PyCapsule::new_with_value(py, stream, c"arrow_array_stream")
+    }
+
+    fn __len__(&self) -> usize {
+        self.batch.num_rows()
+    }
+}
+
+/// A worker's panic, in words.
+fn panic_message(panic: &(dyn Any + Send)) -> String {
+    panic
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| panic.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "no message".to_string())
+}
+
+/// Progress for a Python callback: it is called as `callback(done, total)` with the
+/// session-steps so far and the run's estimate.
+struct Progress<'a> {
+    callback: Py<PyAny>,
+    done: &'a AtomicU64,
+    total: u64,
+}
+
+/// Runs `work` on a thread of its own with the GIL released, waking every [`TICK`] to run
+/// Python's signal handlers and the progress callback. An exception from either (Ctrl-C's
+/// `KeyboardInterrupt`) sets `cancel`, waits for `work` to stop, and is raised.
+fn supervise<T: Send>(
+    py: Python<'_>,
+    cancel: &AtomicBool,
+    progress: Option<Progress<'_>>,
+    work: impl FnOnce() -> T + Send,
+) -> PyResult<T> {
+    let (joined, interrupted) = py.detach(|| {
+        std::thread::scope(|scope| {
+            let caller = std::thread::current();
+            let worker = scope.spawn(move || {
+                let result = work();
+                caller.unpark();
+                result
+            });
+            let mut interrupted: Option<PyErr> = None;
+            while !worker.is_finished() {
+                std::thread::park_timeout(TICK);
+                if interrupted.is_some() || worker.is_finished() {
+                    continue;
+                }
+                Python::attach(|py| {
+                    let outcome = py.check_signals().and_then(|()| match &progress {
+                        Some(p) => p
+                            .callback
+                            .call1(py, (p.done.load(Ordering::Relaxed), p.total))
+                            .map(drop),
+                        None => Ok(()),
+                    });
+                    if let Err(e) = outcome {
+                        cancel.store(true, Ordering::Relaxed);
+                        interrupted = Some(e);
+                    }
+                });
+            }
+            (worker.join(), interrupted)
+        })
+    });
+    if let Some(e) = interrupted {
+        return Err(e);
+    }
+    joined.map_err(|panic| {
+        PyRuntimeError::new_err(format!(
+            "the simulation stopped on an internal error ({}); please report it",
+            panic_message(panic.as_ref())
+        ))
+    })
+}
+
+/// The configuration of `parameters` (keyword → value, keywords being the table's field
+/// names), each value read as its flag's text would be, and the parameters given, by their
+/// `tics run` names in table order. `None` leaves an optional parameter (`map`) unset.
+fn config_of(parameters: &Bound<'_, PyDict>) -> PyResult<(Config, Vec<&'static str>)> {
+    let mut config = Config::default();
+    let mut given = Vec::new();
+    for (key, value) in parameters.iter() {
+        let key: String = key.extract()?;
+        let p = PARAMETERS.iter().find(|p| p.field == key).ok_or_else(|| {
+            PyTypeError::new_err(format!("run() got an unexpected keyword argument '{key}'"))
+        })?;
+        if value.is_none() && p.optional {
+            continue;
+        }
+        let parsed = p.parse(&text_of(&value)?).map_err(|e| py_error(&e))?;
+        p.set(&mut config, parsed).map_err(|e| py_error(&e))?;
+        given.push(p.name);
+    }
+    given.sort_by_key(|name| PARAMETERS.iter().position(|p| p.name == *name));
+    Ok((config, given))
+}
+
+fn engine_of(value: &Bound<'_, PyAny>) -> PyResult<EngineKind> {
+    let text = text_of(value)?;
+    EngineKind::ALL
+        .into_iter()
+        .find(|e| e.name() == text)
+        .ok_or_else(|| {
+            let names: Vec<&str> = EngineKind::ALL.iter().map(|e| e.name()).collect();
+            PyValueError::new_err(format!(
+                "invalid value '{text}' for engine [possible values: {}]",
+                names.join(", ")
+            ))
+        })
+}
+
+fn threads_of(value: &Bound<'_, PyAny>) -> PyResult<usize> {
+    let text = text_of(value)?;
+    text.parse().map_err(|_| {
+        PyValueError::new_err(format!(
+            "invalid value '{text}' for threads: give a whole number of worker threads, 0 for one per core"
+        ))
+    })
+}
+
+/// `--ci`'s level, checked by the CLI's parser; `None` for no intervals.
+fn ci_of(value: Option<&Bound<'_, PyAny>>) -> PyResult<Option<f64>> {
+    value
+        .filter(|v| !v.is_none())
+        .map(|v| cli::parse_ci(&text_of(v)?).map_err(PyValueError::new_err))
+        .transpose()
+}
+
+/// The lower and upper end of `interval`; an upper end open above is +∞.
+fn ends(interval: Interval) -> (Option<f64>, Option<f64>) {
+    match interval {
+        Interval { lo: Some(lo), hi } => (Some(lo), Some(hi.unwrap_or(f64::INFINITY))),
+        Interval { lo: None, .. } => (None, None),
+    }
+}
+
+/// The `tics run` table, a row per criterion: the figures `--json` prints and, with a
+/// confidence `ci`, each percentile's interval (`p50_lo`, `p50_hi`, …), the IQM of steps to
+/// convergence with its interval, and Wilson's interval of the share not converged.
+fn summary_batch(
+    experiment: &Experiment,
+    domain: &Domain,
+    ci: Option<f64>,
+) -> Result<RecordBatch, ArrowError> {
+    let samples = samples(&domain.criteria, &experiment.sessions);
+    let summaries: Vec<CriterionSummary> = samples.iter().map(|s| s.summary()).collect();
+    let mut fields = vec![
+        Field::new("criterion", DataType::Utf8, false),
+        Field::new("sessions", DataType::UInt32, false),
+        Field::new("not_converged", DataType::UInt32, false),
+    ];
+    let mut columns: Vec<ArrayRef> = vec![
+        Arc::new(StringArray::from_iter_values(
+            summaries.iter().map(|s| s.criterion.as_str()),
+        )),
+        Arc::new(UInt32Array::from_iter_values(
+            summaries.iter().map(|s| s.sessions),
+        )),
+        Arc::new(UInt32Array::from_iter_values(
+            summaries.iter().map(|s| s.not_converged),
+        )),
+    ];
+    let mut floats = |name: &str, values: Vec<Option<f64>>| {
+        fields.push(Field::new(name, DataType::Float64, true));
+        columns.push(Arc::new(Float64Array::from(values)));
+    };
+    let percentiles: [fn(&CriterionSummary) -> Option<f64>; 3] = [|s| s.p50, |s| s.p90, |s| s.p99];
+    for (q, figure) in PERCENTILES.iter().zip(percentiles) {
+        floats(&format!("p{q}"), summaries.iter().map(figure).collect());
+    }
+    let counts: [(&str, fn(&CriterionSummary) -> Option<u64>); 3] = [
+        ("max_feedback", |s| s.max_feedback),
+        ("max_instructions", |s| s.max_instructions),
+        ("max_signals", |s| s.max_signals),
+    ];
+    for (name, count) in counts {
+        fields.push(Field::new(name, DataType::UInt64, true));
+        columns.push(Arc::new(UInt64Array::from(
+            summaries.iter().map(count).collect::<Vec<_>>(),
+        )));
+    }
+    if let Some(ci) = ci {
+        let intervals: Vec<CriterionIntervals> = samples
+            .iter()
+            .map(|s| CriterionIntervals::new(s, &PERCENTILES, ci))
+            .collect();
+        let mut floats = |name: &str, values: Vec<Option<f64>>| {
+            fields.push(Field::new(name, DataType::Float64, true));
+            columns.push(Arc::new(Float64Array::from(values)));
+        };
+        let pair = |name: &str, of: &dyn Fn(&CriterionIntervals) -> (Option<f64>, Option<f64>)| {
+            let (lo, hi): (Vec<_>, Vec<_>) = intervals.iter().map(of).unzip();
+            [(format!("{name}_lo"), lo), (format!("{name}_hi"), hi)]
+        };
+        for q in PERCENTILES {
+            for (name, values) in pair(&format!("p{q}"), &|i| ends(i.percentile(q))) {
+                floats(&name, values);
+            }
+        }
+        floats("iqm", intervals.iter().map(|i| i.iqm).collect());
+        for (name, values) in pair("iqm", &|i| ends(i.iqm_interval)) {
+            floats(&name, values);
+        }
+        let share = |i: &CriterionIntervals| {
+            i.not_converged_share
+                .map_or((None, None), |(lo, hi)| (Some(lo), Some(hi)))
+        };
+        for (name, values) in pair("not_converged", &share) {
+            floats(&name, values);
+        }
+    }
+    RecordBatch::try_new(Arc::new(Schema::new(fields)), columns)
+}
+
+/// What a run hands back: its three tables, built off the GIL.
+struct Tables {
+    experiment: Experiment,
+    sessions: RecordBatch,
+    curves: RecordBatch,
+    summary: RecordBatch,
+}
+
+/// `tics run`: one configuration. `parameters` maps the table's field names to values (read
+/// as their flags' texts); the others keep their defaults. Returns a dict of the three tables
+/// (as [`ArrowStream`]s), the figures `tics run --json` prints beside its criteria, and the
+/// warnings for parameters the model ignores.
+#[pyfunction]
+#[pyo3(signature = (parameters, engine, threads, ci, progress))]
+fn run<'py>(
+    py: Python<'py>,
+    parameters: &Bound<'py, PyDict>,
+    engine: &Bound<'py, PyAny>,
+    threads: &Bound<'py, PyAny>,
+    ci: Option<&Bound<'py, PyAny>>,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (config, given) = config_of(parameters)?;
+    let engine = engine_of(engine)?;
+    let threads = threads_of(threads)?;
+    let ci = ci_of(ci)?;
+    config.validate().map_err(|e| py_error(&e))?;
+    let domain = maps::load_domain(&config).map_err(|e| py_error(&e))?;
+    let warnings: Vec<String> = config
+        .inert_parameters()
+        .into_iter()
+        .filter(|name| given.contains(name))
+        .map(|name| {
+            let field = PARAMETERS
+                .iter()
+                .find(|p| p.name == name)
+                .map_or(name, |p| p.field);
+            format!(
+                "{field} has no effect on model {} (SPEC §6); it is ignored",
+                config.model
+            )
+        })
+        .collect();
+    let threads = if threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        threads
+    };
+    cli::ensure_fits(&[(&config, &domain)], engine, threads).map_err(|e| py_anyhow(&e))?;
+    // As `tics run`'s bar: a guess that only paces the bar.
+    let total = u64::from(config.sessions)
+        * u64::from(config.episodes)
+        * u64::from(domain.horizon().max(1));
+    let done = AtomicU64::new(0);
+    let count = |steps: u64| {
+        done.fetch_add(steps, Ordering::Relaxed);
+    };
+    let cancel = AtomicBool::new(false);
+    let options = RunOptions {
+        engine,
+        threads,
+        progress: Some(&count),
+        cancel: Some(&cancel),
+    };
+    let point = Point {
+        config_index: 0,
+        experiment: "run".to_string(),
+        config: config.clone(),
+        swept: Vec::new(),
+        map: config.map.as_ref().map(|path| path.display().to_string()),
+    };
+    let started = Instant::now();
+    let progress = progress.map(|callback| Progress {
+        callback,
+        done: &done,
+        total,
+    });
+    let tables = supervise(py, &cancel, progress, || {
+        let experiment = engine::run(&config, &domain, &options)?;
+        let wall = started.elapsed().as_secs_f64();
+        let tables = Tables {
+            sessions: dataset::sessions_batch(&point, &domain, &experiment)?,
+            curves: dataset::curves_batch(&point, &experiment)?,
+            summary: summary_batch(&experiment, &domain, ci).map_err(|e| tics::Error::Dataset {
+                path: PathBuf::new(),
+                message: format!("cannot build the summary table: {e}"),
+            })?,
+            experiment,
+        };
+        Ok::<_, tics::Error>((tables, wall))
+    })?;
+    let (tables, wall) = tables.map_err(|e| py_error(&e))?;
+    let out = PyDict::new(py);
+    out.set_item(
+        "sessions",
+        ArrowStream {
+            batch: tables.sessions,
+        },
+    )?;
+    out.set_item(
+        "curves",
+        ArrowStream {
+            batch: tables.curves,
+        },
+    )?;
+    out.set_item(
+        "summary",
+        ArrowStream {
+            batch: tables.summary,
+        },
+    )?;
+    let experiment = &tables.experiment;
+    out.set_item("session_steps", experiment.session_steps)?;
+    out.set_item("wall_seconds", wall)?;
+    out.set_item(
+        "session_steps_per_second",
+        experiment.session_steps as f64 / wall.max(1e-9),
+    )?;
+    out.set_item("lane_utilisation", experiment.lane_utilisation())?;
+    out.set_item("engine", engine.name())?;
+    out.set_item("threads", threads)?;
+    out.set_item("diverged", experiment.diverged())?;
+    out.set_item("ci", ci)?;
+    out.set_item("domain", &domain.name)?;
+    out.set_item("warnings", warnings)?;
+    Ok(out)
+}
+
+/// `tics sweep FILE`: runs the sweep into `out` (default `results/<name>`), resuming what is
+/// there, then renders the report as the CLI prints it. Returns the report's text and its
+/// warnings. Ctrl-C stops it as in the CLI: complete configurations stay, the others are
+/// dropped.
+#[pyfunction]
+#[pyo3(signature = (path, out, shard, threads, force))]
+fn sweep(
+    py: Python<'_>,
+    path: PathBuf,
+    out: Option<PathBuf>,
+    shard: Option<&Bound<'_, PyAny>>,
+    threads: &Bound<'_, PyAny>,
+    force: bool,
+) -> PyResult<(String, Vec<String>)> {
+    let sweep = Sweep::load(&path).map_err(|e| py_error(&e))?;
+    let shard = match shard.filter(|s| !s.is_none()) {
+        Some(s) => text_of(s)?.parse::<Shard>().map_err(|e| py_error(&e))?,
+        None => Shard::ALL,
+    };
+    let threads = threads_of(threads)?;
+    let out = out.unwrap_or_else(|| Path::new("results").join(&sweep.name));
+    let cancel = AtomicBool::new(false);
+    let plan = cli::SweepPlan {
+        sweep: &sweep,
+        out,
+        threads,
+        shard,
+        force,
+        cancel: Some(&cancel),
+    };
+    supervise(py, &cancel, None, || cli::simulate_sweep(&plan))?.map_err(|e| py_anyhow(&e))?;
+    let rendered = py
+        .detach(|| report::render(&plan.out, Format::Table, 99.0, Options::default()))
+        .map_err(|e| py_error(&e))?;
+    Ok((rendered.text, rendered.warnings))
+}
+
+/// `tics report DIR`: the report's text in `format` (`table`, `markdown`, `csv`) and its
+/// warnings, with the CLI's checks of the percentile and the confidence.
+#[pyfunction]
+#[pyo3(name = "report", signature = (dir, format, percentile, skip_bad, allow_mixed, ci))]
+fn render_report(
+    py: Python<'_>,
+    dir: PathBuf,
+    format: &Bound<'_, PyAny>,
+    percentile: &Bound<'_, PyAny>,
+    skip_bad: bool,
+    allow_mixed: bool,
+    ci: Option<&Bound<'_, PyAny>>,
+) -> PyResult<(String, Vec<String>)> {
+    let text = text_of(format)?;
+    let format = Format::from_str(&text, false).map_err(|_| {
+        let names: Vec<String> = Format::value_variants()
+            .iter()
+            .filter_map(|f| f.to_possible_value().map(|v| v.get_name().to_string()))
+            .collect();
+        PyValueError::new_err(format!(
+            "invalid value '{text}' for format [possible values: {}]",
+            names.join(", ")
+        ))
+    })?;
+    let q = cli::parse_percentile(&text_of(percentile)?).map_err(PyValueError::new_err)?;
+    let options = Options {
+        skip_bad,
+        allow_mixed,
+        ci: ci_of(ci)?,
+    };
+    let rendered = py
+        .detach(|| report::render(&dir, format, q, options))
+        .map_err(|e| py_error(&e))?;
+    Ok((rendered.text, rendered.warnings))
+}
+
+/// Checks the results directory `dir` as `tics report` does before reading it (every
+/// sessions file against the directory's sweep); returns the warnings.
+#[pyfunction]
+#[pyo3(signature = (dir, allow_mixed))]
+fn check(py: Python<'_>, dir: PathBuf, allow_mixed: bool) -> PyResult<Vec<String>> {
+    let options = Options {
+        skip_bad: false,
+        allow_mixed,
+        ci: None,
+    };
+    let (_, warnings) = py
+        .detach(|| report::read_sessions(&dir, options))
+        .map_err(|e| py_error(&e))?;
+    Ok(warnings)
+}
+
+/// A parameter's value as a Python value.
+fn py_value<'py>(py: Python<'py>, value: Option<Value>) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match value {
+        None => py.None().into_bound(py),
+        Some(Value::Text(v)) => v.into_pyobject(py)?.into_any(),
+        Some(Value::Float(v)) => v.into_pyobject(py)?.into_any(),
+        Some(Value::Int(v)) => v.into_pyobject(py)?.into_any(),
+        Some(Value::Seed(v)) => v.into_pyobject(py)?.into_any(),
+    })
+}
+
+/// The table of parameters, from which the Python half builds `run`'s signature and
+/// docstring: per parameter its keyword (the field), its `tics run` name, its kind, default,
+/// help text and choices.
+#[pyfunction]
+fn parameters(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
+    let list = PyList::empty(py);
+    for p in PARAMETERS {
+        let entry = PyDict::new(py);
+        entry.set_item("keyword", p.field)?;
+        entry.set_item("name", p.name)?;
+        entry.set_item(
+            "kind",
+            match p.kind {
+                ValueKind::Text => "str",
+                ValueKind::Float => "float",
+                ValueKind::Int | ValueKind::Seed => "int",
+            },
+        )?;
+        entry.set_item("optional", p.optional)?;
+        entry.set_item("default", py_value(py, p.default_value())?)?;
+        entry.set_item("help", p.help())?;
+        entry.set_item("choices", p.choices())?;
+        list.append(entry)?;
+    }
+    Ok(list)
+}
+
+#[pymodule]
+fn _tics(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(run, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(render_report, m)?)?;
+    m.add_function(wrap_pyfunction!(check, m)?)?;
+    m.add_function(wrap_pyfunction!(parameters, m)?)?;
+    m.add_class::<ArrowStream>()?;
+    m.add("__version__", store::VERSION)?;
+    m.add(
+        "ENGINES",
+        EngineKind::ALL.iter().map(|e| e.name()).collect::<Vec<_>>(),
+    )?;
+    Ok(())
+}
