@@ -232,6 +232,12 @@ fn ends(interval: Interval) -> (Option<f64>, Option<f64>) {
     }
 }
 
+/// One figure of a criterion's summary.
+type Figure<T> = fn(&CriterionSummary) -> Option<T>;
+
+/// The two ends of one of a criterion's intervals.
+type Ends<'a> = dyn Fn(&CriterionIntervals) -> (Option<f64>, Option<f64>) + 'a;
+
 /// The `tics run` table, a row per criterion: the figures `--json` prints and, with a
 /// confidence `ci`, each percentile's interval (`p50_lo`, `p50_hi`, …), the IQM of steps to
 /// convergence with its interval, and Wilson's interval of the share not converged.
@@ -266,7 +272,7 @@ fn summary_batch(
     for (q, figure) in PERCENTILES.iter().zip(percentiles) {
         floats(&format!("p{q}"), summaries.iter().map(figure).collect());
     }
-    let counts: [(&str, fn(&CriterionSummary) -> Option<u64>); 3] = [
+    let counts: [(&str, Figure<u64>); 3] = [
         ("max_feedback", |s| s.max_feedback),
         ("max_instructions", |s| s.max_instructions),
         ("max_signals", |s| s.max_signals),
@@ -286,7 +292,7 @@ fn summary_batch(
             fields.push(Field::new(name, DataType::Float64, true));
             columns.push(Arc::new(Float64Array::from(values)));
         };
-        let pair = |name: &str, of: &dyn Fn(&CriterionIntervals) -> (Option<f64>, Option<f64>)| {
+        let pair = |name: &str, of: &Ends| {
             let (lo, hi): (Vec<_>, Vec<_>) = intervals.iter().map(of).unzip();
             [(format!("{name}_lo"), lo), (format!("{name}_hi"), hi)]
         };
