@@ -580,9 +580,5 @@ fn _tics(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(parameters, m)?)?;
     m.add_class::<ArrowStream>()?;
     m.add("__version__", store::VERSION)?;
-    m.add(
-        "ENGINES",
-        EngineKind::ALL.iter().map(|e| e.name()).collect::<Vec<_>>(),
-    )?;
     Ok(())
 }
