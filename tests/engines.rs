@@ -12,6 +12,7 @@ fn run(config: &Config, engine: EngineKind, threads: usize) -> Experiment {
         engine,
         threads,
         progress: None,
+        cancel: None,
     };
     engine::run(config, &domain, &options).unwrap()
 }
@@ -156,6 +157,7 @@ fn configurations_run_back_to_back_give_what_each_gives_alone() {
             engine,
             threads,
             progress: None,
+            cancel: None,
         };
         let mut seen = Vec::new();
         engine::run_each(&jobs, &options, |index, experiment| {
@@ -193,6 +195,7 @@ fn a_failing_consumer_stops_the_run_and_its_error_is_returned() {
         engine: EngineKind::Batch,
         threads: 2,
         progress: Some(&count),
+        cancel: None,
     };
     let mut calls = 0;
     let result = engine::run_each(&jobs, &options, |index, _| {
@@ -218,9 +221,8 @@ fn a_failing_consumer_stops_the_run_and_its_error_is_returned() {
 fn run_recording(config: &Config, engine: EngineKind, threads: usize) -> Experiment {
     let domain = config.build_domain(None).unwrap();
     let options = RunOptions {
-        engine,
         threads,
-        progress: None,
+        ..RunOptions::new(engine)
     };
     engine::run_job(Job::new(config, &domain).recording_episodes(), &options).unwrap()
 }

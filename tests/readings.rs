@@ -8,9 +8,8 @@ use tics::engine::{self, EngineKind, Experiment, RunOptions};
 fn run(config: &Config, engine: EngineKind) -> Experiment {
     let domain = config.build_domain(None).unwrap();
     let options = RunOptions {
-        engine,
         threads: 2,
-        progress: None,
+        ..RunOptions::new(engine)
     };
     engine::run(config, &domain, &options).unwrap()
 }

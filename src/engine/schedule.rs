@@ -20,7 +20,9 @@ pub(crate) const IN_FLIGHT: usize = 8;
 /// ends. A worker that finds no session left in one configuration goes on to the next while
 /// the others finish theirs, so no core waits for another core's last session. Every
 /// configuration is checked before any session runs; after `finished` fails, no further
-/// configuration is started and its error is returned.
+/// configuration is started and its error is returned. Once `options.cancel` is set, workers
+/// take no new session, the experiments in flight are dropped and [`Error::Cancelled`] is
+/// returned (unless every experiment had already been handed over).
 pub fn run_each<E: From<Error>>(
     jobs: &[Job],
     options: &RunOptions,
@@ -38,7 +40,10 @@ pub fn run_each<E: From<Error>>(
         .num_threads(threads)
         .build()
         .map_err(|e| Error::param("threads", e.to_string()))?;
-    let slots: Vec<Slot> = jobs.iter().map(Slot::new).collect();
+    let slots: Vec<Slot> = jobs
+        .iter()
+        .map(|job| Slot::new(job, options.cancel))
+        .collect();
     let flow = Flow {
         completed: Mutex::new(0),
         changed: Condvar::new(),
@@ -47,6 +52,7 @@ pub fn run_each<E: From<Error>>(
     let (sender, receiver) = std::sync::mpsc::channel::<Message>();
     let (slots, flow) = (&slots, &flow);
     let mut outcome = Ok(());
+    let mut handed_over = 0;
     pool.in_place_scope(|scope| {
         scope.spawn_broadcast(move |_, _| {
             let _farewell = Farewell {
@@ -58,6 +64,12 @@ pub fn run_each<E: From<Error>>(
                     break;
                 }
                 let output = slot.work(options);
+                if slot.queue.cancelled() {
+                    // Its output may lack sessions that were never taken: nothing of this
+                    // configuration is handed over, and waiting workers are woken to stop.
+                    flow.halt();
+                    break;
+                }
                 if let Some(experiment) = slot.absorb(output, threads) {
                     // Sent before this worker moves on, so experiments arrive in order.
                     let _ = sender.send(Some((index, experiment)));
@@ -70,6 +82,7 @@ pub fn run_each<E: From<Error>>(
         while running > 0 {
             match receiver.recv() {
                 Ok(Some((index, experiment))) => {
+                    handed_over += 1;
                     if outcome.is_ok() {
                         outcome = finished(index, experiment);
                         if outcome.is_err() {
@@ -82,6 +95,10 @@ pub fn run_each<E: From<Error>>(
             }
         }
     });
+    let cancelled = options.cancel.is_some_and(|c| c.load(Ordering::Relaxed));
+    if outcome.is_ok() && cancelled && handed_over < jobs.len() {
+        return Err(Error::Cancelled.into());
+    }
     outcome
 }
 
@@ -106,7 +123,7 @@ impl Drop for Farewell<'_> {
 /// One configuration while workers pass through it.
 struct Slot<'a> {
     plan: Plan<'a>,
-    queue: Queue,
+    queue: Queue<'a>,
     partial: Mutex<Partial>,
 }
 
@@ -121,12 +138,15 @@ struct Partial {
 }
 
 impl<'a> Slot<'a> {
-    fn new(job: &Job<'a>) -> Self {
+    fn new(job: &Job<'a>, cancel: Option<&'a AtomicBool>) -> Self {
         let mut plan = Plan::new(job.config, job.domain);
         plan.record_episodes = job.record_episodes;
         Slot {
             plan,
-            queue: Queue::new(job.config.sessions),
+            queue: Queue {
+                cancel,
+                ..Queue::new(job.config.sessions)
+            },
             partial: Mutex::new(Partial::default()),
         }
     }
@@ -222,23 +242,34 @@ impl Flow {
     }
 }
 
-/// The sessions still to run, handed out in index order to whichever worker asks.
-pub(crate) struct Queue {
+/// The sessions still to run, handed out in index order to whichever worker asks, until
+/// the run is cancelled.
+pub(crate) struct Queue<'a> {
     next: AtomicU32,
     end: u32,
+    cancel: Option<&'a AtomicBool>,
 }
 
-impl Queue {
+impl Queue<'_> {
     pub(crate) fn new(sessions: u32) -> Self {
         Queue {
             next: AtomicU32::new(0),
             end: sessions,
+            cancel: None,
         }
     }
 
     pub(crate) fn take(&self) -> Option<u32> {
+        if self.cancelled() {
+            return None;
+        }
         let index = self.next.fetch_add(1, Ordering::Relaxed);
         (index < self.end).then_some(index)
+    }
+
+    /// Whether the run was cancelled; once `take` has seen it, this sees it too.
+    fn cancelled(&self) -> bool {
+        self.cancel.is_some_and(|c| c.load(Ordering::Relaxed))
     }
 }
 

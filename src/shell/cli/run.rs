@@ -255,6 +255,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         engine: args.engine,
         threads,
         progress: Some(&report),
+        cancel: None,
     };
     let started = Instant::now();
     let job = Job {
