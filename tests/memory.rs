@@ -6,7 +6,7 @@ use std::path::Path;
 use std::process::Command;
 
 use tics::config::{Config, DomainKind};
-use tics::engine::{self, memory, EngineKind, RunOptions};
+use tics::engine::{self, memory, EngineKind, Job, RunOptions};
 
 fn tics(dir: &Path, args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_tics"))
@@ -31,9 +31,9 @@ fn status_bytes(field: &str) -> u64 {
     kb * 1024
 }
 
-/// The two configurations measured: one where curves dominate — 5000 episodes of up to
+/// The three configurations measured: one where curves dominate — 5000 episodes of up to
 /// 100 000 steps, where one bin per step would take 2 GB per accumulator — and one where
-/// per-session results do.
+/// per-session results do, and one where recorded episodes do.
 fn measured(which: &str) -> Config {
     match which {
         "curves" => Config {
@@ -49,6 +49,15 @@ fn measured(which: &str) -> Config {
             model: "FB".parse().unwrap(),
             sessions: 300_000,
             episodes: 10,
+            max_steps: 100,
+            stable_episodes: 1,
+            ..Config::default()
+        },
+        // Recorded episodes dominate: 4000 × 500 rows of 21 bytes.
+        "episodes" => Config {
+            model: "FB+PU".parse().unwrap(),
+            sessions: 4000,
+            episodes: 500,
             max_steps: 100,
             stable_episodes: 1,
             ..Config::default()
@@ -69,13 +78,17 @@ fn measure_one() {
     let which = std::env::var(CHILD).expect("run by another test, which sets TICS_MEMORY_MEASURE");
     let config = measured(&which);
     let domain = config.build_domain(None).unwrap();
-    let estimate = memory::estimate(&[(&config, &domain)], EngineKind::Batch, 1);
+    let job = Job {
+        record_episodes: which == "episodes",
+        ..Job::new(&config, &domain)
+    };
+    let estimate = memory::estimate(&[job], EngineKind::Batch, 1);
     let before = status_bytes("VmRSS:");
     let options = RunOptions {
         threads: 1,
         ..RunOptions::new(EngineKind::Batch)
     };
-    let experiment = engine::run(&config, &domain, &options).unwrap();
+    let experiment = engine::run_job(job, &options).unwrap();
     let peak = status_bytes("VmHWM:");
     assert_eq!(experiment.sessions.len(), config.sessions as usize);
     println!(
@@ -87,7 +100,7 @@ fn measure_one() {
 
 #[test]
 fn the_estimate_bounds_the_measured_peak_and_is_not_far_above_it() {
-    for which in ["curves", "results"] {
+    for which in ["curves", "results", "episodes"] {
         let out = Command::new(std::env::current_exe().unwrap())
             .args(["--exact", "measure_one", "--include-ignored", "--nocapture"])
             .env(CHILD, which)

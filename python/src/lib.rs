@@ -364,7 +364,8 @@ fn run<'py>(
     } else {
         threads
     };
-    cli::ensure_fits(&[(&config, &domain)], engine, threads).map_err(|e| py_anyhow(&e))?;
+    cli::ensure_fits(&[engine::Job::new(&config, &domain)], engine, threads)
+        .map_err(|e| py_anyhow(&e))?;
     // As `tics run`'s bar: a guess that only paces the bar.
     let total = u64::from(config.sessions)
         * u64::from(config.episodes)

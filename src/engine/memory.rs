@@ -24,18 +24,19 @@
 //! the shell found available and names the flag that lowers the largest part.
 //!
 //! ```
-//! use tics::{config::Config, engine::{memory, EngineKind}};
+//! use tics::{config::Config, engine::{memory, EngineKind, Job}};
 //! let config = Config::default();
 //! let domain = config.build_domain(None).unwrap();
-//! let estimate = memory::estimate(&[(&config, &domain)], EngineKind::Batch, 2);
+//! let estimate = memory::estimate(&[Job::new(&config, &domain)], EngineKind::Batch, 2);
 //! assert!(estimate.total() < 64 << 20);
 //! assert!(estimate.check(1 << 20).is_err());
 //! ```
 
 use std::mem::size_of;
 
+use super::episodes::SessionEpisodes;
 use super::schedule::IN_FLIGHT;
-use super::{EngineKind, Plan, Session};
+use super::{EngineKind, Job, Plan, Session};
 use crate::config::Config;
 use crate::domain::{Domain, Outcome};
 use crate::lane::WIDTH;
@@ -55,12 +56,14 @@ pub struct Estimate {
     pub curves: u64,
     /// The per-session results kept until their configuration ends.
     pub results: u64,
+    /// The recorded episodes' rows, kept like the results (0 when nothing records them).
+    pub episodes: u64,
     pub base: u64,
 }
 
 impl Estimate {
     pub fn total(&self) -> u64 {
-        self.tables + self.curves + self.results + self.base
+        self.tables + self.curves + self.results + self.episodes + self.base
     }
 
     /// Refuses a run whose estimate exceeds `available` bytes, with the figures and the flag
@@ -69,7 +72,14 @@ impl Estimate {
         if self.total() <= available {
             return Ok(());
         }
-        let (name, advice) = if self.curves >= self.tables && self.curves >= self.results {
+        let (name, advice) = if self.episodes >= self.tables.max(self.curves).max(self.results) {
+            (
+                "record-episodes",
+                "record the episodes of fewer configurations (`record-episodes` in a sweep \
+                 file, --episodes-out), or of shorter ones: each episode's row is kept until \
+                 its configuration is written",
+            )
+        } else if self.curves >= self.tables && self.curves >= self.results {
             (
                 "episodes",
                 "lower --episodes (`episodes` in a sweep file), or --threads: each worker \
@@ -91,12 +101,14 @@ impl Estimate {
             name,
             format!(
                 "the run needs about {} of memory but {} is available (learning curves {}, \
-                 session tables {}, session results {}, program {}); {advice}",
+                 session tables {}, session results {}, recorded episodes {}, program {}); \
+                 {advice}",
                 bytes(self.total()),
                 bytes(available),
                 bytes(self.curves),
                 bytes(self.tables),
                 bytes(self.results),
+                bytes(self.episodes),
                 bytes(self.base),
             ),
         ))
@@ -123,7 +135,7 @@ fn bytes(n: u64) -> String {
 /// workers (0: one per core, as `run_each` counts them). Each part is the largest any
 /// configuration of `jobs` needs, times how many hold it at once, so the total is an upper
 /// bound for a mix of configurations.
-pub fn estimate(jobs: &[(&Config, &Domain)], engine: EngineKind, threads: usize) -> Estimate {
+pub fn estimate(jobs: &[Job], engine: EngineKind, threads: usize) -> Estimate {
     let workers = if threads == 0 {
         std::thread::available_parallelism().map_or(1, |n| n.get())
     } else {
@@ -137,13 +149,23 @@ pub fn estimate(jobs: &[(&Config, &Domain)], engine: EngineKind, threads: usize)
     // starts, when there is a next.
     let held = jobs.len().clamp(1, IN_FLIGHT + 1) as u64;
     let largest = |part: &dyn Fn(&Config, &Domain) -> u64| {
-        jobs.iter().map(|&(c, d)| part(c, d)).max().unwrap_or(0)
+        jobs.iter()
+            .map(|j| part(j.config, j.domain))
+            .max()
+            .unwrap_or(0)
     };
+    let recorded = jobs
+        .iter()
+        .filter(|j| j.record_episodes)
+        .map(|j| u64::from(j.config.sessions) * episodes_bytes(j.config.episodes))
+        .max()
+        .unwrap_or(0);
     Estimate {
         tables: largest(&|c, d| workers * lanes * session_bytes(c, d) + domain_bytes(d)),
         curves: (workers + held - 1)
             * largest(&|c, _| CurveAccumulator::footprint(c.episodes, c.max_steps)),
         results: held * largest(&|c, d| u64::from(c.sessions) * result_bytes(d)),
+        episodes: held * recorded,
         base: BASE_BYTES,
     }
 }
@@ -185,6 +207,21 @@ fn result_bytes(domain: &Domain) -> u64 {
     (3 * size_of::<SessionResult>() + allocation(convergence)) as u64
 }
 
+/// One session's recorded episodes: its rows, in five column blocks allocated once, and its
+/// [`SessionEpisodes`] three times over, as [`result_bytes`] counts a result.
+fn episodes_bytes(episodes: u32) -> u64 {
+    let n = episodes as usize;
+    let columns = [
+        n * size_of::<u32>(),
+        n * size_of::<Outcome>(),
+        n * size_of::<f64>(),
+        n * size_of::<u32>(),
+        n * size_of::<u32>(),
+    ];
+    let heap: usize = columns.iter().map(|&c| allocation(c)).sum();
+    (heap + 3 * size_of::<SessionEpisodes>()) as u64
+}
+
 /// What the allocator takes for a block of `n` bytes: glibc's malloc adds an 8-byte header
 /// and rounds up to 16, at least 32.
 fn allocation(n: usize) -> usize {
@@ -210,7 +247,7 @@ mod tests {
 
     fn of(config: &Config, threads: usize) -> Estimate {
         let domain = config.build_domain(None).unwrap();
-        estimate(&[(config, &domain)], EngineKind::Batch, threads)
+        estimate(&[Job::new(config, &domain)], EngineKind::Batch, threads)
     }
 
     #[test]
@@ -225,7 +262,7 @@ mod tests {
         assert!(per_worker > 16 * 43 * 4 * (4 + 4 + 1), "{per_worker}");
         assert_eq!(of(&config(7, 3, 5), 1).tables, one.tables);
         let reference = estimate(
-            &[(&config(1000, 1000, 1000), &domain)],
+            &[Job::new(&config(1000, 1000, 1000), &domain)],
             EngineKind::Reference,
             1,
         );
@@ -263,7 +300,7 @@ mod tests {
         assert!((50_000..500_000).contains(&small.results), "{small:?}");
         let c = config(1000, 10, 10);
         let domain = c.build_domain(None).unwrap();
-        let jobs = vec![(&c, &domain); 20];
+        let jobs = vec![Job::new(&c, &domain); 20];
         let sweep = estimate(&jobs, EngineKind::Batch, 2);
         assert_eq!(sweep.results, (IN_FLIGHT as u64 + 1) * small.results);
         assert_eq!(
@@ -278,10 +315,41 @@ mod tests {
         let wide = config(50_000, 10, 10);
         let long = config(10, 5000, 10);
         let domain = wide.build_domain(None).unwrap();
-        let mix = estimate(&[(&wide, &domain), (&long, &domain)], EngineKind::Batch, 1);
+        let mix = estimate(
+            &[Job::new(&wide, &domain), Job::new(&long, &domain)],
+            EngineKind::Batch,
+            1,
+        );
         let (w, l) = (of(&wide, 1), of(&long, 1));
         assert_eq!(mix.results, 2 * w.results);
         assert_eq!(mix.curves, 2 * l.curves);
+        assert_eq!(mix.episodes, 0, "nothing records its episodes");
+    }
+
+    #[test]
+    fn recorded_episodes_grow_with_sessions_times_episodes_and_are_named_when_they_dominate() {
+        let c = config(1000, 1000, 10);
+        let domain = c.build_domain(None).unwrap();
+        let recording = |jobs: &[Job]| estimate(jobs, EngineKind::Batch, 2);
+        let one = recording(&[Job::new(&c, &domain).recording_episodes()]);
+        // At least a row's bytes per episode, and not twice that.
+        let rows = 1000 * 1000 * super::super::episodes::ROW_BYTES as u64;
+        assert!((rows..2 * rows).contains(&one.episodes), "{one:?}");
+        let wider = config(4000, 1000, 10);
+        let four = recording(&[Job::new(&wider, &domain).recording_episodes()]);
+        assert!(
+            four.episodes.abs_diff(4 * one.episodes) <= 4 * 3 * 64,
+            "{four:?}"
+        );
+        // Only the jobs that record count, the largest of them once per configuration held.
+        let mixed = recording(&[
+            Job::new(&wider, &domain),
+            Job::new(&c, &domain).recording_episodes(),
+        ]);
+        assert_eq!(mixed.episodes, 2 * one.episodes);
+        let message = four.check(four.total() - 1).unwrap_err().to_string();
+        assert!(message.contains("record-episodes"), "{message}");
+        assert!(message.contains("recorded episodes"), "{message}");
     }
 
     #[test]

@@ -3,17 +3,11 @@
 
 use anyhow::Context;
 
-use crate::config::Config;
-use crate::domain::Domain;
-use crate::engine::{memory, EngineKind};
+use crate::engine::{memory, EngineKind, Job};
 
 /// Refuses `jobs` when their estimated peak memory exceeds what the machine has available;
 /// where that cannot be read (no `/proc/meminfo`), nothing is refused.
-pub fn ensure_fits(
-    jobs: &[(&Config, &Domain)],
-    engine: EngineKind,
-    threads: usize,
-) -> anyhow::Result<()> {
+pub fn ensure_fits(jobs: &[Job], engine: EngineKind, threads: usize) -> anyhow::Result<()> {
     let Some(available) = available() else {
         return Ok(());
     };

@@ -242,7 +242,11 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         }
         None => None,
     };
-    super::memory::ensure_fits(&[(&config, &domain)], args.engine, threads)?;
+    let job = Job {
+        record_episodes: episodes_out.is_some(),
+        ..Job::new(&config, &domain)
+    };
+    super::memory::ensure_fits(&[job], args.engine, threads)?;
     // The bar's length is a guess (sessions × episodes × the horizon); it only paces the bar.
     let estimate = u64::from(config.sessions)
         * u64::from(config.episodes)
@@ -258,10 +262,6 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         cancel: None,
     };
     let started = Instant::now();
-    let job = Job {
-        record_episodes: episodes_out.is_some(),
-        ..Job::new(&config, &domain)
-    };
     let experiment = engine::run_job(job, &options).context("running the sessions")?;
     let wall = started.elapsed().as_secs_f64();
     bar.finish_and_clear();

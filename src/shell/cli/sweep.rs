@@ -196,18 +196,13 @@ pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
     let jobs: Vec<_> = groups
         .iter()
         .zip(&normalized)
-        .map(|(g, config)| (config, domain_of(g[0])))
-        .collect();
-    super::memory::ensure_fits(&jobs, EngineKind::Batch, plan.threads)?;
-    // A configuration records its episodes when any point that names it asks for them.
-    let jobs: Vec<_> = jobs
-        .iter()
-        .zip(&groups)
-        .map(|(&(config, domain), group)| Job {
-            record_episodes: group.iter().any(|p| p.record_episodes),
-            ..Job::new(config, domain)
+        // A configuration records its episodes when any point that names it asks for them.
+        .map(|(g, config)| Job {
+            record_episodes: g.iter().any(|p| p.record_episodes),
+            ..Job::new(config, domain_of(g[0]))
         })
         .collect();
+    super::memory::ensure_fits(&jobs, EngineKind::Batch, plan.threads)?;
 
     let bar = progress::configurations(state.compute.len() as u64);
     let started = Instant::now();
