@@ -961,8 +961,10 @@ fn the_episodes_schema_is_pinned() {
         .map(|f| (f.name().clone(), f.data_type().clone(), f.is_nullable()))
         .collect();
     assert_eq!(expected.len(), 18);
+    expected.push(("stable_episodes".to_string(), UInt32, false));
+    expected.push(("horizon".to_string(), UInt32, true));
+    expected.push(("convergence".to_string(), Utf8, false));
     for (name, kind) in [
-        ("stable_episodes", UInt32),
         ("session", UInt32),
         ("episode", UInt32),
         ("steps", UInt32),
