@@ -163,12 +163,19 @@ fn supervise<T: Send>(
     if let Some(e) = interrupted {
         return Err(e);
     }
-    joined.map_err(|panic| {
+    let result = joined.map_err(|panic| {
         PyRuntimeError::new_err(format!(
             "the simulation stopped on an internal error ({}); please report it",
             panic_message(panic.as_ref())
         ))
-    })
+    })?;
+    // Once more at the end, so that a bar shows the final count even for a run shorter than
+    // a tick.
+    if let Some(p) = &progress {
+        p.callback
+            .call1(py, (p.done.load(Ordering::Relaxed), p.total))?;
+    }
+    Ok(result)
 }
 
 /// The configuration of `parameters` (keyword → value, keywords being the table's field
