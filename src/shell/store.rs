@@ -611,6 +611,10 @@ impl ResultsDir {
                 "is a file, not a directory; give --out a directory (new or this sweep's)",
             ));
         }
+        // The listing comes before the manifest is read: a process that claims the
+        // directory in between places its manifest before any other file, so files seen
+        // without a manifest read afterwards are not a sweep's.
+        let empty = self.is_empty()?;
         let mut claim = Claim::Fresh;
         match self.owner()? {
             Some(text) => match identity_of(&text) {
@@ -633,7 +637,7 @@ impl ResultsDir {
                     claim = self.refuse_or_move(why, force)?;
                 }
             },
-            None if !self.is_empty()? => {
+            None if !empty => {
                 claim = self.refuse_or_move(
                     format!("is not empty and has no {MANIFEST}, so it is not a sweep's results directory"),
                     force,
@@ -676,6 +680,8 @@ impl ResultsDir {
         if self.root.exists() && !self.root.is_dir() {
             return refuse("is a file, not a directory");
         }
+        // Listed before the manifest is read, as in `claim`.
+        let empty = self.is_empty()?;
         match self.owner()? {
             Some(text) if text == sweep.text => return Ok(()),
             Some(_) => {
@@ -683,7 +689,7 @@ impl ResultsDir {
                     "holds the results of another run or sweep (its {MANIFEST} describes another configuration)"
                 ))
             }
-            None if !self.is_empty()? => {
+            None if !empty => {
                 return refuse(&format!(
                     "is not empty and has no {MANIFEST}, so it is not a results directory"
                 ))
