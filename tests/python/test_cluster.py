@@ -1,0 +1,206 @@
+"""sweeps/ray_sweep.py on a local Ray cluster (2 CPUs on loopback, one for the module): the
+dataset it assembles from the tasks' returned bytes equals one `tics sweep` process's, row for
+row — whole configurations, split ones, after a killed task, and after a unit that failed twice
+and a rerun."""
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import uuid
+
+import pytest
+
+from cluster_common import assert_same_dataset, plan_files, unit_files
+from conftest import REPO, SWEEP_TOML, run
+
+SCRIPT = REPO / "sweeps" / "ray_sweep.py"
+QUICK = REPO / "sweeps" / "quick.toml"
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    """`ray start --head --block` on 127.0.0.1 with 2 CPUs, in a process group of its own that
+    teardown ends (only the processes this fixture started)."""
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    log = tmp_path_factory.mktemp("ray") / "head.log"
+    with open(log, "w") as sink:
+        head = subprocess.Popen(
+            ["ray", "start", "--head", "--block", "--node-ip-address=127.0.0.1",
+             f"--port={port}", "--num-cpus=2", "--include-dashboard=false",
+             "--disable-usage-stats"],
+            stdout=sink, stderr=subprocess.STDOUT, start_new_session=True)
+    address = f"127.0.0.1:{port}"
+    deadline = time.monotonic() + 120
+    while "Ray runtime started" not in log.read_text():
+        if head.poll() is not None or time.monotonic() > deadline:
+            os.killpg(head.pid, signal.SIGKILL)
+            pytest.fail(f"`ray start --head` did not come up:\n{log.read_text()}")
+        time.sleep(0.2)
+    yield address
+    os.killpg(head.pid, signal.SIGTERM)
+    try:
+        head.wait(timeout=30)
+    except subprocess.TimeoutExpired:
+        pass
+    try:
+        os.killpg(head.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+
+
+def ray_sweep(cluster, file, out, *flags, tics):
+    """Run the script against the module's cluster; return the CompletedProcess."""
+    command = [sys.executable, SCRIPT, file, "--out", out, "--address", cluster,
+               "--tics", tics, *flags]
+    return subprocess.run([str(c) for c in command], capture_output=True, text=True,
+                          timeout=600)
+
+
+def ok(result):
+    assert result.returncode == 0, f"exit {result.returncode}:\n{result.stderr}"
+    return result
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory, tics):
+    """conftest's small sweep and one process's dataset of it."""
+    folder = tmp_path_factory.mktemp("small")
+    sweep = folder / "small.toml"
+    sweep.write_text(SWEEP_TOML)
+    reference = folder / "reference"
+    run(tics, "sweep", sweep, "--out", reference, "--no-report")
+    return sweep, reference
+
+
+def plan(tics, file, out, workers, tmp_path):
+    path = tmp_path / f"plan-{workers}.json"
+    run(tics, "sweep", file, "--plan", "--workers", workers, "--out", out, "--plan-out", path)
+    return json.loads(path.read_text())
+
+
+def test_quick_sweep_equals_one_process(cluster, tics, quick_results, tmp_path):
+    out = tmp_path / "out"
+    result = ok(ray_sweep(cluster, QUICK, out, tics=tics))
+    assert_same_dataset(tics, out, quick_results)
+    # The script ends with the report of what it wrote.
+    assert result.stdout == run(tics, "report", quick_results)
+    assert not list(tmp_path.glob(".out.ray-staging-*")), "a staging directory was left"
+
+
+def test_a_split_configuration_equals_one_process(cluster, tics, quick_results, tmp_path):
+    out = tmp_path / "out"
+    workers = 64
+    units = plan(tics, QUICK, out, workers, tmp_path)["units"]
+    parts = {}
+    for unit in units:
+        parts.setdefault(unit["config_index"], []).append(unit)
+    split = {index: us for index, us in parts.items() if len(us) > 1}
+    assert split, f"a plan for {workers} workers splits no configuration of quick.toml"
+    assert any(len(us) == 3 for us in split.values()), \
+        f"no configuration in 3 parts: {sorted((i, len(us)) for i, us in split.items())}"
+    ok(ray_sweep(cluster, QUICK, out, "--split-workers", workers, tics=tics))
+    assert unit_files(out) == plan_files(units)
+    assert_same_dataset(tics, out, quick_results)
+
+
+def test_a_killed_task_is_retried(cluster, tics, quick_results, tmp_path):
+    # A name no other test's tasks have, to find this run's `tics` children by.
+    sweep = tmp_path / f"quick-{uuid.uuid4().hex}.toml"
+    sweep.write_bytes(QUICK.read_bytes())
+    out = tmp_path / "out"
+    command = [sys.executable, SCRIPT, sweep, "--out", out, "--address", cluster,
+               "--tics", tics]
+    driver = subprocess.Popen([str(c) for c in command], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True)
+    victim, deadline = None, time.monotonic() + 120
+    while victim is None and driver.poll() is None and time.monotonic() < deadline:
+        found = subprocess.run(["pgrep", "-f", f"sweep .*{sweep.name} --configs"],
+                               capture_output=True, text=True).stdout.split()
+        if found:
+            victim = int(found[0])
+            os.kill(victim, signal.SIGKILL)
+        time.sleep(0.02)
+    stdout, stderr = driver.communicate(timeout=600)
+    assert victim is not None, f"no task's tics was seen running:\n{stderr}"
+    assert driver.returncode == 0, stderr
+    assert "failed, retrying" in stderr and "killed by signal 9" in stderr, stderr
+    assert_same_dataset(tics, out, quick_results)
+
+
+def test_a_unit_failing_twice_is_named_and_a_rerun_finishes_it(cluster, tics, small, tmp_path):
+    sweep, reference = small
+    wrapper = tmp_path / "tics-failing"
+    wrapper.write_text(
+        "#!/bin/sh\n"
+        "case \" $* \" in *\" --configs 3 \"*) echo 'disk on fire' >&2; exit 1;; esac\n"
+        f"exec '{tics}' \"$@\"\n")
+    wrapper.chmod(0o755)
+    out = tmp_path / "out"
+    failed = ray_sweep(cluster, sweep, out, tics=wrapper)
+    assert failed.returncode == 1, failed.stderr
+    assert "config 3 (ideal, all sessions)" in failed.stderr, failed.stderr
+    assert "disk on fire" in failed.stderr and "exit status 1" in failed.stderr
+    assert failed.stderr.count("failed, retrying") == 1, failed.stderr
+    assert (3, None) not in unit_files(out)
+    assert unit_files(out) == unit_files(reference) - {(3, None)}
+
+    rerun = ok(ray_sweep(cluster, sweep, out, tics=tics))
+    assert f"{len(unit_files(reference)) - 1} already in {out}, 1 to run" in rerun.stderr, \
+        rerun.stderr
+    assert_same_dataset(tics, out, reference)
+
+
+@pytest.mark.parametrize("route", [["--shared-fs"], ["--ship-tics"]])
+def test_the_other_routes_write_the_same_dataset(cluster, tics, small, tmp_path, route):
+    sweep, reference = small
+    out = tmp_path / "out"
+    ok(ray_sweep(cluster, sweep, out, *route, tics=tics))
+    assert_same_dataset(tics, out, reference)
+
+
+def test_a_finished_directory_runs_nothing(cluster, tics, small, tmp_path):
+    sweep, reference = small
+    out = tmp_path / "out"
+    ok(ray_sweep(cluster, sweep, out, tics=tics))
+    again = ok(ray_sweep(cluster, sweep, out, tics=tics))
+    assert ", 0 to run" in again.stderr, again.stderr
+    assert_same_dataset(tics, out, reference)
+
+
+@pytest.mark.parametrize("problem, flags, message", [
+    ("missing", [], "no such sweep file"),
+    ("toml", [], "not a TOML sweep file"),
+    ("ok", ["--cpus-per-task", "0"], "--cpus-per-task must be at least 1"),
+    ("ok", ["--tics", "/nonexistent/tics"], "no executable there"),
+    ("out-is-a-file", [], "a file, not a directory"),
+])
+def test_bad_input_exits_2_before_any_work(tmp_path, tics, problem, flags, message):
+    sweep = tmp_path / "sweep.toml"
+    if problem != "missing":
+        sweep.write_text("name = [" if problem == "toml" else SWEEP_TOML)
+    out = tmp_path / "out"
+    if problem == "out-is-a-file":
+        out.write_text("")
+    command = [sys.executable, SCRIPT, sweep, "--out", out, "--tics", tics, *flags]
+    # No --address and no RAY_ADDRESS: had the script gone on, it would start a cluster.
+    env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
+    started = time.monotonic()
+    result = subprocess.run([str(c) for c in command], capture_output=True, text=True, env=env)
+    assert result.returncode == 2, result.stderr
+    assert message in result.stderr
+    assert time.monotonic() - started < 10
+    assert not out.is_dir()
+
+
+def test_a_sweep_tics_refuses_exits_2(cluster, tics, tmp_path):
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text(SWEEP_TOML.replace("episodes = 30", "episodes = 30\nepisods = 3"))
+    result = ray_sweep(cluster, sweep, tmp_path / "out", tics=tics)
+    assert result.returncode == 2, result.stderr
+    assert "episods" in result.stderr
