@@ -29,9 +29,8 @@ How `tics` reaches the workers (pick one)
        `target/release/tics` of the repository this script is in, and the workers run that path.
     2. Shipped with the job's runtime environment: `--ship-tics` copies the driver's binary
        (the one above) into a directory passed as `runtime_env={"working_dir": ...}`; Ray
-       uploads it once per job and each task runs it from its working directory. The nodes must run the platform
-       the binary was built for. (With `ray job submit --runtime-env-json` or `py_modules`
-       you can ship it yourself instead, then pass its path on the nodes with `--tics`.)
+       uploads it once per job and each task runs it from its working directory. The nodes
+       must run the platform the binary was built for.
 
 Failures and resuming
     A task that fails (non-zero exit, a killed `tics`, a lost worker or node) is submitted once
@@ -67,6 +66,11 @@ REPO = Path(__file__).resolve().parents[1]
 # How much of a failed `tics`'s stderr the final message quotes per unit.
 ERROR_TAIL_LINES = 8
 RETRIES = 1
+# Each adoption is a `tics` process that verifies what it publishes; gathering the units that
+# return within this many seconds into one bounds those processes, and a driver that dies loses
+# at most this much finished work (the rerun redoes it).
+ADOPT_EVERY_SECONDS = 2.0
+PROGRESS_LINE_SECONDS = 10.0
 # Parquet parts and the manifest are what a task returns; dot-files are a writer's temporaries.
 RESULT_KINDS = ("sessions", "curves", "episodes")
 
@@ -237,19 +241,22 @@ def describe(unit):
 
 
 class Progress:
-    """Units and session-steps done against the plan; tqdm's bar when it is installed, else a
-    line per unit. The ETA is by session-steps, since units differ in cost by 1000×."""
+    """Units and session-steps done against the plan, on stderr: tqdm's bar on a terminal when
+    tqdm is installed, else a line at most every PROGRESS_LINE_SECONDS (a log stays short). The
+    ETA is by session-steps, since units differ in cost by 1000×."""
 
     def __init__(self, units, steps):
         self.units, self.steps, self.done_units, self.done_steps = units, steps, 0, 0
-        self.start = time.monotonic()
-        try:
-            from tqdm import tqdm
-        except ImportError:
-            self.bar = None
-        else:
-            self.bar = tqdm(total=steps, unit="steps", unit_scale=True, file=sys.stderr,
-                            dynamic_ncols=True, desc=f"0/{units} units")
+        self.start = self.last_line = time.monotonic()
+        self.bar = None
+        if sys.stderr.isatty():
+            try:
+                from tqdm import tqdm
+            except ImportError:
+                pass
+            else:
+                self.bar = tqdm(total=steps, unit="steps", unit_scale=True, file=sys.stderr,
+                                dynamic_ncols=True, desc=f"0/{units} units")
 
     def advance(self, unit):
         self.done_units += 1
@@ -258,9 +265,12 @@ class Progress:
             self.bar.set_description(f"{self.done_units}/{self.units} units", refresh=False)
             self.bar.update(unit["estimated_steps"])
             return
-        elapsed = time.monotonic() - self.start
+        now = time.monotonic()
+        if now - self.last_line < PROGRESS_LINE_SECONDS and self.done_units < self.units:
+            return
+        self.last_line = now
         left = self.steps - self.done_steps
-        eta = elapsed * left / self.done_steps if self.done_steps else float("nan")
+        eta = (now - self.start) * left / self.done_steps if self.done_steps else 0.0
         print(f"{self.done_units}/{self.units} units, {self.done_steps:.3g}/{self.steps:.3g} "
               f"session-steps, ETA {eta:.0f} s", file=sys.stderr, flush=True)
 
@@ -364,17 +374,31 @@ def execute(ray, args, plan, tics, task_tics, sweep_bytes, maps):
     adopter = Adopter(tics, args.file, args.out)
     progress = Progress(len(todo), sum(u["estimated_steps"] for u in todo))
     pending = {submit(unit): (unit, 0) for unit in todo}
-    failed = []
+    failed, returned = [], []  # returned: (unit, files) not yet adopted
+    last_adoption = time.monotonic()
+
+    def adopt():
+        nonlocal last_adoption
+        if returned and not shared:
+            adopter.adopt([files for _, files in returned])
+        for unit, _ in returned:
+            progress.advance(unit)
+        returned.clear()
+        last_adoption = time.monotonic()
+
     try:
         while pending:
-            ray.wait(list(pending), num_returns=1)
-            # Whatever else has finished meanwhile joins the same adoption.
-            ready, _ = ray.wait(list(pending), num_returns=len(pending), timeout=0)
-            batch, finished = [], []
+            if returned:
+                # Until the next adoption is due, collect whatever finishes.
+                due = max(0.0, last_adoption + ADOPT_EVERY_SECONDS - time.monotonic())
+                ready, _ = ray.wait(list(pending), num_returns=len(pending), timeout=due)
+            else:
+                ray.wait(list(pending), num_returns=1)
+                ready, _ = ray.wait(list(pending), num_returns=len(pending), timeout=0)
             for ref in ready:
                 unit, attempt = pending.pop(ref)
                 try:
-                    files = ray.get(ref)
+                    returned.append((unit, ray.get(ref)))
                 except Exception as error:  # any task, worker or node failure
                     message = task_error(error)
                     if attempt < RETRIES:
@@ -383,16 +407,13 @@ def execute(ray, args, plan, tics, task_tics, sweep_bytes, maps):
                         pending[submit(unit)] = (unit, attempt + 1)
                     else:
                         failed.append((unit, message))
-                    continue
-                batch.append(files)
-                finished.append(unit)
-            if batch and not shared:
-                adopter.adopt(batch)
-            for unit in finished:
-                progress.advance(unit)
+            if returned and (shared or not pending
+                             or time.monotonic() >= last_adoption + ADOPT_EVERY_SECONDS):
+                adopt()
     except KeyboardInterrupt:
         for ref in pending:
             ray.cancel(ref, force=True)
+        adopt()
         progress.close()
         print(f"interrupted: what was adopted is in {args.out}; the same command finishes "
               "the rest", file=sys.stderr)

@@ -41,18 +41,23 @@ fail() {
 file=$1
 dir=$2
 tics=${TICS:-tics}
-command -v "$tics" >/dev/null || fail "no tics binary '$tics': put tics on PATH or set TICS=/path/to/tics"
+command -v "$tics" >/dev/null ||
+    fail "no tics binary '$tics': put tics on PATH or set TICS=/path/to/tics"
 [ -f "$file" ] || fail "$file: no such sweep file"
 
-[ -n "${SLURM_ARRAY_TASK_ID:-}" ] || fail "SLURM_ARRAY_TASK_ID is not set: submit with sbatch (an array job), not bash"
+[ -n "${SLURM_ARRAY_TASK_ID:-}" ] ||
+    fail "SLURM_ARRAY_TASK_ID is not set: submit with sbatch (an array job), not bash"
 for name in SLURM_ARRAY_TASK_MIN SLURM_ARRAY_TASK_MAX SLURM_ARRAY_TASK_COUNT; do
     value=${!name:-}
-    [[ $value =~ ^[0-9]+$ ]] || fail "$name is '${value}', not a number: is this an array job?"
+    [[ $value =~ ^[0-9]+$ ]] ||
+        fail "$name is '${value}', not a number: is this an array job?"
 done
-[[ $SLURM_ARRAY_TASK_ID =~ ^[0-9]+$ ]] || fail "SLURM_ARRAY_TASK_ID is '$SLURM_ARRAY_TASK_ID', not a number"
+[[ $SLURM_ARRAY_TASK_ID =~ ^[0-9]+$ ]] ||
+    fail "SLURM_ARRAY_TASK_ID is '$SLURM_ARRAY_TASK_ID', not a number"
 if [ "${SLURM_ARRAY_TASK_STEP:-1}" != 1 ] ||
     [ $((SLURM_ARRAY_TASK_MAX - SLURM_ARRAY_TASK_MIN + 1)) -ne "$SLURM_ARRAY_TASK_COUNT" ]; then
-    fail "the array must be one contiguous range (e.g. --array=1-8 or 0-7), not $SLURM_ARRAY_TASK_MIN..$SLURM_ARRAY_TASK_MAX with $SLURM_ARRAY_TASK_COUNT tasks"
+    fail "the array must be one contiguous range (e.g. --array=1-8 or 0-7), not" \
+        "$SLURM_ARRAY_TASK_MIN..$SLURM_ARRAY_TASK_MAX with $SLURM_ARRAY_TASK_COUNT tasks"
 fi
 shard=$((SLURM_ARRAY_TASK_ID - SLURM_ARRAY_TASK_MIN + 1))
 workers=$SLURM_ARRAY_TASK_COUNT
@@ -70,7 +75,8 @@ if [ ! -e "$plan" ]; then
 fi
 planned=$(sed -n 's/.*"workers": *\([0-9][0-9]*\).*/\1/p' "$plan" | head -n 1)
 [ "$planned" = "$workers" ] ||
-    fail "$plan is for ${planned:-an unknown number of} workers, this array has $workers tasks: submit --array with $planned tasks, or move $plan aside to plan afresh"
+    fail "$plan is for ${planned:-an unknown number of} workers, this array has $workers" \
+        "tasks: submit an --array of $planned tasks, or move $plan aside to plan afresh"
 
 echo "slurm_array.sh: task $SLURM_ARRAY_TASK_ID is shard $shard/$workers of $plan" >&2
 exec "$tics" sweep "$file" --out "$dir" --shard "$shard/$workers" --plan "$plan" \
