@@ -84,15 +84,17 @@ class InputError(Exception):
 # ---------------------------------------------------------------------------------------------
 
 def _die_with_parent():
-    """Make the child get SIGKILL when the Ray worker running it dies (Linux), so a lost or
-    cancelled task leaves no `tics` simulating for nobody."""
+    """A preexec_fn that makes the child get SIGKILL when the Ray worker running it dies
+    (Linux), so a lost or cancelled task leaves no `tics` simulating for nobody; None elsewhere.
+    prctl is looked up here, before the fork: the child of a threaded process (a Ray worker)
+    should do no more than call it."""
     try:
         import ctypes
-        libc = ctypes.CDLL("libc.so.6", use_errno=True)
-        pr_set_pdeathsig = 1
-        libc.prctl(pr_set_pdeathsig, signal.SIGKILL)
-    except OSError:
-        pass
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return None
+    pr_set_pdeathsig = 1
+    return lambda: prctl(pr_set_pdeathsig, signal.SIGKILL)
 
 
 def run_unit(job, unit):
@@ -122,7 +124,7 @@ def run_unit(job, unit):
             start, end = unit["sessions"]
             command += ["--session-range", f"{start}..{end}"]
         result = subprocess.run(command, capture_output=True, text=True,
-                                preexec_fn=_die_with_parent)
+                                preexec_fn=_die_with_parent())
         if result.returncode != 0:
             status = (f"killed by signal {-result.returncode}" if result.returncode < 0
                       else f"exit status {result.returncode}")
