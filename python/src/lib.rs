@@ -36,7 +36,7 @@ use tics::domain::Domain;
 use tics::engine::{self, EngineKind, Experiment, RunOptions};
 use tics::measure::{samples, CriterionIntervals, CriterionSummary, Interval};
 use tics::shell::report::{self, Format, Options};
-use tics::shell::sweep::{Point, Shard, Sweep};
+use tics::shell::sweep::{Point, Selection, Shard, Sweep};
 use tics::shell::{cli, dataset, maps, store};
 
 /// How often the calling thread looks for Ctrl-C and reports progress while a simulation
@@ -479,7 +479,7 @@ fn sweep(
         sweep: &sweep,
         out,
         threads,
-        shard,
+        selection: Selection::Shard(shard),
         force,
         cancel: Some(&cancel),
     };

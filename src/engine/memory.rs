@@ -157,7 +157,7 @@ pub fn estimate(jobs: &[Job], engine: EngineKind, threads: usize) -> Estimate {
     let recorded = jobs
         .iter()
         .filter(|j| j.record_episodes)
-        .map(|j| u64::from(j.config.sessions) * episodes_bytes(j.config.episodes))
+        .map(|j| u64::from(j.sessions.len()) * episodes_bytes(j.config.episodes))
         .max()
         .unwrap_or(0);
     Estimate {

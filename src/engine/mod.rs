@@ -101,23 +101,65 @@ impl RunOptions<'_> {
     }
 }
 
-/// One configuration to run on a domain, and whether to keep every episode's row.
+/// One configuration to run on a domain, which of its sessions, and whether to keep every
+/// episode's row.
 #[derive(Clone, Copy, Debug)]
 pub struct Job<'a> {
     pub config: &'a Config,
     pub domain: &'a Domain,
     /// Keep every episode of every session ([`Experiment::episodes`]); no result changes.
     pub record_episodes: bool,
+    /// The sessions to run, by index: session `k`'s stream derives from the configuration
+    /// and `k` alone (SPEC §6), so sessions `A..B` run alone are those sessions of the
+    /// whole run, bit for bit.
+    pub sessions: SessionRange,
+}
+
+/// Sessions `start..end` of a configuration (half-open, 0-based).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize)]
+pub struct SessionRange {
+    pub start: u32,
+    pub end: u32,
+}
+
+impl SessionRange {
+    /// Every session of a configuration of `sessions` sessions.
+    pub fn all(sessions: u32) -> Self {
+        SessionRange {
+            start: 0,
+            end: sessions,
+        }
+    }
+
+    pub fn len(self) -> u32 {
+        self.end.saturating_sub(self.start)
+    }
+
+    pub fn is_empty(self) -> bool {
+        self.len() == 0
+    }
+}
+
+impl std::fmt::Display for SessionRange {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}..{}", self.start, self.end)
+    }
 }
 
 impl<'a> Job<'a> {
-    /// `config` on `domain`, without recording episodes.
+    /// Every session of `config` on `domain`, without recording episodes.
     pub fn new(config: &'a Config, domain: &'a Domain) -> Self {
         Job {
             config,
             domain,
             record_episodes: false,
+            sessions: SessionRange::all(config.sessions),
         }
+    }
+
+    /// The same job, running only `sessions`.
+    pub fn sessions(self, sessions: SessionRange) -> Self {
+        Job { sessions, ..self }
     }
 
     /// The same job, keeping every episode's row.
@@ -132,9 +174,9 @@ impl<'a> Job<'a> {
 /// An experiment's results: every session's measures and the learning curves.
 #[derive(Clone, Debug)]
 pub struct Experiment {
-    /// Indexed by session.
+    /// In session order, the job's sessions only.
     pub sessions: Vec<SessionResult>,
-    /// Indexed by session, when the job recorded episodes; empty otherwise.
+    /// In session order, when the job recorded episodes; empty otherwise.
     pub episodes: Vec<SessionEpisodes>,
     pub curves: CurveAccumulator,
     /// Steps simulated, over all sessions.
@@ -202,7 +244,7 @@ mod tests {
         let domain = config.build_domain(None).unwrap();
         let plan = Plan::new(&config, &domain);
         let run = |engine: EngineKind| {
-            let queue = Queue::new(config.sessions);
+            let queue = Queue::new(SessionRange::all(config.sessions));
             let output = match engine {
                 EngineKind::Reference => {
                     reference::work::<crate::learner::Rl, episodes::Off>(&plan, &queue, None)

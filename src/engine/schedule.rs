@@ -7,7 +7,7 @@ use std::sync::{Condvar, Mutex};
 use std::time::Instant;
 
 use super::episodes::{Off, On, SessionEpisodes};
-use super::{batch, reference, EngineKind, Experiment, Job, Plan, RunOptions};
+use super::{batch, reference, EngineKind, Experiment, Job, Plan, RunOptions, SessionRange};
 use crate::measure::{CurveAccumulator, SessionResult};
 use crate::Error;
 
@@ -30,6 +30,17 @@ pub fn run_each<E: From<Error>>(
 ) -> Result<(), E> {
     for job in jobs {
         job.config.validate()?;
+        let range = job.sessions;
+        if range.is_empty() || range.end > job.config.sessions {
+            return Err(Error::param(
+                "session-range",
+                format!(
+                    "{range} is not a non-empty range of the configuration's {} sessions; give A..B with A < B ≤ {}",
+                    job.config.sessions, job.config.sessions
+                ),
+            )
+            .into());
+        }
     }
     let threads = if options.threads == 0 {
         std::thread::available_parallelism().map_or(1, |n| n.get())
@@ -145,7 +156,7 @@ impl<'a> Slot<'a> {
             plan,
             queue: Queue {
                 cancel,
-                ..Queue::new(job.config.sessions)
+                ..Queue::new(job.sessions)
             },
             partial: Mutex::new(Partial::default()),
         }
@@ -251,10 +262,10 @@ pub(crate) struct Queue<'a> {
 }
 
 impl Queue<'_> {
-    pub(crate) fn new(sessions: u32) -> Self {
+    pub(crate) fn new(sessions: SessionRange) -> Self {
         Queue {
-            next: AtomicU32::new(0),
-            end: sessions,
+            next: AtomicU32::new(sessions.start),
+            end: sessions.end,
             cancel: None,
         }
     }

@@ -164,6 +164,67 @@ impl CurveAccumulator {
         }
     }
 
+    /// The accumulator as text, exactly: a line `episodes bins`, then per episode its sums
+    /// (`steps feedback instructions min max`) and its non-empty bins as `bin:count`. A part
+    /// of a configuration's sessions keeps it in its curves file, so that the parts' curves
+    /// merge into the whole run's, bit for bit ([`CurveAccumulator::decode`], then
+    /// [`CurveAccumulator::merge`]).
+    pub fn encode(&self) -> String {
+        use std::fmt::Write as _;
+        let (episodes, bins) = self.counts.dim();
+        let mut out = format!("{episodes} {bins}\n");
+        for (row, sums) in self.counts.outer_iter().zip(&self.sums) {
+            let _ = write!(
+                out,
+                "{} {} {} {} {}",
+                sums.steps, sums.feedback, sums.instructions, sums.min, sums.max
+            );
+            for (bin, &count) in row.iter().enumerate().filter(|(_, &c)| c > 0) {
+                let _ = write!(out, " {bin}:{count}");
+            }
+            out.push('\n');
+        }
+        out
+    }
+
+    /// Reads [`CurveAccumulator::encode`]'s text; `None` when it is not such text.
+    pub fn decode(text: &str) -> Option<CurveAccumulator> {
+        let mut lines = text.lines();
+        let mut shape = lines.next()?.split(' ');
+        let episodes: usize = shape.next()?.parse().ok()?;
+        let bins: usize = shape.next()?.parse().ok()?;
+        let mut counts = Array2::zeros((episodes, bins));
+        let mut sums = Vec::with_capacity(episodes);
+        for e in 0..episodes {
+            let mut words = lines.next()?.split(' ');
+            let mut next = || words.next();
+            sums.push(EpisodeSums {
+                steps: next()?.parse().ok()?,
+                feedback: next()?.parse().ok()?,
+                instructions: next()?.parse().ok()?,
+                min: next()?.parse().ok()?,
+                max: next()?.parse().ok()?,
+            });
+            for word in words {
+                let (bin, count) = word.split_once(':')?;
+                let bin: usize = bin.parse().ok()?;
+                if bin >= bins {
+                    return None;
+                }
+                counts[[e, bin]] = count.parse().ok()?;
+            }
+        }
+        lines
+            .next()
+            .is_none()
+            .then_some(CurveAccumulator { counts, sums })
+    }
+
+    /// Whether `other` was made for the same episodes and `max_steps`, so that it merges.
+    pub fn same_shape(&self, other: &CurveAccumulator) -> bool {
+        self.counts.dim() == other.counts.dim()
+    }
+
     /// The learning curves over the sessions that were accumulated.
     ///
     /// `min`, `max` and `mean` are exact. A percentile is numpy's linear interpolation
@@ -317,6 +378,28 @@ mod tests {
                 (f64::from(top).powf(u).round() as u32).clamp(1, top)
             })
             .collect()
+    }
+
+    /// A part's accumulator survives its text exactly, and parts decoded and merged give
+    /// the whole's curves; text of another form is refused.
+    #[test]
+    fn encoded_accumulators_merge_into_the_whole() {
+        let lengths = log_spread(300, 40_000, 3);
+        let whole = one_episode(50_000, &lengths);
+        let mut merged = CurveAccumulator::new(1, 50_000);
+        for part in lengths.chunks(70) {
+            let text = one_episode(50_000, part).encode();
+            let decoded = CurveAccumulator::decode(&text).unwrap();
+            assert_eq!(decoded, one_episode(50_000, part));
+            assert!(merged.same_shape(&decoded));
+            merged.merge(&decoded);
+        }
+        assert_eq!(merged, whole);
+        assert_eq!(merged.curves(), whole.curves());
+        let text = whole.encode();
+        for bad in [&text[..text.len() - 2], "1 2\n0 0 0 0 0 5:1\n", "x", ""] {
+            assert!(CurveAccumulator::decode(bad).is_none(), "{bad:?}");
+        }
     }
 
     #[test]

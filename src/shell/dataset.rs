@@ -25,8 +25,10 @@ use arrow::datatypes::{DataType, Field, Schema, SchemaRef};
 use crate::config::{Column, Config, Parameter, Relevance, Value, ValueKind, PARAMETERS};
 use crate::domain::Domain;
 use crate::engine::{Experiment, SessionEpisodes};
+use crate::measure::CurveAccumulator;
 use crate::shell::sweep::Point;
 use crate::Error;
+use parquet::file::metadata::KeyValue;
 
 /// The parameters of the configuration columns both datasets start with, after
 /// `config_index`: the table's [`Column::Config`] parameters grouped by [`ValueKind`] — texts,
@@ -238,9 +240,51 @@ pub fn sessions_batch(
     RecordBatch::try_new(sessions_schema(), columns).map_err(|e| arrow_error(Path::new(""), e))
 }
 
+/// The footer key under which a part's curves file keeps its per-episode histograms
+/// ([`CurveAccumulator::encode`]), so that parts merge into the whole run's curves.
+pub const CURVE_HISTOGRAM: &str = "tics.curve_histogram";
+
+/// A part's curves as footer metadata ([`CURVE_HISTOGRAM`]).
+pub fn histogram_metadata(curves: &CurveAccumulator) -> KeyValue {
+    KeyValue::new(CURVE_HISTOGRAM.to_string(), curves.encode())
+}
+
+/// The learning curves of a configuration from the curves files of its parts: their
+/// histograms merged, so the quantiles are those of all the sessions — the whole run's
+/// curves, bit for bit, never an average of the parts' figures.
+pub fn merged_curves(point: &Point, parts: &[std::path::PathBuf]) -> Result<RecordBatch, Error> {
+    let mut merged: Option<CurveAccumulator> = None;
+    for path in parts {
+        let info = super::store::inspect(path).map_err(|why| Error::dataset(path, why))?;
+        let part = CurveAccumulator::decode(info.get(CURVE_HISTOGRAM)).ok_or_else(|| {
+            Error::dataset(
+                path,
+                format!("has no readable `{CURVE_HISTOGRAM}` footer key, so its curves cannot be merged; rerun its part with `tics sweep --session-range`"),
+            )
+        })?;
+        match &mut merged {
+            Some(m) if m.same_shape(&part) => m.merge(&part),
+            Some(_) => {
+                return Err(Error::dataset(
+                    path,
+                    "holds curves of other episodes or max-steps than the other parts",
+                ))
+            }
+            None => merged = Some(part),
+        }
+    }
+    let merged = merged.ok_or_else(|| Error::dataset(point.id(), "has no parts to merge"))?;
+    curves_batch_of(point, &merged)
+}
+
 /// The learning curves of one configuration, one row per episode.
 pub fn curves_batch(point: &Point, experiment: &Experiment) -> Result<RecordBatch, Error> {
-    let curves = experiment.curves.curves();
+    curves_batch_of(point, &experiment.curves)
+}
+
+/// The rows of `accumulator`'s curves.
+fn curves_batch_of(point: &Point, accumulator: &CurveAccumulator) -> Result<RecordBatch, Error> {
+    let curves = accumulator.curves();
     let rows = curves.len();
     let mut columns = config_columns(point, rows);
     let recorded = point.recorded_config();

@@ -20,3 +20,4 @@ mod parameter_table;
 pub mod report;
 pub mod store;
 pub mod sweep;
+pub mod workload;

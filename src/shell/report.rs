@@ -33,11 +33,12 @@ use arrow::record_batch::RecordBatch;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
 use crate::config::{Parameter, Relevance, Value, ValueKind, PARAMETERS};
+use crate::engine::SessionRange;
 use crate::measure::{
     paper_cell, Converged, CriterionIntervals, CriterionSample, Interval, SampleBuilder,
 };
 use crate::shell::dataset::Kind;
-use crate::shell::store::{self, ResultsDir, MANIFEST, RESULTS_VERSION};
+use crate::shell::store::{self, FileName, ResultsDir, MANIFEST, RESULTS_VERSION};
 use crate::shell::sweep::Sweep;
 use crate::Error;
 
@@ -191,16 +192,17 @@ pub fn read_sessions(
         .and_then(|text| Sweep::grid(MANIFEST, &text).ok());
     let mut bad: Vec<(PathBuf, String)> = Vec::new();
     let mut versions: Vec<(u32, PathBuf)> = Vec::new();
-    let mut records = Vec::new();
+    let mut pieces = Vec::new();
     for path in results.files(Kind::Sessions)? {
         match read_checked(&path, grid.as_ref()) {
             Ok((record, version)) => {
-                versions.push((version, path));
-                records.push(record);
+                versions.push((version, path.clone()));
+                pieces.push((path, record));
             }
             Err(why) => bad.push((path, why)),
         }
     }
+    let (mut records, incomplete) = merge_parts(pieces)?;
     let episodes: HashMap<(String, u32), u32> = records
         .iter()
         .map(|r| ((r.experiment.clone(), r.config_index), r.episodes()))
@@ -227,7 +229,7 @@ pub fn read_sessions(
             bad.push((path, why));
         }
     }
-    let mut warnings = Vec::new();
+    let mut warnings = incomplete;
     if !bad.is_empty() {
         let list = bad
             .iter()
@@ -333,13 +335,91 @@ fn experiment_of(path: &Path) -> String {
         .unwrap_or_default()
 }
 
-/// The `config_index` in a file's name `config-0007.parquet`.
+/// The `config_index` in a file's name `config-0007.parquet` (or a part's).
 fn index_of(path: &Path) -> Option<u32> {
-    path.file_stem()?
-        .to_str()?
-        .strip_prefix("config-")?
-        .parse()
-        .ok()
+    FileName::of(path).map(|n| n.config_index)
+}
+
+/// One record per configuration from the sessions files read (`path`, record): a whole
+/// file's record as it is, a configuration's parts merged in session order when they cover
+/// its sessions exactly — every session's facts, so each figure is the one over all of
+/// them, as if one run had written them. Parts that leave a gap are left out with a warning
+/// (the configuration then counts as missing); files that hold a session twice — two
+/// overlapping parts, or a part beside the whole file — are an error naming them.
+fn merge_parts(
+    pieces: Vec<(PathBuf, ConfigRecord)>,
+) -> Result<(Vec<ConfigRecord>, Vec<String>), Error> {
+    // By (experiment, config_index): each file's sessions, path and record.
+    type Files = Vec<(SessionRange, PathBuf, ConfigRecord)>;
+    let mut groups: Vec<((String, u32), Files)> = Vec::new();
+    for (path, record) in pieces {
+        let range = FileName::of(&path)
+            .and_then(|n| n.part)
+            .unwrap_or_else(|| SessionRange::all(record.sessions()));
+        let key = (record.experiment.clone(), record.config_index);
+        match groups.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, list)) => list.push((range, path, record)),
+            None => groups.push((key, vec![(range, path, record)])),
+        }
+    }
+    let mut records = Vec::new();
+    let mut warnings = Vec::new();
+    let mut overlaps = Vec::new();
+    for ((experiment, index), mut list) in groups {
+        list.sort_by_key(|(range, _, _)| *range);
+        for pair in list.windows(2) {
+            if pair[1].0.start < pair[0].0.end {
+                overlaps.push(format!(
+                    "{} and {}",
+                    pair[0].1.display(),
+                    pair[1].1.display()
+                ));
+            }
+        }
+        let sessions = list[0].2.sessions();
+        let ranges: Vec<SessionRange> = list.iter().map(|(r, _, _)| *r).collect();
+        if !store::tiles(&ranges, sessions) {
+            let held: Vec<String> = ranges.iter().map(ToString::to_string).collect();
+            warnings.push(format!(
+                "incomplete: {experiment}/config-{index:04} has parts for sessions {} of its {sessions}; it is left out until the missing sessions are run",
+                held.join(", ")
+            ));
+            continue;
+        }
+        let mut pieces = list.into_iter().map(|(_, _, record)| record);
+        let mut merged = pieces.next().expect("a group has a file");
+        let rest: Vec<ConfigRecord> = pieces.collect();
+        if !rest.is_empty() {
+            merged.criteria = merged
+                .criteria
+                .iter()
+                .enumerate()
+                .map(|(c, first)| {
+                    let mut builder = SampleBuilder::new(first.criterion());
+                    for sample in
+                        std::iter::once(first).chain(rest.iter().filter_map(|r| r.criteria.get(c)))
+                    {
+                        for i in 0..sample.sessions() as usize {
+                            let (reached, instructions) = sample.session(i);
+                            builder.push(reached, instructions);
+                        }
+                    }
+                    builder.finish()
+                })
+                .collect();
+        }
+        records.push(merged);
+    }
+    if !overlaps.is_empty() {
+        return Err(Error::dataset(
+            overlaps[0].split(" and ").next().unwrap_or_default(),
+            format!(
+                "files hold the same sessions twice, so they cannot be merged: {}; move aside the ones that should not count (or rerun `tics sweep` without --session-range, which replaces the parts by the whole)",
+                overlaps.join("; ")
+            ),
+        ));
+    }
+    Ok((records, warnings))
 }
 
 /// Reads a sessions file and checks it: footer, provenance (a `tics` file, of the
@@ -370,16 +450,26 @@ fn read_checked(path: &Path, grid: Option<&Sweep>) -> Result<(ConfigRecord, u32)
             record.config_index
         ));
     }
-    if let Some(c) = record
-        .criteria
-        .iter()
-        .find(|c| c.sessions() != record.sessions())
-    {
+    let part = FileName::of(path).and_then(|n| n.part);
+    let range = part.map_or_else(String::new, |r| r.to_string());
+    if info.get(store::SESSIONS_RANGE) != range {
         return Err(format!(
-            "has {} rows for criterion {} where the configuration has {} sessions",
+            "records sessions `{}` in its footer where its name says `{range}`",
+            info.get(store::SESSIONS_RANGE)
+        ));
+    }
+    if part.is_some_and(|r| r.end > record.sessions()) {
+        return Err(format!(
+            "is named for sessions {range}, beyond the configuration's {}",
+            record.sessions()
+        ));
+    }
+    let expected = part.map_or(record.sessions(), SessionRange::len);
+    if let Some(c) = record.criteria.iter().find(|c| c.sessions() != expected) {
+        return Err(format!(
+            "has {} rows for criterion {} where it should hold {expected} sessions",
             c.sessions(),
             c.criterion(),
-            record.sessions()
         ));
     }
     Ok((record, version))

@@ -32,6 +32,7 @@ use parquet::file::properties::WriterProperties;
 
 use super::dataset::{arrow_error, Kind};
 use crate::domain::Domain;
+use crate::engine::SessionRange;
 use crate::shell::sweep::{Point, Sweep};
 use crate::Error;
 
@@ -83,6 +84,9 @@ pub struct Identity {
     pub curves_rows: u64,
     /// sessions × episodes.
     pub episodes_rows: u64,
+    /// The sessions a part holds, as `tics.sessions_range` records them; `None` for a whole
+    /// configuration's files, which record no range.
+    pub part: Option<SessionRange>,
 }
 
 impl Identity {
@@ -101,6 +105,22 @@ impl Identity {
             sessions_rows: u64::from(config.sessions) * domain.criteria.len() as u64,
             curves_rows: u64::from(config.episodes),
             episodes_rows: u64::from(config.sessions) * u64::from(config.episodes),
+            part: None,
+        }
+    }
+
+    /// The identity of the files that hold `part` of this configuration's sessions (`None`:
+    /// all of them, this identity): a part's rows are its range's.
+    pub fn part(&self, part: Option<SessionRange>) -> Identity {
+        let Some(range) = part else {
+            return self.clone();
+        };
+        let criteria = self.criteria.split(',').count() as u64;
+        Identity {
+            sessions_rows: u64::from(range.len()) * criteria,
+            episodes_rows: u64::from(range.len()) * self.curves_rows,
+            part: Some(range),
+            ..self.clone()
         }
     }
 
@@ -118,7 +138,11 @@ impl Identity {
     }
 }
 
-/// The key-value metadata of a configuration's files.
+/// The footer key that records the sessions a part holds, `A..B`; whole files have none.
+pub const SESSIONS_RANGE: &str = "tics.sessions_range";
+
+/// The key-value metadata of a configuration's files (of its part, when `identity` is a
+/// part's).
 pub fn provenance(
     sweep: &Sweep,
     point: &Point,
@@ -149,6 +173,9 @@ pub fn provenance(
         KeyValue::new("tics.domain".into(), domain.fingerprint().to_string()),
         KeyValue::new("tics.wall_seconds".into(), format!("{wall_seconds:.3}")),
     ]);
+    if let Some(range) = identity.part {
+        kv.push(KeyValue::new(SESSIONS_RANGE.into(), range.to_string()));
+    }
     kv
 }
 
@@ -400,6 +427,19 @@ pub fn judge(info: &Result<FileInfo, String>, identity: &Identity, kind: Kind) -
             identity.stream_key
         ));
     }
+    let range = identity.part.map_or_else(String::new, |r| r.to_string());
+    if info.get(SESSIONS_RANGE) != range {
+        let held = match info.get(SESSIONS_RANGE) {
+            "" => "all sessions".to_string(),
+            other => format!("sessions {other}"),
+        };
+        return Verdict::Bad(format!(
+            "holds {held} where its name says {}",
+            identity
+                .part
+                .map_or_else(|| "all sessions".to_string(), |r| format!("sessions {r}"))
+        ));
+    }
     let expected = identity.rows(kind);
     if info.rows != expected {
         return Verdict::Bad(format!(
@@ -408,6 +448,236 @@ pub fn judge(info: &Result<FileInfo, String>, identity: &Identity, kind: Kind) -
         ));
     }
     Verdict::Valid
+}
+
+/// What a dataset file's name says: the configuration, and the part of its sessions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FileName {
+    pub config_index: u32,
+    /// `None`: the whole configuration.
+    pub part: Option<SessionRange>,
+}
+
+impl FileName {
+    /// Reads `config-0007.parquet` or `config-0007.part-000-250.parquet`; `None` for a name
+    /// of another form (or a part whose range is empty).
+    pub fn of(path: &Path) -> Option<FileName> {
+        let name = path.file_name()?.to_str()?.strip_suffix(".parquet")?;
+        let rest = name.strip_prefix("config-")?;
+        let (index, part) = match rest.split_once(".part-") {
+            None => (rest, None),
+            Some((index, range)) => {
+                let (a, b) = range.split_once('-')?;
+                let range = SessionRange {
+                    start: a.parse().ok()?,
+                    end: b.parse().ok()?,
+                };
+                if range.is_empty() {
+                    return None;
+                }
+                (index, Some(range))
+            }
+        };
+        if index.is_empty() || !index.bytes().all(|b| b.is_ascii_digit()) {
+            return None;
+        }
+        Some(FileName {
+            config_index: index.parse().ok()?,
+            part,
+        })
+    }
+}
+
+/// Whether `ranges` cover `0..sessions` exactly: every session once, no gap, no overlap.
+pub fn tiles(ranges: &[SessionRange], sessions: u32) -> bool {
+    let mut sorted = ranges.to_vec();
+    sorted.sort_unstable();
+    let mut next = 0;
+    for r in sorted {
+        if r.start != next {
+            return false;
+        }
+        next = r.end;
+    }
+    next == sessions && sessions > 0
+}
+
+/// Whether `dir` holds valid files of `part` of `point` (a part is also done when the whole
+/// configuration's files are valid; a whole configuration when valid parts tile it).
+pub fn unit_done(
+    dir: &ResultsDir,
+    sweep: &Sweep,
+    point: &Point,
+    part: Option<SessionRange>,
+    domain: &Domain,
+) -> bool {
+    let identity = Identity::of(sweep, point, domain);
+    let valid = |part: Option<SessionRange>| {
+        Kind::of(point).iter().all(|&kind| {
+            let path = dir.part_path(kind, point, part);
+            path.is_file() && judge(&inspect(&path), &identity.part(part), kind) == Verdict::Valid
+        })
+    };
+    if valid(None) {
+        return true;
+    }
+    match part {
+        Some(range) => valid(Some(range)),
+        None => {
+            let ranges: Vec<SessionRange> = dir
+                .parts_of(Kind::Sessions, point)
+                .unwrap_or_default()
+                .into_iter()
+                .map(|(r, _)| r)
+                .collect();
+            tiles(&ranges, point.config.sessions) && ranges.iter().all(|&r| valid(Some(r)))
+        }
+    }
+}
+
+/// What [`adopt`] did.
+#[derive(Clone, Debug, Default)]
+pub struct Adopted {
+    /// Files written into the directory.
+    pub written: usize,
+    /// Files already there, valid, and kept.
+    pub kept: usize,
+    /// One line per file, and per invalid file moved aside.
+    pub notes: Vec<String>,
+}
+
+/// Publishes into `dir` the files of `src`, a results directory that `tics sweep` of the
+/// same sweep text wrote (`src`'s manifest must be `sweep`'s very text). Every file of `src`
+/// is verified first — its name names a configuration of the sweep in its experiment's
+/// partition, its footer's identity is that configuration's (or that part's), its rows are
+/// there and readable — and one that is not refuses the whole adoption before `dir` is
+/// touched. Then `dir` is claimed as `tics sweep` claims it, and each file is copied by the
+/// same atomic rule (temporary file, fsync, rename): a valid file already there is kept, an
+/// invalid one moved aside to `DIR/superseded/<time>/`.
+pub fn adopt<'d>(
+    dir: &ResultsDir,
+    src: &Path,
+    sweep: &Sweep,
+    domain_of: &dyn Fn(&Point) -> &'d Domain,
+) -> Result<Adopted, Error> {
+    let source = ResultsDir::new(src);
+    match source.owner()? {
+        Some(text) if text == sweep.text => {}
+        Some(_) => {
+            return Err(Error::dataset(
+                src,
+                format!("its {MANIFEST} is not the text of {} (another or an edited sweep); adopt only what `tics sweep` of this very file wrote", sweep.source),
+            ))
+        }
+        None => {
+            return Err(Error::dataset(
+                src,
+                format!("has no {MANIFEST}, so it is not a results directory of `tics sweep`; give the directory a worker's `tics sweep FILE --out SRC` wrote"),
+            ))
+        }
+    }
+    let mut verified: Vec<(PathBuf, PathBuf, Kind, Identity)> = Vec::new();
+    for kind in Kind::ALL {
+        for path in source.files(kind)? {
+            let refuse = |why: String| {
+                Error::dataset(&path, format!("{why}; nothing was adopted: rerun the unit into a fresh directory and adopt that"))
+            };
+            let name = FileName::of(&path)
+                .ok_or_else(|| refuse("is not named as a configuration's file".to_string()))?;
+            let experiment = path
+                .parent()
+                .and_then(|p| p.file_name())
+                .and_then(|n| n.to_str())
+                .and_then(|n| n.strip_prefix("experiment="))
+                .unwrap_or_default();
+            let point = sweep
+                .points
+                .get(name.config_index as usize)
+                .filter(|p| p.experiment == experiment)
+                .ok_or_else(|| {
+                    refuse(format!(
+                        "names configuration {} of experiment `{experiment}`, which the sweep does not have",
+                        name.config_index
+                    ))
+                })?;
+            if let Some(range) = name.part {
+                if range.end > point.config.sessions {
+                    return Err(refuse(format!(
+                        "names sessions {range}, beyond the configuration's {}",
+                        point.config.sessions
+                    )));
+                }
+            }
+            let identity = Identity::of(sweep, point, domain_of(point)).part(name.part);
+            let info = inspect(&path);
+            if let Verdict::Bad(why) | Verdict::Superseded(why) = judge(&info, &identity, kind) {
+                return Err(refuse(why));
+            }
+            let info = info.map_err(&refuse)?;
+            if info.get("tics.config_index") != point.config_index.to_string() {
+                return Err(refuse(format!(
+                    "holds config_index {} but is named {}",
+                    info.get("tics.config_index"),
+                    point.config_index
+                )));
+            }
+            read_all(&path).map_err(refuse)?;
+            let target = dir.part_path(kind, point, name.part);
+            verified.push((path.clone(), target, kind, identity));
+        }
+    }
+    dir.claim(sweep, false)?;
+    let stamp = superseded_stamp();
+    let mut adopted = Adopted::default();
+    for (from, target, kind, identity) in verified {
+        if target.is_file() {
+            match judge(&inspect(&target), &identity, kind) {
+                Verdict::Valid => {
+                    adopted.kept += 1;
+                    continue;
+                }
+                Verdict::Bad(why) | Verdict::Superseded(why) => {
+                    if let Some(to) = dir.move_aside(&target, &stamp)? {
+                        adopted.notes.push(format!(
+                            "{} {why}; moved to {}",
+                            target.display(),
+                            to.display()
+                        ));
+                    }
+                }
+            }
+        }
+        copy_file(&from, &target)?;
+        adopted.notes.push(format!("adopted {}", target.display()));
+        adopted.written += 1;
+    }
+    Ok(adopted)
+}
+
+/// Reads every row of `path`, so that a file with a sound footer but damaged pages is found.
+fn read_all(path: &Path) -> Result<(), String> {
+    let file = File::open(path).map_err(|e| format!("cannot be opened: {e}"))?;
+    let reader = ParquetRecordBatchReaderBuilder::try_new(file)
+        .and_then(|b| b.build())
+        .map_err(|e| format!("cannot be read: {e}"))?;
+    for batch in reader {
+        batch.map_err(|e| format!("has rows that cannot be read: {e}"))?;
+    }
+    Ok(())
+}
+
+/// Copies `from` to `to` so that `to` either does not exist or is complete (as
+/// [`write_parquet_batches`] publishes).
+fn copy_file(from: &Path, to: &Path) -> Result<(), Error> {
+    let dir = to.parent().unwrap_or_else(|| Path::new("."));
+    fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let tmp = Temporary::new(temporary_path(to));
+    fs::copy(from, &tmp.0).map_err(|e| Error::io(to, e))?;
+    File::open(&tmp.0)
+        .and_then(|f| f.sync_all())
+        .map_err(|e| Error::io(to, e))?;
+    fs::rename(&tmp.0, to).map_err(|e| Error::io(to, e))?;
+    sync_dir(dir)
 }
 
 /// A sweep's results directory.
@@ -442,10 +712,26 @@ impl ResultsDir {
     }
 
     pub fn path(&self, kind: Kind, point: &Point) -> PathBuf {
+        self.part_path(kind, point, None)
+    }
+
+    /// The `kind` file of `part` of `point`'s sessions: `config-0003.parquet` for the whole
+    /// configuration, `config-0003.part-000000-250000.parquet` for sessions `0..250000`,
+    /// the numbers zero-padded to the width of the configuration's session count, so that
+    /// the parts of a configuration list in session order. Parts lie in the same Hive
+    /// partition as whole files, so every reader takes them as rows of one dataset.
+    pub fn part_path(&self, kind: Kind, point: &Point, part: Option<SessionRange>) -> PathBuf {
+        let name = match part {
+            None => format!("{}.parquet", point.id()),
+            Some(r) => {
+                let w = point.config.sessions.to_string().len();
+                format!("{}.part-{:0w$}-{:0w$}.parquet", point.id(), r.start, r.end)
+            }
+        };
         self.root
             .join(kind.dir())
             .join(format!("experiment={}", point.experiment))
-            .join(format!("{}.parquet", point.id()))
+            .join(name)
     }
 
     pub fn sessions_path(&self, point: &Point) -> PathBuf {
@@ -458,6 +744,39 @@ impl ResultsDir {
 
     pub fn episodes_path(&self, point: &Point) -> PathBuf {
         self.path(Kind::Episodes, point)
+    }
+
+    /// The part files of `kind` of `point` in its partition, with their ranges, in session
+    /// order.
+    pub fn parts_of(
+        &self,
+        kind: Kind,
+        point: &Point,
+    ) -> Result<Vec<(SessionRange, PathBuf)>, Error> {
+        let partition = self
+            .root
+            .join(kind.dir())
+            .join(format!("experiment={}", point.experiment));
+        let entries = match fs::read_dir(&partition) {
+            Ok(entries) => entries,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+            Err(e) => return Err(Error::io(&partition, e)),
+        };
+        let mut parts = Vec::new();
+        for entry in entries {
+            let path = entry.map_err(|e| Error::io(&partition, e))?.path();
+            if let Some(FileName {
+                config_index,
+                part: Some(range),
+            }) = FileName::of(&path)
+            {
+                if config_index == point.config_index {
+                    parts.push((range, path));
+                }
+            }
+        }
+        parts.sort();
+        Ok(parts)
     }
 
     /// Every published file of `kind`: `DIR/KIND/experiment=*/*.parquet`, sorted.

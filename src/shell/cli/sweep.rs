@@ -2,7 +2,7 @@
 //! report. Everything is checked before the first session runs; a run that is
 //! stopped resumes where it stopped when given the same command again.
 
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Instant;
@@ -12,12 +12,13 @@ use clap::Args;
 
 use crate::config::DomainKind;
 use crate::domain::Domain;
-use crate::engine::{self, EngineKind, Job, RunOptions};
+use crate::engine::{self, EngineKind, Job, RunOptions, SessionRange};
 use crate::measure::paper_cell;
 use crate::shell::dataset::{self, Kind};
 use crate::shell::report::{Format, Options};
-use crate::shell::store::{self, Claim, FileInfo, Identity, ResultsDir, Verdict};
-use crate::shell::sweep::{Point, Shard, Sweep};
+use crate::shell::store::{self, Claim, FileInfo, FileName, Identity, ResultsDir, Verdict};
+use crate::shell::sweep::{parse_session_range, ConfigList, Point, Selection, Shard, Sweep};
+use crate::shell::workload;
 
 use super::{progress, report};
 
@@ -32,9 +33,35 @@ pub struct SweepArgs {
     #[arg(long, default_value_t = 0)]
     threads: usize,
     /// Run only shard K of N (1-based): configuration i belongs to shard K iff
-    /// i % N == K − 1. Shards may share one results directory.
-    #[arg(long, value_name = "K/N")]
+    /// i % N == K − 1, or with --plan FILE the units the plan gives worker K. Shards may
+    /// share one results directory.
+    #[arg(long, value_name = "K/N", conflicts_with = "configs")]
     shard: Option<Shard>,
+    /// Run only these configurations: indices (`config_index`) and inclusive ranges,
+    /// e.g. `3,7-9`.
+    #[arg(long, value_name = "LIST")]
+    configs: Option<String>,
+    /// Run only sessions A..B (0-based, B excluded) of each configuration of --configs,
+    /// published as part files (`config-0003.part-000-250.parquet`).
+    #[arg(long, value_name = "A..B", requires = "configs")]
+    session_range: Option<String>,
+    /// Do not print the report at the end.
+    #[arg(long)]
+    no_report: bool,
+    /// Alone: print the balanced plan (a pilot run's cost estimate, units, assignment to
+    /// --workers) and exit. With --shard K/N and a plan file: run worker K's units.
+    #[arg(long, value_name = "PLAN.json", num_args = 0..=1, conflicts_with = "configs")]
+    plan: Option<Option<PathBuf>>,
+    /// Also write the plan as JSON to this file (implies --plan).
+    #[arg(long, value_name = "PLAN.json", conflicts_with_all = ["configs", "shard"])]
+    plan_out: Option<PathBuf>,
+    /// The workers the plan balances over [default: the number of cores].
+    #[arg(long, value_name = "N")]
+    workers: Option<u32>,
+    /// Publish into --out the files of SRC, a results directory that `tics sweep` of the
+    /// same sweep file wrote (one unit's files shipped back from a worker); runs nothing.
+    #[arg(long, value_name = "SRC", conflicts_with_all = ["configs", "shard", "plan", "plan_out"])]
+    adopt: Option<PathBuf>,
     /// Move results of another sweep found in the directory to DIR.old-<time> and start
     /// afresh (nothing is deleted).
     #[arg(long)]
@@ -46,7 +73,8 @@ pub struct Plan<'a> {
     pub sweep: &'a Sweep,
     pub out: PathBuf,
     pub threads: usize,
-    pub shard: Shard,
+    /// What of the sweep this process runs.
+    pub selection: Selection,
     pub force: bool,
     /// Stops the sweep early once set, by a caller that watches for interruptions itself
     /// (the Python module); `None`: Ctrl-C is handled here, by the process's own handler.
@@ -57,15 +85,137 @@ pub fn run(args: SweepArgs) -> anyhow::Result<()> {
     let sweep = Sweep::load(&args.file).context("checking the sweep file")?;
     let out = args
         .out
+        .clone()
         .unwrap_or_else(|| Path::new("results").join(&sweep.name));
-    execute(&Plan {
+    if let Some(src) = &args.adopt {
+        return adopt(&sweep, &out, src);
+    }
+    if args.workers.is_some() && args.plan.is_none() && args.plan_out.is_none() {
+        return Err(crate::Error::param(
+            "workers",
+            "--workers is the plan's; give it with --plan (and --plan-out)",
+        )
+        .into());
+    }
+    let plan_file = match (&args.plan, &args.shard) {
+        (Some(Some(file)), Some(shard)) => Some((*shard, file.clone())),
+        (Some(Some(_)), None) => {
+            return Err(crate::Error::param(
+                "plan",
+                "--plan FILE runs one worker's units and needs --shard K/N; to make a plan, give --plan alone (with --plan-out FILE to keep it)",
+            )
+            .into())
+        }
+        (Some(None), Some(_)) => {
+            return Err(crate::Error::param(
+                "plan",
+                "--shard K/N --plan needs the plan's file: --plan PLAN.json (made with --plan-out)",
+            )
+            .into())
+        }
+        (Some(None), None) => return make_plan(&args, &sweep, &out),
+        (None, _) if args.plan_out.is_some() => return make_plan(&args, &sweep, &out),
+        (None, _) => None,
+    };
+    let selection = match (&args.configs, args.shard, plan_file) {
+        (Some(list), _, _) => Selection::Configs {
+            configs: list.parse::<ConfigList>()?,
+            range: args
+                .session_range
+                .as_deref()
+                .map(parse_session_range)
+                .transpose()?,
+        },
+        (None, _, Some((shard, file))) => {
+            let plan = workload::Plan::load(&file)?;
+            Selection::Units(plan.worker_units(&sweep, shard, &file)?)
+        }
+        (None, shard, None) => Selection::Shard(shard.unwrap_or(Shard::ALL)),
+    };
+    let plan = Plan {
         sweep: &sweep,
         out,
         threads: args.threads,
-        shard: args.shard.unwrap_or(Shard::ALL),
+        selection,
         force: args.force,
         cancel: None,
-    })
+    };
+    if args.no_report {
+        simulate(&plan)
+    } else {
+        execute(&plan)
+    }
+}
+
+/// `tics sweep FILE --plan`: the pilot, the units and their assignment, printed (and
+/// written with `--plan-out`).
+fn make_plan(args: &SweepArgs, sweep: &Sweep, out: &Path) -> anyhow::Result<()> {
+    let workers = match args.workers {
+        Some(0) => {
+            return Err(
+                crate::Error::param("workers", "must be at least 1, e.g. --workers 8").into(),
+            )
+        }
+        Some(n) => n,
+        None => std::thread::available_parallelism().map_or(1, |n| n.get() as u32),
+    };
+    let domains = domains(sweep.points.iter())?;
+    let domain_of = |point: &Point| &domains[&(point.config.domain, point.config.map.clone())];
+    let estimates =
+        workload::pilot(sweep, &domain_of, args.threads).context("running the pilot")?;
+    let dir = ResultsDir::new(out);
+    let done = |point: &Point, part: Option<SessionRange>| {
+        out.is_dir() && store::unit_done(&dir, sweep, point, part, domain_of(point))
+    };
+    let plan = workload::Plan::new(sweep, &estimates, workers, &done);
+    if let Some(file) = &args.plan_out {
+        plan.save(file)?;
+    }
+    super::write_stdout(&plan.describe())?;
+    if let Some(file) = &args.plan_out {
+        eprintln!(
+            "plan written to {}; run worker K of {workers} with `tics sweep FILE --shard K/{workers} --plan {}`",
+            file.display(),
+            file.display()
+        );
+    }
+    Ok(())
+}
+
+/// The domain of every point of `points`, built once per (domain, map).
+fn domains<'p>(
+    points: impl Iterator<Item = &'p Point>,
+) -> anyhow::Result<HashMap<(DomainKind, Option<PathBuf>), Domain>> {
+    let mut domains: HashMap<(DomainKind, Option<PathBuf>), Domain> = HashMap::new();
+    for point in points {
+        let key = (point.config.domain, point.config.map.clone());
+        if let std::collections::hash_map::Entry::Vacant(slot) = domains.entry(key) {
+            let domain = crate::shell::maps::load_domain(&point.config)
+                .with_context(|| format!("building the domain of {}", point.id()))?;
+            slot.insert(domain);
+        }
+    }
+    Ok(domains)
+}
+
+/// `tics sweep FILE --out DIR --adopt SRC`: every file of `src` is verified against this
+/// sweep, then published into `out` ([`store::adopt`]).
+fn adopt(sweep: &Sweep, out: &Path, src: &Path) -> anyhow::Result<()> {
+    let domains = domains(sweep.points.iter())?;
+    let domain_of = |point: &Point| &domains[&(point.config.domain, point.config.map.clone())];
+    let adopted = store::adopt(&ResultsDir::new(out), src, sweep, &domain_of)
+        .with_context(|| format!("adopting {}", src.display()))?;
+    for line in &adopted.notes {
+        eprintln!("{line}");
+    }
+    eprintln!(
+        "adopted {} files of {} into {} ({} already there and valid, kept)",
+        adopted.written + adopted.kept,
+        src.display(),
+        out.display(),
+        adopted.kept
+    );
+    Ok(())
 }
 
 /// `tics` with no arguments: the built-in paper sweep into `results/paper`.
@@ -75,7 +225,7 @@ pub fn paper() -> anyhow::Result<()> {
         sweep: &sweep,
         out: Path::new("results").join(&sweep.name),
         threads: 0,
-        shard: Shard::ALL,
+        selection: Selection::ALL,
         force: false,
         cancel: None,
     })
@@ -87,20 +237,43 @@ pub fn execute(plan: &Plan) -> anyhow::Result<()> {
     report::print(&plan.out, Format::Table, 99.0, Options::default())
 }
 
+/// One unit of work as the sweep runs it: a point, and the part of its sessions (`None`:
+/// all of them, in whole files).
+#[derive(Clone, Copy, Debug)]
+struct Work<'p> {
+    point: &'p Point,
+    part: Option<SessionRange>,
+}
+
+impl Work<'_> {
+    /// `config-0007` or `config-0007 sessions 0..250`, for messages.
+    fn label(&self) -> String {
+        match self.part {
+            None => self.point.id(),
+            Some(r) => format!("{} sessions {r}", self.point.id()),
+        }
+    }
+
+    fn sessions(&self) -> SessionRange {
+        self.part
+            .unwrap_or_else(|| SessionRange::all(self.point.config.sessions))
+    }
+}
+
 /// Runs the sweep of `plan` into its results directory, saying on stderr what it finds and
 /// does; the report is left to the caller.
 pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
     let sweep = plan.sweep;
+    let units: Vec<Work> = sweep
+        .units(&plan.selection)?
+        .into_iter()
+        .map(|u| Work {
+            point: &sweep.points[u.config_index as usize],
+            part: u.part,
+        })
+        .collect();
     // The sweep was validated when parsed; the domains are built again here, once each.
-    let mut domains: HashMap<(DomainKind, Option<PathBuf>), Domain> = HashMap::new();
-    for point in sweep.shard(plan.shard) {
-        let key = (point.config.domain, point.config.map.clone());
-        if let std::collections::hash_map::Entry::Vacant(slot) = domains.entry(key) {
-            let domain = crate::shell::maps::load_domain(&point.config)
-                .with_context(|| format!("building the domain of {}", point.id()))?;
-            slot.insert(domain);
-        }
-    }
+    let domains = domains(units.iter().map(|u| u.point))?;
     let domain_of = |point: &Point| &domains[&(point.config.domain, point.config.map.clone())];
     let dir = ResultsDir::new(&plan.out);
     let claim = dir
@@ -110,20 +283,19 @@ pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
     if plan.cancel.is_none() {
         interrupt::install(&plan.out);
     }
-    let shard_points: Vec<&Point> = sweep.shard(plan.shard).collect();
-    let state = survey(&dir, sweep, plan.shard, &shard_points, &domain_of)
+    let state = survey(&dir, sweep, &plan.selection, &units, &domain_of)
         .context("checking the results already in the directory")?;
-    let shard_note = if plan.shard == Shard::ALL {
-        String::new()
+    let what = if plan.selection == Selection::ALL {
+        "configurations".to_string()
     } else {
-        format!(", shard {}", plan.shard)
+        format!("units ({})", plan.selection)
     };
     match &claim {
         Claim::Fresh => eprintln!(
-            "sweep `{}` (seed {}): {} configurations{shard_note} into {}",
+            "sweep `{}` (seed {}): {} {what} into {}",
             sweep.name,
             sweep.seed,
-            shard_points.len(),
+            units.len(),
             plan.out.display()
         ),
         Claim::Resume { edited } => {
@@ -136,22 +308,22 @@ pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
                 );
             }
             eprintln!(
-                "sweep `{}` (seed {}): resuming in {}{shard_note}: {} of {} configurations already done, {} to run",
+                "sweep `{}` (seed {}): resuming in {}: {} of {} {what} already done, {} to run",
                 sweep.name,
                 sweep.seed,
                 plan.out.display(),
-                shard_points.len() - state.compute.len(),
-                shard_points.len(),
+                units.len() - state.compute.len(),
+                units.len(),
                 state.compute.len()
             );
         }
         Claim::MovedAside { moved_to } => eprintln!(
-            "--force: moved the previous contents of {} to {} (delete it yourself once you no longer need it); sweep `{}` (seed {}): {} configurations{shard_note}",
+            "--force: moved the previous contents of {} to {} (delete it yourself once you no longer need it); sweep `{}` (seed {}): {} {what}",
             plan.out.display(),
             moved_to.display(),
             sweep.name,
             sweep.seed,
-            shard_points.len()
+            units.len()
         ),
     }
     if !stale.is_empty() {
@@ -163,43 +335,52 @@ pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
     for note in &state.notes {
         eprintln!("{note}");
     }
-    for point in &shard_points {
-        if !state
+    let computing = |u: &Work| {
+        state
             .compute
             .iter()
-            .any(|p| p.config_index == point.config_index)
-        {
-            interrupt::kept(point);
+            .any(|c| c.point.config_index == u.point.config_index && c.part == u.part)
+    };
+    for unit in &units {
+        if !computing(unit) {
+            interrupt::kept(&unit.point.experiment, &unit.label());
         }
     }
 
-    // Each distinct recorded configuration runs once, and is written under every point
-    // that names it.
-    let mut groups: Vec<Vec<&Point>> = Vec::new();
+    // Each distinct recorded configuration (and part) runs once, and is written under
+    // every point that names it.
+    let mut groups: Vec<Vec<Work>> = Vec::new();
     let mut group_of: HashMap<String, usize> = HashMap::new();
-    for point in &state.compute {
-        let key = Identity::of(sweep, point, domain_of(point)).key();
+    for unit in &state.compute {
+        let key = format!(
+            "{}\n{:?}",
+            Identity::of(sweep, unit.point, domain_of(unit.point)).key(),
+            unit.part
+        );
         let n = *group_of.entry(key).or_insert_with(|| {
             groups.push(Vec::new());
             groups.len() - 1
         });
-        groups[n].push(point);
+        groups[n].push(*unit);
     }
     if groups.len() < state.compute.len() {
         eprintln!(
-            "{} configurations to run are {} distinct ones: each is simulated once and written under every configuration that names it",
+            "{} units to run are {} distinct ones: each is simulated once and written under every configuration that names it",
             state.compute.len(),
             groups.len()
         );
     }
-    let normalized: Vec<_> = groups.iter().map(|g| g[0].config.normalized()).collect();
+    let normalized: Vec<_> = groups
+        .iter()
+        .map(|g| g[0].point.config.normalized())
+        .collect();
     let jobs: Vec<_> = groups
         .iter()
         .zip(&normalized)
         // A configuration records its episodes when any point that names it asks for them.
         .map(|(g, config)| Job {
-            record_episodes: g.iter().any(|p| p.record_episodes),
-            ..Job::new(config, domain_of(g[0]))
+            record_episodes: g.iter().any(|u| u.point.record_episodes),
+            ..Job::new(config, domain_of(g[0].point)).sessions(g[0].sessions())
         })
         .collect();
     super::memory::ensure_fits(&jobs, EngineKind::Batch, plan.threads)?;
@@ -223,27 +404,37 @@ pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
     // last session ends, while the workers go on with the next ones.
     let outcome = engine::run_each(&jobs, &options, |n, experiment| {
         let domain = jobs[n].domain;
-        for &point in &groups[n] {
-            let identity = Identity::of(sweep, point, domain);
-            let metadata =
+        for unit in &groups[n] {
+            let point = unit.point;
+            let identity = Identity::of(sweep, point, domain).part(unit.part);
+            let mut metadata =
                 store::provenance(sweep, point, &identity, domain, experiment.wall_seconds);
+            let path = |kind| dir.part_path(kind, point, unit.part);
             // Episodes and curves first: the sessions file is what the report reads, so it
             // appears last.
             if point.record_episodes {
                 let batches = dataset::episodes_batches(point, &experiment, store::ROW_GROUP_ROWS);
                 store::write_parquet_batches(
-                    &dir.episodes_path(point),
+                    &path(Kind::Episodes),
                     dataset::episodes_schema(),
                     batches,
                     metadata.clone(),
                 )?;
             }
             let curves = dataset::curves_batch(point, &experiment)?;
-            store::write_parquet(&dir.curves_path(point), &[curves], metadata.clone())?;
+            let mut curves_metadata = metadata.clone();
+            if unit.part.is_some() {
+                curves_metadata.push(dataset::histogram_metadata(&experiment.curves));
+            }
+            store::write_parquet(&path(Kind::Curves), &[curves], curves_metadata)?;
             let sessions = dataset::sessions_batch(point, domain, &experiment)?;
-            store::write_parquet(&dir.sessions_path(point), &[sessions], metadata)?;
+            store::write_parquet(
+                &path(Kind::Sessions),
+                &[sessions],
+                std::mem::take(&mut metadata),
+            )?;
             let done = written.fetch_add(1, Ordering::Relaxed) + 1;
-            interrupt::kept(point);
+            interrupt::kept(&point.experiment, &unit.label());
             let figures: Vec<String> = experiment
                 .summary(domain)
                 .iter()
@@ -259,7 +450,7 @@ pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
                 "[{done}/{}] {} {} {} {}{}: p99 {} ({:.1} s)",
                 state.compute.len(),
                 point.experiment,
-                point.id(),
+                unit.label(),
                 domain.name,
                 point.config.model,
                 swept.concat(),
@@ -273,11 +464,10 @@ pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
     });
     bar.finish_and_clear();
     if let Err(e) = outcome {
-        let kept =
-            shard_points.len() - state.compute.len() + written.load(Ordering::Relaxed) as usize;
+        let kept = units.len() - state.compute.len() + written.load(Ordering::Relaxed) as usize;
         eprintln!(
-            "stopped: {kept} of {} configurations{shard_note} are complete in {} and stay valid; run the same command again to finish",
-            shard_points.len(),
+            "stopped: {kept} of {} {what} are complete in {} and stay valid; run the same command again to finish",
+            units.len(),
             plan.out.display()
         );
         return Err(e.context("running the sweep"));
@@ -285,45 +475,63 @@ pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
     let total = steps_done.load(Ordering::Relaxed);
     let wall = started.elapsed().as_secs_f64();
     eprintln!(
-        "ran {} configurations in {:.1} s ({:.1} M session-steps/s); results in {}",
+        "ran {} units in {:.1} s ({:.1} M session-steps/s); results in {}",
         state.compute.len(),
         wall,
         total as f64 / wall.max(1e-9) / 1e6,
         plan.out.display()
     );
-    let missing = sweep
-        .points
-        .iter()
-        .filter(|p| Kind::of(p).iter().any(|&k| !dir.path(k, p).is_file()))
-        .count();
+    let missing = sweep.points.iter().filter(|p| !published(&dir, p)).count();
     if missing > 0 {
-        eprintln!("{missing} configurations of the sweep are not in {} yet (other shards); the report covers those that are", plan.out.display());
+        eprintln!("{missing} configurations of the sweep are not complete in {} yet (other shards or parts); the report covers those that are", plan.out.display());
     }
     Ok(())
 }
 
+/// Whether every file of `point` is in `dir`, whole or as parts that cover its sessions
+/// (by name; [`survey`] is what checks their contents).
+fn published(dir: &ResultsDir, point: &Point) -> bool {
+    Kind::of(point).iter().all(|&kind| {
+        dir.path(kind, point).is_file() || {
+            let ranges = dir
+                .parts_of(kind, point)
+                .unwrap_or_default()
+                .into_iter()
+                .map(|(r, _)| r)
+                .collect::<Vec<_>>();
+            store::tiles(&ranges, point.config.sessions)
+        }
+    })
+}
+
 /// What a sweep still has to do in its directory.
 struct Survey<'p> {
-    /// The points to simulate, in grid order.
-    compute: Vec<&'p Point>,
+    /// The units to simulate, in grid order.
+    compute: Vec<Work<'p>>,
     /// What was found and done about it, one line each.
     notes: Vec<String>,
 }
 
-/// Judges the files of every point of this shard by what they hold ([`store::judge`]):
-/// valid files are kept, and a point is done when every file it has ([`Kind::of`]) is valid
-/// (one whose experiment asks for episodes after its sessions and curves were written is
-/// simulated again, to write them); a point whose files are missing but whose results lie
-/// elsewhere in the directory (its configuration moved in the grid, or appears twice) gets a
-/// copy with its own `config_index`; files that are bad, of another configuration or of
-/// another results version, and files at places no point of the sweep writes to any more,
-/// are moved to `DIR/superseded/<time>/`, never deleted. A file belongs to the shard of the index in its
-/// name, so shards sharing a directory never move each other's files.
+/// Judges the files of every unit of this process by what they hold ([`store::judge`]):
+/// valid files are kept, and a unit is done when every file it has ([`Kind::of`]) is valid.
+/// A part (`--session-range`) is done when its own files are, or when the configuration's
+/// whole files are; a whole configuration is done when its whole files are, or when valid
+/// parts cover its sessions exactly, no gap and no overlap (parts that do not are moved
+/// aside when the configuration is computed whole, never merged; so are parts beside a
+/// valid whole file, which would count sessions twice). One whose experiment asks for
+/// episodes after its sessions and curves were written is simulated again, to write them;
+/// a point whose whole files are missing but whose results lie elsewhere in the directory
+/// (its configuration moved in the grid, or appears twice) gets a copy with its own
+/// `config_index`; files that are bad, of another configuration or of another results
+/// version, and files at places no point of the sweep writes to any more, are moved to
+/// `DIR/superseded/<time>/`, never deleted. A file belongs to the process whose selection
+/// holds the index in its name ([`Selection::covers`]), so processes sharing a directory
+/// never move each other's files.
 fn survey<'p>(
     dir: &ResultsDir,
     sweep: &Sweep,
-    shard: Shard,
-    points: &[&'p Point],
+    selection: &Selection,
+    units: &[Work<'p>],
     domain_of: &dyn Fn(&Point) -> &'p Domain,
 ) -> Result<Survey<'p>, crate::Error> {
     let stamp = store::superseded_stamp();
@@ -333,7 +541,8 @@ fn survey<'p>(
     for kind in Kind::ALL {
         for path in dir.files(kind)? {
             let info = store::inspect(&path);
-            if let Ok(info) = &info {
+            let whole = FileName::of(&path).is_some_and(|n| n.part.is_none());
+            if let (Ok(info), true) = (&info, whole) {
                 let key = format!(
                     "{}\n{}\n{}",
                     info.results_version().unwrap_or(0),
@@ -349,28 +558,110 @@ fn survey<'p>(
     let mut compute = Vec::new();
     let mut aside: Vec<(PathBuf, String)> = Vec::new();
     let mut copies: Vec<(&Point, Kind, PathBuf)> = Vec::new();
-    let mut owned: Vec<PathBuf> = Vec::new();
-    for &point in points {
+    let mut owned: HashSet<PathBuf> = HashSet::new();
+    for &unit in units {
+        let point = unit.point;
         let identity = Identity::of(sweep, point, domain_of(point));
         let kinds = Kind::of(point);
+        let verdict = |path: &Path, part: Option<SessionRange>, kind: Kind| {
+            inventory
+                .get(path)
+                .map(|(_, info)| store::judge(info, &identity.part(part), kind))
+        };
+        // Every file named for the point is the point's: this unit's, or another part.
+        let mut parts: Vec<(Kind, SessionRange, PathBuf)> = Vec::new();
+        for &kind in &Kind::ALL {
+            owned.insert(dir.path(kind, point));
+            for (range, path) in dir.parts_of(kind, point)? {
+                owned.insert(path.clone());
+                parts.push((kind, range, path));
+            }
+        }
+        let whole_valid = kinds
+            .iter()
+            .all(|&k| verdict(&dir.path(k, point), None, k) == Some(Verdict::Valid));
+        let why = |what: &str| format!("{} ({}): {what}", unit.label(), point.experiment);
+        if let Some(range) = unit.part {
+            if whole_valid {
+                notes.push(why(
+                    "its configuration's whole files are valid here, so it is done",
+                ));
+                continue;
+            }
+            let mut valid = 0;
+            for &kind in kinds {
+                let path = dir.part_path(kind, point, Some(range));
+                match verdict(&path, Some(range), kind) {
+                    Some(Verdict::Valid) => valid += 1,
+                    Some(Verdict::Bad(w)) | Some(Verdict::Superseded(w)) => {
+                        aside.push((path, why(&w)))
+                    }
+                    None => {}
+                }
+            }
+            if valid < kinds.len() {
+                compute.push(unit);
+            }
+            continue;
+        }
+        // A whole configuration: its valid parts, by kind.
+        let mut valid_parts: HashMap<Kind, Vec<SessionRange>> = HashMap::new();
+        let mut part_files = Vec::new();
+        for (kind, range, path) in &parts {
+            match verdict(path, Some(*range), *kind) {
+                Some(Verdict::Valid) => {
+                    valid_parts.entry(*kind).or_default().push(*range);
+                    part_files.push(path.clone());
+                }
+                Some(Verdict::Bad(w)) | Some(Verdict::Superseded(w)) => {
+                    aside.push((path.clone(), why(&w)))
+                }
+                None => {}
+            }
+        }
+        let sessions_ranges = valid_parts
+            .get(&Kind::Sessions)
+            .cloned()
+            .unwrap_or_default();
+        let by_parts = store::tiles(&sessions_ranges, point.config.sessions)
+            && kinds.iter().all(|k| {
+                let mut mine = valid_parts.get(k).cloned().unwrap_or_default();
+                let mut theirs = sessions_ranges.clone();
+                mine.sort_unstable();
+                theirs.sort_unstable();
+                mine == theirs
+            });
+        if by_parts && !whole_valid {
+            continue;
+        }
+        let set_aside = |aside: &mut Vec<(PathBuf, String)>, what: &str| {
+            for path in &part_files {
+                aside.push((path.clone(), why(what)));
+            }
+        };
+        if whole_valid {
+            set_aside(
+                &mut aside,
+                "a part beside the configuration's valid whole files, which hold its sessions already",
+            );
+            continue;
+        }
+        if !part_files.is_empty() {
+            set_aside(
+                &mut aside,
+                "a part of parts that do not cover the sessions exactly (a gap, or an overlap), so the configuration is computed whole",
+            );
+        }
         let mut sources = Vec::new();
-        // All its paths are the point's, even when the loop stops at the first.
-        owned.extend(kinds.iter().map(|&kind| dir.path(kind, point)));
         for &kind in kinds {
             let path = dir.path(kind, point);
-            let verdict = inventory
-                .get(&path)
-                .map(|(_, info)| store::judge(info, &identity, kind));
-            match verdict {
+            match verdict(&path, None, kind) {
                 Some(Verdict::Valid) => {
                     sources.push(None);
                     continue;
                 }
-                Some(Verdict::Bad(why)) | Some(Verdict::Superseded(why)) => {
-                    aside.push((
-                        path,
-                        format!("{} ({}): {why}", point.id(), point.experiment),
-                    ));
+                Some(Verdict::Bad(w)) | Some(Verdict::Superseded(w)) => {
+                    aside.push((path, why(&w)));
                 }
                 None => {}
             }
@@ -389,7 +680,7 @@ fn survey<'p>(
             }
         }
         if sources.len() < kinds.len() {
-            compute.push(point);
+            compute.push(unit);
             continue;
         }
         for (&kind, source) in kinds.iter().zip(sources) {
@@ -454,13 +745,16 @@ fn survey<'p>(
     failed.sort_unstable();
     failed.dedup();
     for index in failed {
-        if let Some(point) = points.iter().find(|p| p.config_index == index) {
-            compute.push(point);
+        if let Some(unit) = units
+            .iter()
+            .find(|u| u.point.config_index == index && u.part.is_none())
+        {
+            compute.push(*unit);
         }
     }
-    compute.sort_by_key(|p| p.config_index);
+    compute.sort_by_key(|u| (u.point.config_index, u.part));
     for path in inventory.keys() {
-        if owned.contains(path) || !shard.contains(index_in_name(path)) {
+        if owned.contains(path) || !selection.covers(index_in_name(path)) {
             continue;
         }
         aside.push((
@@ -472,6 +766,7 @@ fn survey<'p>(
         ));
     }
     aside.sort();
+    aside.dedup_by(|a, b| a.0 == b.0);
     for (path, why) in aside {
         if let Some(to) = dir.move_aside(&path, &stamp)? {
             let redo = if owned.contains(&path) {
@@ -491,14 +786,10 @@ fn survey<'p>(
     Ok(Survey { compute, notes })
 }
 
-/// The `config_index` in a file name `config-0007.parquet`; 0 for a name of another form, so
-/// that exactly one shard (the first) looks after it.
+/// The `config_index` in a file name `config-0007.parquet` (or a part's); 0 for a name of
+/// another form, so that exactly one shard (the first) looks after it.
 fn index_in_name(path: &Path) -> u32 {
-    path.file_stem()
-        .and_then(|s| s.to_str())
-        .and_then(|s| s.strip_prefix("config-"))
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(0)
+    FileName::of(path).map_or(0, |n| n.config_index)
 }
 
 /// Ctrl-C during a sweep: the first stops the process within a poll interval, after saying
@@ -512,12 +803,11 @@ mod interrupt {
     use std::time::Duration;
 
     use crate::shell::store;
-    use crate::shell::sweep::Point;
 
     /// Ctrl-C presses so far; the signal handler only counts, which is all it may safely do.
     static PRESSES: AtomicU32 = AtomicU32::new(0);
 
-    /// The complete configurations, as `experiment/config-0007`.
+    /// The complete units, as `experiment/config-0007` (and a part's sessions).
     static KEPT: Mutex<Vec<String>> = Mutex::new(Vec::new());
 
     /// How often the watcher looks for a press: well under the second a user waits.
@@ -531,13 +821,11 @@ mod interrupt {
         }
     }
 
-    /// Notes that `point`'s files are complete.
-    pub fn kept(point: &Point) {
-        KEPT.lock().unwrap_or_else(|e| e.into_inner()).push(format!(
-            "{}/{}",
-            point.experiment,
-            point.id()
-        ));
+    /// Notes that the files of unit `label` of `experiment` are complete.
+    pub fn kept(experiment: &str, label: &str) {
+        KEPT.lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push(format!("{experiment}/{label}"));
     }
 
     /// Installs the handler and its watcher for a sweep into `out`.
