@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Run a tics sweep as a Slurm job array: task K of N runs worker K's units of the balanced
-# plan (`tics sweep FILE --shard K/N --plan DIR/plan.json`) into one shared results directory.
+# plan (`tics sweep FILE --shard K/N --plan DIR.plan.json`) into one shared results directory.
 #
 #   sbatch sweeps/slurm_array.sh FILE DIR
 #   sbatch --array=0-31 --cpus-per-task=8 --time=12:00:00 sweeps/slurm_array.sh FILE DIR
@@ -10,14 +10,15 @@
 # N = SLURM_ARRAY_TASK_COUNT workers share the plan; a `%M` throttle is fine.
 #
 # The plan: the first task to start makes it (a pilot of a few sessions per configuration,
-# seconds for the paper sweep) and publishes it as DIR/plan.json with a hard link, which either
+# seconds for the paper sweep) and publishes it as DIR.plan.json with a hard link, which either
 # succeeds whole or finds the file there — no lock to go stale, and atomic on NFS too. Tasks that
-# lose the race use the published plan, so all N run shards of one plan. To look at the plan
-# before submitting, make it yourself with the same N; the tasks then use it:
-#   tics sweep FILE --plan --workers N --out DIR --plan-out DIR/plan.json
+# lose the race use the published plan, so all N run shards of one plan. It lives beside DIR,
+# not in it, because `tics sweep` takes a new directory only while it is empty. PLAN=FILE
+# names another place. To look at the plan before submitting, make it with the same N:
+#   tics sweep FILE --plan --workers N --out DIR --plan-out DIR.plan.json
 # Resuming: submit the same command again. Each task skips the units already complete in DIR
 # (`tics sweep` checks every file), so only what is missing runs. A plan for another N, or for
-# an edited sweep file, is refused: move DIR/plan.json aside to plan afresh.
+# an edited sweep file, is refused: move DIR.plan.json aside to plan afresh.
 #
 # Needs: FILE, its maps and DIR on a filesystem every node sees; `tics` on PATH on the nodes, or
 # TICS=/path/to/tics (sbatch passes the submitting shell's environment by default).
@@ -63,10 +64,10 @@ shard=$((SLURM_ARRAY_TASK_ID - SLURM_ARRAY_TASK_MIN + 1))
 workers=$SLURM_ARRAY_TASK_COUNT
 threads=${SLURM_CPUS_PER_TASK:-1}
 
-mkdir -p "$dir"
-plan=$dir/plan.json
+plan=${PLAN:-${dir%/}.plan.json}
 if [ ! -e "$plan" ]; then
-    mine=$dir/.plan.json.$shard-$$.tmp
+    mkdir -p "$(dirname "$plan")"
+    mine=$plan.$shard-$$.partial
     trap 'rm -f "$mine"' EXIT
     "$tics" sweep "$file" --plan --workers "$workers" --out "$dir" --plan-out "$mine" >/dev/null
     # ln fails if another task published first: then that task's plan is everyone's.

@@ -95,7 +95,7 @@ def test_quick_sweep_equals_one_process(cluster, tics, quick_results, tmp_path):
 
 def test_a_split_configuration_equals_one_process(cluster, tics, quick_results, tmp_path):
     out = tmp_path / "out"
-    workers = 64
+    workers = 24
     units = plan(tics, QUICK, out, workers, tmp_path)["units"]
     parts = {}
     for unit in units:

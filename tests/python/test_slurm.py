@@ -24,6 +24,11 @@ def array_task(tics, sweep, out, task_id, first, count):
     return subprocess.run(["bash", SCRIPT, sweep, out], capture_output=True, text=True, env=env)
 
 
+def plan_path(out):
+    """Where the script keeps the plan by default: beside the results directory."""
+    return out.with_name(out.name + ".plan.json")
+
+
 @pytest.fixture(scope="module")
 def small(tmp_path_factory, tics):
     folder = tmp_path_factory.mktemp("slurm")
@@ -45,24 +50,24 @@ def test_each_task_runs_its_shard_of_the_plan(tics, small, tmp_path, first):
         assert result.returncode == 0, result.stderr
         assert f"shard {shard}/{WORKERS}" in result.stderr
         if plan is None:
-            plan_text = (out / "plan.json").read_text()
+            plan_text = plan_path(out).read_text()
             plan = json.loads(plan_text)
             assert plan["workers"] == WORKERS
         # Later tasks use the first one's plan as it is.
-        assert (out / "plan.json").read_text() == plan_text
+        assert plan_path(out).read_text() == plan_text
         done |= plan_files(u for u in plan["units"] if u["worker"] == shard)
         assert unit_files(out) == done, f"after task {shard}"
-    assert not list(out.glob(".plan.json.*")), "a task left its plan's temporary file"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "out.plan.json"], \
+        "a task left its plan's temporary file"
     assert_same_dataset(tics, out, reference)
 
 
 def test_a_plan_made_before_submission_is_used(tics, small, tmp_path):
     sweep, reference = small
     out = tmp_path / "out"
-    out.mkdir()
     run(tics, "sweep", sweep, "--plan", "--workers", 2, "--out", out,
-        "--plan-out", out / "plan.json")
-    plan = json.loads((out / "plan.json").read_text())
+        "--plan-out", plan_path(out))
+    plan = json.loads(plan_path(out).read_text())
     for task_id in (1, 2):
         result = array_task(tics, sweep, out, task_id, 1, 2)
         assert result.returncode == 0, result.stderr
@@ -92,12 +97,12 @@ def test_a_resubmitted_array_runs_only_what_is_missing(tics, small, tmp_path):
 def test_a_bad_environment_exits_2(tics, small, tmp_path, variables, message):
     sweep, _ = small
     out = tmp_path / "out"
-    env = {"SLURM_ARRAY_TASK_ID": "1", "SLURM_ARRAY_TASK_MIN": "1",
-           "SLURM_ARRAY_TASK_MAX": "3", "SLURM_ARRAY_TASK_COUNT": "3", **variables}
-    base = {k: v for k, v in os.environ.items() if not k.startswith("SLURM_")}
-    base.update(TICS=str(tics), SLURM_CPUS_PER_TASK="1", **env)
+    env = {k: v for k, v in os.environ.items() if not k.startswith("SLURM_")}
+    env.update({"TICS": str(tics), "SLURM_CPUS_PER_TASK": "1", "SLURM_ARRAY_TASK_ID": "1",
+                "SLURM_ARRAY_TASK_MIN": "1", "SLURM_ARRAY_TASK_MAX": "3",
+                "SLURM_ARRAY_TASK_COUNT": "3", **variables})
     result = subprocess.run(["bash", SCRIPT, sweep, out], capture_output=True, text=True,
-                            env=base)
+                            env=env)
     assert result.returncode == 2, result.stderr
     assert message in result.stderr
     assert not out.exists()
@@ -109,4 +114,4 @@ def test_a_plan_for_another_array_size_is_refused(tics, small, tmp_path):
     assert array_task(tics, sweep, out, 1, 1, 2).returncode == 0
     result = array_task(tics, sweep, out, 1, 1, 3)
     assert result.returncode == 2
-    assert "plan.json is for 2 workers, this array has 3 tasks" in result.stderr
+    assert "out.plan.json is for 2 workers, this array has 3 tasks" in result.stderr
