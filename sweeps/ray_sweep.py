@@ -86,8 +86,9 @@ class InputError(Exception):
 def _die_with_parent():
     """A preexec_fn that makes the child get SIGKILL when the Ray worker running it dies
     (Linux), so a lost or cancelled task leaves no `tics` simulating for nobody; None elsewhere.
-    prctl is looked up here, before the fork: the child of a threaded process (a Ray worker)
-    should do no more than call it."""
+    (A `tics` printing progress dies anyway at its next write to the dead worker's pipe; one
+    deep in a long configuration would not.) prctl is looked up here, before the fork: the
+    child of a threaded process (a Ray worker) should do no more than call it."""
     try:
         import ctypes
         prctl = ctypes.CDLL(None, use_errno=True).prctl
@@ -315,7 +316,8 @@ def connect(ray, args, runtime_env):
     if address:
         ray.init(address=address, **options)
     else:
-        ray.init(num_cpus=args.num_cpus, include_dashboard=False, **options)
+        # "local": a cluster of its own, even where `ray start` left one (or its stale address).
+        ray.init(address="local", num_cpus=args.num_cpus, include_dashboard=False, **options)
     return int(ray.cluster_resources().get("CPU", 0))
 
 

@@ -39,17 +39,22 @@ def cluster(tmp_path_factory):
     deadline = time.monotonic() + 120
     while "Ray runtime started" not in log.read_text():
         if head.poll() is not None or time.monotonic() > deadline:
-            os.killpg(head.pid, signal.SIGKILL)
+            signal_group(head.pid, signal.SIGKILL)
             pytest.fail(f"`ray start --head` did not come up:\n{log.read_text()}")
         time.sleep(0.2)
     yield address
-    os.killpg(head.pid, signal.SIGTERM)
+    # `ray start --block` stops its cluster within seconds on SIGINT (on SIGTERM it takes 30 s).
+    signal_group(head.pid, signal.SIGINT)
     try:
         head.wait(timeout=30)
     except subprocess.TimeoutExpired:
         pass
+    signal_group(head.pid, signal.SIGKILL)
+
+
+def signal_group(pid, signum):
     try:
-        os.killpg(head.pid, signal.SIGKILL)
+        os.killpg(pid, signum)
     except ProcessLookupError:
         pass
 
@@ -109,7 +114,24 @@ def test_a_split_configuration_equals_one_process(cluster, tics, quick_results, 
     assert_same_dataset(tics, out, quick_results)
 
 
-def test_a_killed_task_is_retried(cluster, tics, quick_results, tmp_path):
+def parent(pid):
+    with open(f"/proc/{pid}/stat") as stat:
+        return int(stat.read().rsplit(")", 1)[1].split()[1])
+
+
+def alive(pid):
+    """Running, not gone nor a zombie waiting to be reaped."""
+    try:
+        with open(f"/proc/{pid}/stat") as stat:
+            return stat.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+@pytest.mark.parametrize("target", ["tics", "worker"])
+def test_a_killed_task_is_retried(cluster, tics, quick_results, tmp_path, target):
+    """SIGKILL to a running task's `tics`, or to the Ray worker running it (a lost worker, whose
+    `tics` must die with it): the unit runs again and the dataset is whole."""
     # A name no other test's tasks have, to find this run's `tics` children by.
     sweep = tmp_path / f"quick-{uuid.uuid4().hex}.toml"
     sweep.write_bytes(QUICK.read_bytes())
@@ -118,18 +140,29 @@ def test_a_killed_task_is_retried(cluster, tics, quick_results, tmp_path):
                "--tics", tics]
     driver = subprocess.Popen([str(c) for c in command], stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True)
-    victim, deadline = None, time.monotonic() + 120
+    child = victim = None
+    deadline = time.monotonic() + 120
     while victim is None and driver.poll() is None and time.monotonic() < deadline:
         found = subprocess.run(["pgrep", "-f", f"sweep .*{sweep.name} --configs"],
                                capture_output=True, text=True).stdout.split()
         if found:
-            victim = int(found[0])
+            child = int(found[0])
+            victim = child if target == "tics" else parent(child)
             os.kill(victim, signal.SIGKILL)
         time.sleep(0.02)
+    if target == "worker" and child is not None:
+        # The first units are the most expensive (over a second): one still running after this
+        # was orphaned, not killed with its worker.
+        end = time.monotonic() + 0.5
+        while alive(child) and time.monotonic() < end:
+            time.sleep(0.05)
+        assert not alive(child), "the tics of a killed Ray worker went on running"
     stdout, stderr = driver.communicate(timeout=600)
     assert victim is not None, f"no task's tics was seen running:\n{stderr}"
     assert driver.returncode == 0, stderr
-    assert "failed, retrying" in stderr and "killed by signal 9" in stderr, stderr
+    assert stderr.count("failed, retrying") == 1, stderr
+    if target == "tics":
+        assert "killed by signal 9" in stderr, stderr
     assert_same_dataset(tics, out, quick_results)
 
 
