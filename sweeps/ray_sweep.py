@@ -204,8 +204,9 @@ def read_sweep(path):
     for block in [table.get("defaults", {})] + list(table.get("experiment", [])):
         value = block.get("map") if isinstance(block, dict) else None
         for name in value if isinstance(value, list) else [value]:
+            # Kept as written: `sub/../a.map` needs `sub` on the worker too.
             if isinstance(name, str) and not os.path.isabs(name):
-                maps.add(os.path.normpath(name))
+                maps.add(name)
     shipped = {}
     for name in sorted(maps):
         file = path.parent / name
@@ -218,7 +219,7 @@ def worker_sweep_path(file, maps):
     """Where a task puts the sweep file in its scratch directory: deep enough that every map
     path, `..` included, lands inside it, with the same relative paths as on the driver (the
     dataset records maps relative to the sweep file)."""
-    depth = max((name.split(os.sep).count("..") for name in maps), default=0)
+    depth = max((Path(name).parts.count("..") for name in maps), default=0)
     return os.path.join("sweep", *(["d"] * depth), file.name)
 
 

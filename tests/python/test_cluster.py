@@ -14,7 +14,7 @@ import uuid
 
 import pytest
 
-from cluster_common import assert_same_dataset, plan_files, unit_files
+from cluster_common import assert_same_dataset, plan_files, rows, unit_files
 from conftest import REPO, SWEEP_TOML, run
 
 SCRIPT = REPO / "sweeps" / "ray_sweep.py"
@@ -195,6 +195,27 @@ def test_the_other_routes_write_the_same_dataset(cluster, tics, small, tmp_path,
     out = tmp_path / "out"
     ok(ray_sweep(cluster, sweep, out, *route, tics=tics))
     assert_same_dataset(tics, out, reference)
+
+
+def test_maps_named_by_the_sweep_reach_the_tasks(cluster, tics, tmp_path):
+    """Without a shared filesystem the tasks get the sweep's maze maps from the driver, at the
+    same paths relative to the sweep file, `..` and all."""
+    (tmp_path / "maps").mkdir()
+    (tmp_path / "sweeps" / "local").mkdir(parents=True)
+    (tmp_path / "maps" / "wide.map").write_text("#######\n#....G#\n#.....#\n#######\n")
+    (tmp_path / "sweeps" / "local" / "small.map").write_text("#####\n#..G#\n#...#\n#####\n")
+    sweep = tmp_path / "sweeps" / "mazes.toml"
+    sweep.write_text(
+        'name = "mazes"\nseed = 5\n[defaults]\nsessions = 6\nepisodes = 20\n'
+        'stable-episodes = 4\n[[experiment]]\nname = "maps"\ndomain = "maze"\n'
+        'map = ["../maps/wide.map", "local/../local/small.map"]\nmodel = ["FB", "FB+PU"]\n')
+    reference = tmp_path / "reference"
+    run(tics, "sweep", sweep, "--out", reference, "--no-report")
+    out = tmp_path / "out"
+    ok(ray_sweep(cluster, sweep, out, tics=tics))
+    assert_same_dataset(tics, out, reference)
+    maps = set(rows(out, "sessions").column("map").to_pylist())
+    assert maps == {"../maps/wide.map", "local/small.map"}
 
 
 def test_a_finished_directory_runs_nothing(cluster, tics, small, tmp_path):
