@@ -5,12 +5,14 @@ and a rerun."""
 
 import json
 import os
+import shutil
 import signal
 import socket
 import subprocess
 import sys
 import time
 import uuid
+from pathlib import Path
 
 import pytest
 
@@ -18,6 +20,9 @@ from cluster_common import assert_same_dataset, plan_files, rows, unit_files
 from conftest import REPO, SWEEP_TOML, run
 
 SCRIPT = REPO / "sweeps" / "ray_sweep.py"
+# The `ray` command pip installed for this interpreter (PATH may lead to another Python's).
+SIBLING = Path(sys.executable).with_name("ray")
+RAY = str(SIBLING) if SIBLING.is_file() else shutil.which("ray") or "ray"
 QUICK = REPO / "sweeps" / "quick.toml"
 
 
@@ -31,7 +36,7 @@ def cluster(tmp_path_factory):
     log = tmp_path_factory.mktemp("ray") / "head.log"
     with open(log, "w") as sink:
         head = subprocess.Popen(
-            ["ray", "start", "--head", "--block", "--node-ip-address=127.0.0.1",
+            [RAY, "start", "--head", "--block", "--node-ip-address=127.0.0.1",
              f"--port={port}", "--num-cpus=2", "--include-dashboard=false",
              "--disable-usage-stats"],
             stdout=sink, stderr=subprocess.STDOUT, start_new_session=True)
@@ -147,8 +152,12 @@ def test_a_killed_task_is_retried(cluster, tics, quick_results, tmp_path, target
                                capture_output=True, text=True).stdout.split()
         if found:
             child = int(found[0])
-            victim = child if target == "tics" else parent(child)
-            os.kill(victim, signal.SIGKILL)
+            try:
+                victim = child if target == "tics" else parent(child)
+                os.kill(victim, signal.SIGKILL)
+            except (FileNotFoundError, ProcessLookupError):
+                # It ended between pgrep and here: wait for the next one.
+                child = victim = None
         time.sleep(0.02)
     if target == "worker" and child is not None:
         # The first units are the most expensive (over a second): one still running after this
