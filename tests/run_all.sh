@@ -6,6 +6,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 python3 -m pip install --quiet --disable-pip-version-check -r analysis/requirements.txt
+# ray, for sweeps/ray_sweep.py and its tests (tests/python/test_cluster.py).
+python3 -m pip install --quiet --disable-pip-version-check -r sweeps/requirements.txt
 cargo test --profile ci
 # The module is built in the same profile (maturin passes the argument on to cargo).
 MATURIN_PEP517_ARGS="--profile ci" python3 -m pip install --quiet --disable-pip-version-check ./python
