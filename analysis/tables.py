@@ -24,9 +24,9 @@ import polars as pl
 # Candidates for an experiment's swept parameter, in the order the report tries them.
 PARAMETERS = [
     "instruction_rate", "instruction_error", "feedback_rate", "feedback_error",
-    "gamma", "alpha", "beta", "epsilon", "epsilon_decay",
-    "episodes", "max_steps", "stable_episodes", "horizon",
-    "convergence",
+    "gamma", "alpha", "beta", "epsilon", "epsilon_decay", "ask_below",
+    "episodes", "max_steps", "stable_episodes", "horizon", "signals_per_action",
+    "convergence", "protocol", "signal_choice", "teacher_policy",
 ]
 CRITERIA = ["sort4", "sort5", "horizon"]
 CSV_COLUMNS = [

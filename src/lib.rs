@@ -3,7 +3,9 @@
 //!
 //! The crate is a core without I/O under a thin shell, and the folders say which is which:
 //!
-//! * core — [`domain`] compiles a task to dense tables; [`teacher`] simulates the teacher;
+//! * core — [`domain`] compiles a task to dense tables; [`teacher`] simulates the teacher,
+//!   with the study's open questions as its variants (protocol, signals per action, teacher
+//!   policy: issue 12, documented there as extensions of SPEC §2.3, §3 and §4.4);
 //!   [`learner`] holds the four TICS components, small kernels generic over a [`lane::Lane`]
 //!   type (plain `f32` or a SIMD vector); [`config`] is one experiment's parameters;
 //!   [`engine`] steps sessions, one at a time ([`engine::reference`]) or many in lockstep

@@ -5,7 +5,8 @@
 //! A draw's high 32 bits decide a probability ([`chance`]) and its low 32 bits pick an index
 //! ([`below`]), so one draw can decide "explore?" and "which action?" at once. Both engines
 //! make exactly the same draws in the same order (see [`crate::engine`]); a lane that needs no
-//! draw makes none.
+//! draw makes none. The teacher and learner variants draw from a second stream per session
+//! ([`Stream::variants`]), so that at their defaults the first is drawn as before.
 
 use rand_core::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -20,6 +21,15 @@ impl Stream {
         Stream(Xoshiro256PlusPlus::seed_from_u64(mix(
             key ^ mix(u64::from(index))
         )))
+    }
+
+    /// The session's second stream, for the draws of issue 12's variants: this stream
+    /// advanced by 2^128 draws (Xoshiro's jump), so it never overlaps the first, and the first
+    /// draws exactly as it did before the variants existed.
+    pub fn variants(&self) -> Stream {
+        let mut jumped = self.0.clone();
+        jumped.jump();
+        Stream(jumped)
     }
 
     #[inline(always)]

@@ -134,6 +134,9 @@ fn schemas_are_pinned() {
         ("model", Utf8, false),
         // Null where the model ignores the parameter (SPEC §6).
         ("decision", Utf8, true),
+        ("protocol", Utf8, true),
+        ("signal_choice", Utf8, true),
+        ("teacher_policy", Utf8, true),
         ("instruction_rate", Float64, true),
         ("instruction_error", Float64, true),
         ("feedback_rate", Float64, true),
@@ -143,9 +146,11 @@ fn schemas_are_pinned() {
         ("beta", Float64, false),
         ("epsilon", Float64, false),
         ("epsilon_decay", Float64, false),
+        ("ask_below", Float64, true),
         ("sessions", UInt32, false),
         ("episodes", UInt32, false),
         ("max_steps", UInt32, false),
+        ("signals_per_action", UInt32, true),
         ("seed", UInt64, false),
     ];
     let mut sessions = config.clone();

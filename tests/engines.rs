@@ -2,7 +2,7 @@
 //! reference engine session for session, bit for bit, on every model and domain, with any
 //! thread count and with session counts that leave lanes empty.
 
-use tics::config::{Config, Decision, DomainKind, Model};
+use tics::config::{Config, Decision, DomainKind, Model, Protocol, SignalChoice, TeacherPolicy};
 use tics::domain::Outcome;
 use tics::engine::{self, EngineKind, Experiment, Job, RunOptions};
 
@@ -62,6 +62,84 @@ fn scenarios() -> Vec<(String, Config)> {
         }
     }
     out
+}
+
+/// The teacher and learner variants (issue 12) on every domain and interpreting model, each
+/// variant off its default, noisy and not: asking at a threshold that asks at some steps and
+/// not at others, several signals chosen both ways, an alternating teacher.
+fn variant_scenarios() -> Vec<(String, Config)> {
+    let mut out = Vec::new();
+    let variants = [
+        (
+            "opaque",
+            Protocol::Opaque,
+            1,
+            SignalChoice::Uniform,
+            TeacherPolicy::Preferred,
+        ),
+        (
+            "ask",
+            Protocol::Ask,
+            1,
+            SignalChoice::Uniform,
+            TeacherPolicy::Preferred,
+        ),
+        (
+            "3 uniform",
+            Protocol::Transparent,
+            3,
+            SignalChoice::Uniform,
+            TeacherPolicy::Preferred,
+        ),
+        (
+            "2 favourite",
+            Protocol::Opaque,
+            2,
+            SignalChoice::Favourite,
+            TeacherPolicy::Preferred,
+        ),
+        (
+            "any-optimal",
+            Protocol::Transparent,
+            1,
+            SignalChoice::Uniform,
+            TeacherPolicy::AnyOptimal,
+        ),
+        (
+            "ask 4 any",
+            Protocol::Ask,
+            4,
+            SignalChoice::Uniform,
+            TeacherPolicy::AnyOptimal,
+        ),
+    ];
+    for (config_name, base) in scenarios() {
+        if base.model.interpretation.is_none() && !base.model.fb {
+            continue;
+        }
+        let k = out.len();
+        let (name, protocol, signals, choice, policy) = variants[k % variants.len()];
+        let config = Config {
+            protocol,
+            ask_below: 0.2,
+            signals_per_action: signals,
+            signal_choice: choice,
+            teacher_policy: policy,
+            ..base
+        };
+        out.push((format!("{config_name} {name}"), config));
+    }
+    out
+}
+
+#[test]
+fn batch_equals_reference_on_every_variant() {
+    for (name, config) in variant_scenarios() {
+        assert!(config.validate().is_ok(), "{name}");
+        let reference = run(&config, EngineKind::Reference, 1);
+        let batch = run(&config, EngineKind::Batch, 2);
+        assert_same(&name, &reference, &batch);
+    }
 }
 
 #[test]

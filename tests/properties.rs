@@ -16,7 +16,9 @@ use std::collections::VecDeque;
 use proptest::prelude::*;
 use proptest::test_runner::{RngSeed, TestCaseError, TestRunner};
 
-use tics::config::{Config, ConvergenceRule, Decision, DomainKind, Model};
+use tics::config::{
+    Config, ConvergenceRule, Decision, DomainKind, Model, Protocol, SignalChoice, TeacherPolicy,
+};
 use tics::domain::{maze, Domain, Outcome};
 use tics::engine::{self, EngineKind, Experiment, Job, RunOptions};
 use tics::measure::{EpisodeRecord, Measure};
@@ -76,6 +78,21 @@ fn models() -> impl Strategy<Value = Model> {
     prop::sample::select(Model::ALL.to_vec()).prop_map(|name| name.parse().unwrap())
 }
 
+/// The teacher and learner variants (issue 12): each at its default half the time.
+fn variants() -> impl Strategy<Value = (Protocol, f64, u32, SignalChoice, TeacherPolicy)> {
+    (
+        prop_oneof![
+            2 => Just(Protocol::Transparent),
+            1 => Just(Protocol::Opaque),
+            1 => Just(Protocol::Ask),
+        ],
+        prop_oneof![Just(0.0), Just(1.5), 0.0..=1.0f64],
+        prop_oneof![2 => Just(1u32), 1 => 2u32..=4],
+        prop::sample::select(SignalChoice::ALL.to_vec()),
+        prop::sample::select(TeacherPolicy::ALL.to_vec()),
+    )
+}
+
 /// Any small configuration that validation accepts.
 fn configs() -> impl Strategy<Value = Config> {
     (
@@ -84,6 +101,7 @@ fn configs() -> impl Strategy<Value = Config> {
         (unit(), unit(), unit(), unit()),
         (unit(), unit(), unit(), unit(), 0.0..=0.05f64),
         any::<u64>(),
+        variants(),
     )
         .prop_map(
             |(
@@ -92,6 +110,7 @@ fn configs() -> impl Strategy<Value = Config> {
                 (instruction_rate, instruction_error, feedback_rate, feedback_error),
                 (gamma, alpha, beta, epsilon, epsilon_decay),
                 seed,
+                (protocol, ask_below, signals_per_action, signal_choice, teacher_policy),
             )| Config {
                 domain,
                 map: None,
@@ -123,6 +142,11 @@ fn configs() -> impl Strategy<Value = Config> {
                 } else {
                     ConvergenceRule::Window
                 },
+                protocol,
+                ask_below,
+                signals_per_action,
+                signal_choice,
+                teacher_policy,
                 seed,
             },
         )
@@ -275,10 +299,14 @@ fn ideal_instructions_come_at_most_once_per_reachable_state() {
     // every state is instructable, so the teacher instructs exactly once in each state the
     // learner steps from: at most the states reachable from the start states through
     // non-terminal steps (96 for sorting, 42 and 38 for the two mazes).
+    // Under transparency, and a teacher of one action per state: the opaque and asking
+    // protocols, and an alternating teacher, instruct again (tests/variants.rs).
     let ideal = configs().prop_filter_map("models with PU or RU", |config| {
         config.model.interpretation.map(|_| Config {
             instruction_rate: 1.0,
             instruction_error: 0.0,
+            protocol: Protocol::Transparent,
+            teacher_policy: TeacherPolicy::Preferred,
             ..config
         })
     });

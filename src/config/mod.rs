@@ -125,6 +125,9 @@ impl Model {
             Relevance::Interpretation => self.interprets(),
             Relevance::Feedback => self.fb,
             Relevance::Critic => self.has_critic(),
+            // What the model needs; the configuration may rule them out (`Config::uses`).
+            Relevance::Asking | Relevance::SeveralSignals => self.interprets(),
+            Relevance::Teacher => self.fb || self.interprets(),
         }
     }
 
@@ -279,6 +282,80 @@ impl FromStr for ConvergenceRule {
     }
 }
 
+/// Declares a named enum of a parameter: its variants with their names, `ALL`, `name`,
+/// `Display` and `FromStr` (whose error lists the names).
+macro_rules! named_enum {
+    ($(#[$doc:meta])* $ty:ident, $parameter:literal {
+        $($(#[$vdoc:meta])* $variant:ident = $name:literal,)*
+    }) => {
+        $(#[$doc])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+        #[serde(rename_all = "kebab-case")]
+        pub enum $ty {
+            $($(#[$vdoc])* $variant,)*
+        }
+
+        impl $ty {
+            pub const ALL: &'static [$ty] = &[$($ty::$variant),*];
+
+            pub fn name(self) -> &'static str {
+                match self {
+                    $($ty::$variant => $name,)*
+                }
+            }
+        }
+
+        impl fmt::Display for $ty {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str(self.name())
+            }
+        }
+
+        impl FromStr for $ty {
+            type Err = Error;
+
+            fn from_str(text: &str) -> Result<Self, Error> {
+                one_of($ty::ALL, $ty::name, text, $parameter)
+            }
+        }
+    };
+}
+
+named_enum! {
+    /// When the teacher instructs (SPEC §3, extended by issue 12; see [`crate::teacher`]).
+    Protocol, "protocol" {
+        /// SPEC §3: only when the Contingency Model shows no signal, or one that does not
+        /// mean the teacher's action.
+        Transparent = "transparent",
+        /// In every instructable state, whatever the Contingency Model shows.
+        Opaque = "opaque",
+        /// Only when the learner asks: its decision confidence is below `ask-below`.
+        Ask = "ask",
+    }
+}
+
+named_enum! {
+    /// Which of an action's signals the teacher shows, when there are several (see
+    /// [`crate::teacher`]).
+    SignalChoice, "signal-choice" {
+        /// One of the action's signals, drawn uniformly at each instruction.
+        Uniform = "uniform",
+        /// A favourite per state, drawn at the session's start and kept.
+        Favourite = "favourite",
+    }
+}
+
+named_enum! {
+    /// Which optimal action the teacher teaches (SPEC §2.3, extended by issue 12).
+    TeacherPolicy, "teacher-policy" {
+        /// `π_T*`: the first optimal action in the domain's order (SPEC §2.3).
+        Preferred = "preferred",
+        /// Any optimal action: one drawn uniformly at each step for its instructions; its
+        /// feedback approves every optimal action.
+        AnyOptimal = "any-optimal",
+    }
+}
+
 /// Which part of the learner a parameter needs in order to matter (SPEC §6).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Relevance {
@@ -290,7 +367,17 @@ pub enum Relevance {
     Feedback,
     /// Models with a critic, RL or RU (see [`Model::has_critic`]).
     Critic,
+    /// Models with PU or RU under protocol `ask` (see [`Config::uses`]).
+    Asking,
+    /// Models with PU or RU taught with several signals per action (see [`Config::uses`]).
+    SeveralSignals,
+    /// Models the teacher teaches: with FB or with PU or RU.
+    Teacher,
 }
+
+/// The most signals a session may have, `|I| = C·|A|`: a signal's id is a byte, and the
+/// byte's largest value means "no signal" ([`crate::learner::contingency::NO_SIGNAL`]).
+pub const MAX_SIGNALS: u32 = 254;
 
 /// The largest number of steps one session may take: the contingency counts and the
 /// session's step counter are exact up to here.
@@ -323,6 +410,22 @@ impl Config {
         if self.map.is_some() && self.domain != DomainKind::Maze {
             return Err(map_without_maze(self.domain));
         }
+        let actions = match self.domain {
+            DomainKind::Sorting => sorting::ACTIONS.len(),
+            DomainKind::Maze | DomainKind::MazeSimplified => maze::ACTIONS.len(),
+        } as u64;
+        if u64::from(self.signals_per_action) * actions > u64::from(MAX_SIGNALS) {
+            return Err(Error::param(
+                "signals-per-action",
+                format!(
+                    "{} signals for each of the {actions} actions of `{}` make more than \
+                     {MAX_SIGNALS} signals, the most a session can tell apart; give at most {}",
+                    self.signals_per_action,
+                    self.domain,
+                    u64::from(MAX_SIGNALS) / actions
+                ),
+            ));
+        }
         if self.horizon.is_some() && self.domain == DomainKind::Sorting {
             return Err(Error::param(
                 "horizon",
@@ -332,12 +435,24 @@ impl Config {
         Ok(())
     }
 
+    /// Whether a parameter of `relevance` can influence this configuration (SPEC §6): its
+    /// model uses it, and — for the variants' own parameters — the variant is chosen
+    /// (`ask-below` under protocol `ask`, `signal-choice` with several signals per action).
+    pub fn uses(&self, relevance: Relevance) -> bool {
+        self.model.uses(relevance)
+            && match relevance {
+                Relevance::Asking => self.protocol == Protocol::Ask,
+                Relevance::SeveralSignals => self.signals_per_action > 1,
+                _ => true,
+            }
+    }
+
     /// The parameters this configuration's model ignores (SPEC §6), by their `tics run`
     /// names, in table order.
     pub fn inert_parameters(&self) -> Vec<&'static str> {
         PARAMETERS
             .iter()
-            .filter(|p| !self.model.uses(p.relevance))
+            .filter(|p| !self.uses(p.relevance))
             .map(|p| p.name)
             .collect()
     }
@@ -348,7 +463,7 @@ impl Config {
     pub fn normalized(&self) -> Config {
         let default = Config::default();
         let mut config = self.clone();
-        for p in PARAMETERS.iter().filter(|p| !self.model.uses(p.relevance)) {
+        for p in PARAMETERS.iter().filter(|p| !self.uses(p.relevance)) {
             p.reset(&mut config, &default);
         }
         config
@@ -384,7 +499,8 @@ impl Config {
     ///
     /// It covers everything that changes what a session does — the domain's tables, then every
     /// [`Stream::Value`] parameter in table order (the model, the teacher's rates, the
-    /// hyper-parameters and the seed) — and leaves out the [`Stream::No`] ones, `sessions`,
+    /// hyper-parameters and the seed), with the [`Stream::Variant`] ones among them where they
+    /// are off their defaults — and leaves out the [`Stream::No`] ones, `sessions`,
     /// `episodes` and `stable_episodes`. So session `k` of a 100-session run is session `k`
     /// of a 1000-session run, and a 300-episode session is the start of the 1000-episode one;
     /// only the measures differ. Parameters the model ignores are normalised away first
@@ -393,7 +509,12 @@ impl Config {
         let this = self.normalized();
         let mut hash = Fnv::new();
         hash.write(domain.fingerprint().as_bytes());
-        for p in PARAMETERS.iter().filter(|p| p.stream == Stream::Value) {
+        let default = Config::default();
+        for p in PARAMETERS.iter().filter(|p| match p.stream {
+            Stream::Value => true,
+            Stream::Variant => p.get(&this) != p.get(&default),
+            Stream::No | Stream::Domain => false,
+        }) {
             match p.get(&this) {
                 Some(Value::Text(text)) => hash.write(text.as_bytes()),
                 Some(Value::Float(v)) => hash.write(&v.to_bits().to_le_bytes()),
@@ -572,12 +693,21 @@ mod tests {
     fn a_parameter_enters_the_stream_exactly_when_the_table_and_the_model_say_so() {
         for name in Model::ALL {
             let model: Model = name.parse().unwrap();
-            let base = Config {
+            // The variants' own parameters matter only once their variant is chosen.
+            let plain = Config {
                 model,
                 ..Config::default()
             };
-            let inert = base.inert_parameters();
-            for p in PARAMETERS {
+            let asking = Config {
+                protocol: Protocol::Ask,
+                signals_per_action: 2,
+                ..plain.clone()
+            };
+            for (base, p) in [plain, asking]
+                .into_iter()
+                .flat_map(|base| PARAMETERS.iter().map(move |p| (base.clone(), p)))
+            {
+                let inert = base.inert_parameters();
                 let mut from = base.clone();
                 if p.optional {
                     from.domain = DomainKind::Maze;
@@ -589,9 +719,9 @@ mod tests {
                 }
                 let enters =
                     moved.stream_key(&domain_of(&moved)) != from.stream_key(&domain_of(&from));
-                let used = moved.model.uses(p.relevance) && from.model.uses(p.relevance);
+                let used = moved.uses(p.relevance) && from.uses(p.relevance);
                 assert_eq!(enters, p.stream != Stream::No && used, "{name}: {}", p.name);
-                assert_eq!(inert.contains(&p.name), !model.uses(p.relevance));
+                assert_eq!(inert.contains(&p.name), !base.uses(p.relevance));
                 assert_eq!(moved.normalized().normalized(), moved.normalized());
                 assert_eq!(
                     moved.normalized().stream_key(&domain_of(&moved)),
@@ -622,7 +752,10 @@ mod tests {
             }
         );
         let fb_pu: Model = "FB+PU".parse().unwrap();
-        assert_eq!(moved(fb_pu).inert_parameters(), ["gamma", "alpha"]);
+        assert_eq!(
+            moved(fb_pu).inert_parameters(),
+            ["ask-below", "signal-choice", "gamma", "alpha"]
+        );
     }
 
     #[test]

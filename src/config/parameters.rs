@@ -36,7 +36,10 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
-use super::{ConvergenceRule, Decision, DomainKind, Interpretation, Model, Relevance};
+use super::{
+    ConvergenceRule, Decision, DomainKind, Interpretation, Model, Protocol, Relevance,
+    SignalChoice, TeacherPolicy,
+};
 use crate::Error;
 
 parameters! {
@@ -143,6 +146,39 @@ parameters! {
     convergence: ConvergenceRule = ConvergenceRule::Window => {
         name: "convergence", spec: "§5", check: None,
         stream: No, matters: Always, column: Measures, swept: true,
+    },
+    /// How the teacher decides to instruct: `transparent`, when the Contingency Model shows
+    /// no signal or a wrong one for the state (SPEC §3); `opaque`, in every instructable
+    /// state, blind to what the model shows; `ask`, only when the learner asks, its decision
+    /// confidence being below `ask-below`.
+    protocol: Protocol = Protocol::Transparent => {
+        name: "protocol", spec: "§3", check: None,
+        stream: Variant, matters: Interpretation, column: Config, swept: true,
+    },
+    /// Under protocol `ask`: the learner asks for an instruction when its decision
+    /// confidence `κ` (the acting policy's top-1 minus top-2 probability) is below this; 0
+    /// never asks, above 1 asks at every step.
+    ask_below: f64 = 0.5 => {
+        name: "ask-below", spec: "§4.4", check: NonNegative,
+        stream: Variant, matters: Asking, column: Config, swept: true,
+    },
+    /// `C`, the signals that mean each action: `|I| = C·|A|`.
+    signals_per_action: u32 = 1 => {
+        name: "signals-per-action", spec: "§3", check: AtLeastOne,
+        stream: Variant, matters: Interpretation, column: Config, swept: true,
+    },
+    /// Which of an action's `C` signals the teacher shows: `uniform`, drawn at each
+    /// instruction, or `favourite`, one fixed per state for the session.
+    signal_choice: SignalChoice = SignalChoice::Uniform => {
+        name: "signal-choice", spec: "§3", check: None,
+        stream: Variant, matters: SeveralSignals, column: Config, swept: true,
+    },
+    /// The teacher's policy: `preferred`, the first optimal action in the domain's order
+    /// (SPEC §2.3), or `any-optimal`, an optimal action drawn uniformly at each step for its
+    /// instructions, and approval of every optimal action in its feedback.
+    teacher_policy: TeacherPolicy = TeacherPolicy::Preferred => {
+        name: "teacher-policy", spec: "§2.3", check: None,
+        stream: Variant, matters: Teacher, column: Config, swept: true,
     },
     /// The seed every session's random stream derives from.
     seed: u64 = 0 => {
@@ -462,6 +498,9 @@ pub enum Stream {
     Domain,
     /// By its value, in table order.
     Value,
+    /// Like [`Stream::Value`], but only when off its default: a variant added after results
+    /// were published (issue 12), whose default must leave every earlier stream as it was.
+    Variant,
 }
 
 /// Where a parameter's column goes in the dataset (`analysis/README.md`, "The dataset").
@@ -561,7 +600,14 @@ macro_rules! named_field {
     )*};
 }
 
-named_field!(DomainKind, Decision, ConvergenceRule);
+named_field!(
+    DomainKind,
+    Decision,
+    ConvergenceRule,
+    Protocol,
+    SignalChoice,
+    TeacherPolicy
+);
 
 impl Field for Option<u32> {
     const KIND: ValueKind = ValueKind::Int;

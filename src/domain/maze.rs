@@ -295,6 +295,32 @@ mod tests {
     }
 
     #[test]
+    fn the_optimal_bits_are_the_optimal_actions() {
+        for maze in [standard().unwrap(), simplified().unwrap()] {
+            for s in 0..maze.n_states as u32 {
+                let bits = (0..4u8)
+                    .filter(|&a| maze.optimal[s as usize] >> a & 1 == 1)
+                    .collect::<Vec<_>>();
+                let want = match maze.optimal_actions(s) {
+                    none if none.is_empty() => vec![maze.teacher[s as usize]],
+                    some => some,
+                };
+                assert_eq!(bits, want, "{} cell {s}", maze.name);
+            }
+        }
+        let maze = standard().unwrap();
+        let several = maze
+            .starts
+            .iter()
+            .filter(|&&s| maze.optimal[s as usize].count_ones() > 1)
+            .count();
+        assert_eq!(
+            several, 9,
+            "SPEC §2.2: 9 cells with more than one optimal action"
+        );
+    }
+
+    #[test]
     fn walls_and_borders_stop_moves() {
         let maze = parse("t", "G.\n").unwrap();
         // State 1 is the free cell right of the goal; North, East and South bump.

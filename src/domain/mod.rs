@@ -3,7 +3,8 @@
 //! A [`Domain`] is a deterministic tabular MDP: `next[s·A + a]`, `reward[s·A + a]` and
 //! `outcome[s·A + a]` (whether the step ends the episode, and how), a list of start states
 //! drawn uniformly, and the teacher's preferred action `teacher[s]`, found by breadth-first
-//! search over the tables (SPEC §2.3). The engines see nothing else, so a new domain is only
+//! search over the tables (SPEC §2.3), with the set of optimal actions `optimal[s]` it is the
+//! first of (for the `any-optimal` teacher, [`crate::teacher`]). The engines see nothing else, so a new domain is only
 //! new tables: see [`sorting`] and [`maze`].
 //!
 //! ```
@@ -87,6 +88,10 @@ pub struct Domain {
     pub distance: Vec<u32>,
     /// The teacher's preferred action `π_T*(s)`: the first action on a shortest path.
     pub teacher: Vec<u8>,
+    /// The actions on a shortest path from each state, as bits (bit `a` for action `a`):
+    /// what a teacher of policy `any-optimal` chooses from and approves of. A state from
+    /// which the target cannot be reached has the preferred action's bit alone.
+    pub optimal: Vec<u8>,
     pub criteria: Vec<Criterion>,
     /// What makes these tables these tables (a maze's canonical grid text, or the domain's
     /// version); it enters every session's random stream.
@@ -115,7 +120,7 @@ impl Domain {
         let n_states = next.len() / n_actions;
         debug_assert_eq!(next.len(), n_states * n_actions);
         let distance = distances(n_states, n_actions, &next, &outcome, target);
-        let teacher = (0..n_states)
+        let teacher: Vec<u8> = (0..n_states)
             .map(|s| {
                 let best = (0..n_actions)
                     .map(|a| step_cost(&distance, &next, &outcome, target, s * n_actions + a))
@@ -126,6 +131,22 @@ impl Domain {
                         step_cost(&distance, &next, &outcome, target, s * n_actions + a) == best
                     })
                     .unwrap_or(0) as u8
+            })
+            .collect();
+        let optimal = (0..n_states)
+            .map(|s| {
+                let costs: Vec<u32> = (0..n_actions)
+                    .map(|a| step_cost(&distance, &next, &outcome, target, s * n_actions + a))
+                    .collect();
+                let best = costs.iter().copied().min().unwrap_or(u32::MAX);
+                if best == u32::MAX {
+                    return 1 << teacher[s];
+                }
+                costs
+                    .iter()
+                    .enumerate()
+                    .filter(|&(_, &c)| c == best)
+                    .fold(0u8, |bits, (a, _)| bits | 1 << a)
             })
             .collect();
         let horizon = starts
@@ -146,6 +167,7 @@ impl Domain {
             target,
             distance,
             teacher,
+            optimal,
             criteria: criteria(horizon),
             source,
         }

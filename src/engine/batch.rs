@@ -200,8 +200,8 @@ impl Lanes {
                 .as_ptr()
                 .wrapping_add(rows[l] as usize * n)
         });
-        // SAFETY: a shown signal is an action's id, so its row of `p_I` is `n` values of the
-        // table, which has `n` rows whenever signals are shown (see `super::at`).
+        // SAFETY: a shown signal is below `|I|`, so its row of `p_I` is `n` values of the
+        // table, which has `|I|` rows whenever signals are shown (see `super::at`).
         let signal = unsafe { gather_rows(&signal_rows, n) };
         let signal_ties = candidates(&signal[..n], greedy_value(&signal[..n]));
         let has_signal = mask_of(signalled);
@@ -283,6 +283,11 @@ impl Lanes {
         let mut signal_pair = [0usize; WIDTH];
         let pu_lanes = if L::PU { signalled } else { 0 };
         let mut finished: LaneSet = 0;
+        // A learner that asks reads in phase 1 the preferences phase 5 writes (its decision
+        // confidence at `s_{t+1}`, which may be `s_t`), so with a critic its lanes observe
+        // after phase 5's scatter.
+        let defer = plan.asks && L::RL;
+        let mut deferred: LaneSet = 0;
         for l in lanes(self.active) {
             let session = &mut self.sessions[l];
             let action = session.act(plan, ties[l] as u32);
@@ -291,7 +296,7 @@ impl Lanes {
             let sa = s * n + action as usize;
             let ia = self.shown[l] as usize * n + action as usize;
             // SAFETY (all reads and writes): `s` and `out.next` are states, `action` an action
-            // and a shown signal an action's id of the plan's domain (see `super::at`); `V` is
+            // of the plan's domain and a shown signal below `|I|` (see `super::at`); `V` is
             // read with RL only and `p_I` with PU only, the models that have them.
             unsafe {
                 if L::RL {
@@ -318,6 +323,7 @@ impl Lanes {
             }
             match session.finish_step::<L, R>(plan, self.shown[l], &out, curves) {
                 Progress::Finished(_) => finished |= 1 << l,
+                _ if defer => deferred |= 1 << l,
                 _ => self.observe::<L>(plan, l),
             }
         }
@@ -348,6 +354,9 @@ impl Lanes {
                     }
                 }
             }
+        }
+        for l in lanes(deferred) {
+            self.observe::<L>(plan, l);
         }
         // A finished lane takes the next session.
         for l in lanes(finished) {

@@ -2,7 +2,7 @@
 //! make sound.
 
 use crate::config::MAX_SESSION_STEPS;
-use crate::config::{Config, Decision, Model};
+use crate::config::{Config, Decision, Model, Protocol, TeacherPolicy};
 use crate::domain::{Domain, MAX_ACTIONS};
 use crate::learner::shaping::epsilon_at;
 use crate::learner::task_model::Params;
@@ -22,6 +22,8 @@ pub struct Plan<'a> {
     /// The shaping component's decision rule is `im-only` (SPEC §4.4).
     pub im_only: bool,
     pub rates: Rates,
+    /// The learner asks for its instructions (protocol `ask`).
+    pub asks: bool,
     pub epsilon: f64,
     pub epsilon_decay: f64,
     /// The first session step at which ε is 0 (it stays 0 from there on).
@@ -58,7 +60,13 @@ impl<'a> Plan<'a> {
                 instruction_error: config.instruction_error,
                 feedback_rate: config.feedback_rate,
                 feedback_error: config.feedback_error,
+                protocol: config.protocol,
+                ask_below: config.ask_below as f32,
+                signals_per_action: config.signals_per_action as usize,
+                signal_choice: config.signal_choice,
+                any_optimal: config.teacher_policy == TeacherPolicy::AnyOptimal,
             },
+            asks: config.model.interprets() && config.protocol == Protocol::Ask,
             epsilon: config.epsilon,
             epsilon_decay: config.epsilon_decay,
             explore_steps: explore_steps(config.epsilon, config.epsilon_decay),
@@ -81,6 +89,7 @@ fn check_tables(d: &Domain) {
             && d.reward.len() == pairs
             && d.outcome.len() == pairs
             && d.teacher.len() == d.n_states
+            && d.optimal.len() == d.n_states
             && !d.starts.is_empty(),
         "domain `{}`: its tables do not have one entry per state-action pair",
         d.name
@@ -90,7 +99,10 @@ fn check_tables(d: &Domain) {
             .iter()
             .chain(&d.starts)
             .all(|&s| (s as usize) < d.n_states)
-            && d.teacher.iter().all(|&a| (a as usize) < d.n_actions),
+            && d.teacher.iter().all(|&a| (a as usize) < d.n_actions)
+            && d.optimal
+                .iter()
+                .all(|&bits| bits != 0 && u32::from(bits) >> d.n_actions == 0),
         "domain `{}`: a table names a state or an action out of range",
         d.name
     );
@@ -123,7 +135,8 @@ pub(crate) fn explore_steps(epsilon: f64, decay: f64) -> u64 {
 /// * actions come from [`choose_action`], which returns an action below `|A|` whatever its
 ///   candidates — even none, as with NaN preferences (the engine test
 ///   `nan_preferences_act_uniformly_and_count_as_diverged` drives both engines there);
-/// * signals are actions' ids under the teacher's permutation of `0..|A|`.
+/// * signals are ids under the teacher's permutation of `0..|I|`, `|I| = C·|A|` (the
+///   tables indexed by signal have `|I|` rows).
 ///
 /// A [`Session`]'s tables are sized from the same domain when it is made, are never
 /// resized, and a session is only stepped with the plan it was made from.

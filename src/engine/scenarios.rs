@@ -3,7 +3,9 @@
 //!
 //! * RU's pending update order (SPEC §4.3),
 //! * the Shaping Component's choice as the engine makes it (SPEC §4.4),
-//! * the transparency protocol's instruction counts (SPEC §3).
+//! * the transparency protocol's instruction counts (SPEC §3),
+//! * the variants' instructions: asking by the decision confidence, several signals per
+//!   action, the alternating teacher (`crate::teacher`).
 //!
 //! Each drives a [`Session`] through the engine's own phases — `Session::observe` (phase 1)
 //! then `reference::step_observed` (phases 2 to 6) — and compares the tables before and
@@ -469,4 +471,154 @@ fn the_teacher_instructs_only_where_the_contingency_model_is_wrong() {
         assert!(sparse.values().all(|&k| k <= 1), "{sparse:?}");
         assert!(instructed > 0 && instructed < sparse.len(), "{sparse:?}");
     }
+}
+
+// ---------------------------------------------------------------------------------------
+// The teacher and learner variants (issue 12, `crate::teacher`)
+// ---------------------------------------------------------------------------------------
+
+/// What the teacher gave at each step of one session, stepped through the engine's phases:
+/// per step, the state and the signal perceived (if any), with the decision confidence the
+/// learner had before it.
+struct Given {
+    state: u32,
+    signal: Option<u8>,
+    confidence: f32,
+}
+
+fn given_per_step(config: &Config, domain: &Domain, index: u32) -> (Vec<Given>, Session) {
+    use crate::learner::shaping::{confidence, decision_confidence};
+    let plan = Plan::new(config, domain);
+    let mut curves = CurveAccumulator::new(plan.episodes, plan.max_steps);
+    let mut session = Session::new(&plan);
+    session.begin(&plan, index);
+    let n = domain.n_actions;
+    let k = session.teacher.n_signals();
+    let mut steps = Vec::new();
+    loop {
+        let s = session.state as usize;
+        let before = session.counts[s * k..][..k].to_vec();
+        let shown = session.shown[s];
+        let kappa_task = confidence(&session.p[s * n..][..n]);
+        let kappa = if shown == NO_SIGNAL {
+            kappa_task
+        } else {
+            let kappa_im = confidence(&session.p_signal[shown as usize * n..][..n]);
+            decision_confidence(plan.im_only, true, kappa_task, kappa_im)
+        };
+        let shown_now = with_learner!(plan.model, L => session.observe::<L>(&plan));
+        let signal = (0..k)
+            .find(|&i| session.counts[s * k + i] != before[i])
+            .map(|i| i as u8);
+        steps.push(Given {
+            state: s as u32,
+            signal,
+            confidence: kappa,
+        });
+        if let Progress::Finished(_) = with_learner!(plan.model, L => step_observed::<L, Off>(&plan, &mut session, shown_now, &mut curves))
+        {
+            return (steps, session);
+        }
+    }
+}
+
+#[test]
+fn an_asking_learner_is_answered_exactly_when_its_decision_confidence_is_low() {
+    let domain = crate::domain::maze::standard().unwrap();
+    for (model, decision) in [
+        ("RL+PU", Decision::Arbitrate),
+        ("FB+PU", Decision::ImOnly),
+        ("RL+FB+RU", Decision::Arbitrate),
+    ] {
+        let config = Config {
+            protocol: crate::config::Protocol::Ask,
+            ask_below: 0.25,
+            decision,
+            episodes: 30,
+            max_steps: 80,
+            ..config(model)
+        };
+        let (steps, _) = given_per_step(&config, &domain, 1);
+        for (t, step) in steps.iter().enumerate() {
+            assert_eq!(
+                step.signal.is_some(),
+                step.confidence < 0.25,
+                "{model} step {t}: κ = {}",
+                step.confidence
+            );
+        }
+        let asked = steps.iter().filter(|s| s.signal.is_some()).count();
+        assert!(
+            asked > 0 && asked < steps.len(),
+            "{model}: {asked} of {}",
+            steps.len()
+        );
+    }
+}
+
+#[test]
+fn several_signals_each_mean_their_action_and_a_favourite_is_one_per_state() {
+    use crate::config::{Protocol, SignalChoice};
+    let domain = crate::domain::sorting::build();
+    for choice in [SignalChoice::Uniform, SignalChoice::Favourite] {
+        // Opaque, so that the teacher instructs at every step and its choices show.
+        let config = Config {
+            protocol: Protocol::Opaque,
+            signals_per_action: 3,
+            signal_choice: choice,
+            episodes: 40,
+            ..config("FB+PU")
+        };
+        let (steps, session) = given_per_step(&config, &domain, 2);
+        let mut per_state: HashMap<u32, std::collections::HashSet<u8>> = HashMap::new();
+        for step in &steps {
+            let signal = step.signal.expect("opaque, p_i = 1: every step");
+            assert_eq!(
+                session.teacher.action_of[signal as usize], domain.teacher[step.state as usize],
+                "a signal of the preferred action"
+            );
+            per_state.entry(step.state).or_default().insert(signal);
+        }
+        let most = per_state
+            .values()
+            .map(|signals| signals.len())
+            .max()
+            .unwrap();
+        match choice {
+            SignalChoice::Favourite => assert_eq!(most, 1, "one signal per state"),
+            SignalChoice::Uniform => assert_eq!(most, 3, "all three in some state"),
+        }
+    }
+}
+
+#[test]
+fn an_alternating_teacher_instructs_only_optimal_actions_and_several_of_them() {
+    use crate::config::{Protocol, TeacherPolicy};
+    let domain = crate::domain::maze::standard().unwrap();
+    let config = Config {
+        protocol: Protocol::Opaque,
+        teacher_policy: TeacherPolicy::AnyOptimal,
+        episodes: 40,
+        max_steps: 60,
+        ..config("FB+PU")
+    };
+    let (steps, session) = given_per_step(&config, &domain, 0);
+    let mut per_state: HashMap<u32, std::collections::HashSet<u8>> = HashMap::new();
+    for step in &steps {
+        let action = session.teacher.action_of[step.signal.expect("every step") as usize];
+        assert_eq!(
+            domain.optimal[step.state as usize] >> action & 1,
+            1,
+            "state {}: action {action} is not optimal",
+            step.state
+        );
+        per_state.entry(step.state).or_default().insert(action);
+    }
+    // Where two actions are optimal, both are taught.
+    let both = per_state
+        .iter()
+        .filter(|(&s, actions)| domain.optimal[s as usize].count_ones() > 1 && actions.len() > 1)
+        .count();
+    assert!(both > 3, "{per_state:?}");
+    assert!(per_state.values().all(|actions| actions.len() <= 2));
 }

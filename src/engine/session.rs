@@ -7,7 +7,7 @@ use super::plan::{at, Plan};
 use crate::domain::Outcome;
 use crate::learner::contingency::{perceive, NO_SIGNAL};
 use crate::learner::instruction::{self, Pending};
-use crate::learner::shaping::{choose_action, epsilon_at};
+use crate::learner::shaping::{choose_action, confidence, decision_confidence, epsilon_at};
 use crate::learner::Learner;
 use crate::measure::{CurveAccumulator, EpisodeRecord, SessionRecorder, SessionResult};
 use crate::rng::{below, Stream};
@@ -37,13 +37,15 @@ pub enum Progress {
 
 /// One session: its tables, its teacher, its stream and its place in the session.
 ///
-/// Tables are row-major: `v[s]`, `p[s·A + a]`, `counts[s·A + i]`, `shown[s]` (`i*(s)`),
-/// `v_signal[i]`, `p_signal[i·A + a]`. A `Session` is allocated once per lane and reset for
+/// Tables are row-major: `v[s]`, `p[s·A + a]`, `counts[s·I + i]`, `shown[s]` (`i*(s)`),
+/// `v_signal[i]`, `p_signal[i·A + a]`, with `I = |I|` the teacher's signals. A `Session` is allocated once per lane and reset for
 /// each session it runs.
 #[derive(Clone, Debug)]
 pub struct Session {
     pub(crate) index: u32,
     pub(crate) stream: Stream,
+    /// The second stream, for the variants' draws ([`Stream::variants`]).
+    pub(crate) variants: Stream,
     pub(crate) teacher: Teacher,
     pub(crate) v: Vec<f32>,
     pub(crate) p: Vec<f32>,
@@ -71,26 +73,23 @@ impl Session {
         let d = plan.domain;
         let signalled = plan.model.interprets();
         let table = |n: usize, used: bool| vec![0.0f32; if used { n } else { 0 }];
+        let teacher = Teacher::new(d, plan.rates);
+        let n_signals = teacher.n_signals();
+        let stream = Stream::for_session(plan.stream_key, 0);
         Session {
             index: 0,
-            stream: Stream::for_session(plan.stream_key, 0),
-            teacher: Teacher::new(d, plan.rates),
+            variants: stream.variants(),
+            stream,
+            teacher,
             v: table(d.n_states, plan.model.rl),
             p: table(d.n_states * d.n_actions, true),
-            counts: vec![
-                0;
-                if signalled {
-                    d.n_states * d.n_actions
-                } else {
-                    0
-                }
-            ],
+            counts: vec![0; if signalled { d.n_states * n_signals } else { 0 }],
             shown: vec![NO_SIGNAL; d.n_states],
             v_signal: table(
-                d.n_actions,
+                n_signals,
                 plan.model.interpretation == Some(crate::config::Interpretation::Ru),
             ),
-            p_signal: table(d.n_actions * d.n_actions, signalled),
+            p_signal: table(n_signals * d.n_actions, signalled),
             pending: None,
             state: 0,
             episode: 0,
@@ -108,7 +107,9 @@ impl Session {
     pub(crate) fn begin(&mut self, plan: &Plan, index: u32) {
         self.index = index;
         self.stream = Stream::for_session(plan.stream_key, index);
-        self.teacher.begin_session(&plan.rates, &mut self.stream);
+        self.variants = self.stream.variants();
+        self.teacher
+            .begin_session(&plan.rates, &mut self.stream, &mut self.variants);
         self.v.fill(0.0);
         self.p.fill(0.0);
         self.counts.fill(0);
@@ -140,22 +141,41 @@ impl Session {
     }
 
     /// Phase 1: the teacher and the contingency model; returns `i*(s_t)`, or
-    /// [`NO_SIGNAL`].
+    /// [`NO_SIGNAL`]. Under protocol `ask` it reads the task and signal preferences at
+    /// `s_t`, so in the batch engine it runs after phase 5 has written them.
     #[inline(always)]
     pub(crate) fn observe<L: Learner>(&mut self, plan: &Plan) -> u8 {
         if !L::INSTRUCTED {
             return NO_SIGNAL;
         }
         let a = plan.domain.n_actions;
+        let k = self.teacher.n_signals();
         let s = self.state as usize;
         // SAFETY: `s` is a state of the plan's domain (see `at`).
-        let (preferred, shown) = unsafe { (at(&plan.domain.teacher, s), at(&self.shown, s)) };
-        if let Some(signal) =
-            self.teacher
-                .instruct(&plan.rates, self.state, preferred, shown, &mut self.stream)
-        {
+        let (preferred, optimal, shown) = unsafe {
+            (
+                at(&plan.domain.teacher, s),
+                at(&plan.domain.optimal, s),
+                at(&self.shown, s),
+            )
+        };
+        let asked = !plan.asks || self.decision_confidence(plan, shown) < plan.rates.ask_below;
+        let said = if asked {
+            self.teacher.instruct(
+                &plan.rates,
+                self.state,
+                preferred,
+                optimal,
+                shown,
+                &mut self.stream,
+                &mut self.variants,
+            )
+        } else {
+            None
+        };
+        if let Some(signal) = said {
             perceive(
-                &mut self.counts[s * a..(s + 1) * a],
+                &mut self.counts[s * k..(s + 1) * k],
                 &mut self.shown[s],
                 signal,
             );
@@ -178,6 +198,21 @@ impl Session {
             }
         }
         shown
+    }
+
+    /// The decision confidence in `s_t` with `shown` as `i*(s_t)` (SPEC §4.4's `κ` of the
+    /// policy that would act), computed as the shaping component computes it.
+    #[inline(always)]
+    fn decision_confidence(&self, plan: &Plan, shown: u8) -> f32 {
+        let n = plan.domain.n_actions;
+        let s = self.state as usize;
+        let kappa_task = confidence(&self.p[s * n..(s + 1) * n]);
+        if shown == NO_SIGNAL {
+            return kappa_task;
+        }
+        let i = shown as usize;
+        let kappa_im = confidence(&self.p_signal[i * n..(i + 1) * n]);
+        decision_confidence(plan.im_only, true, kappa_task, kappa_im)
     }
 
     /// Phase 3: the ε-greedy action among the greedy candidates `ties`.
@@ -203,17 +238,24 @@ impl Session {
         let s = self.state as usize;
         let sa = s * d.n_actions + action as usize;
         // SAFETY: `s` is a state and `action` an action of the plan's domain (see `at`).
-        let (next, reward, outcome, preferred) = unsafe {
+        let (next, reward, outcome, preferred, optimal) = unsafe {
             (
                 at(&d.next, sa),
                 at(&d.reward, sa),
                 at(&d.outcome, sa),
                 at(&d.teacher, s),
+                at(&d.optimal, s),
             )
         };
         let feedback = if L::FB {
-            self.teacher
-                .feedback(&plan.rates, self.state, action, preferred, &mut self.stream)
+            self.teacher.feedback(
+                &plan.rates,
+                self.state,
+                action,
+                preferred,
+                optimal,
+                &mut self.stream,
+            )
         } else {
             None
         };

@@ -46,6 +46,23 @@ pub fn instruction_model_acts<L: Lane>(
     }
 }
 
+/// The decision confidence: `κ` of the policy that acts — the instruction model's where
+/// [`instruction_model_acts`] says it acts, else the task model's. What a learner under
+/// protocol `ask` compares with its threshold ([`crate::teacher`]).
+#[inline(always)]
+pub fn decision_confidence<L: Lane>(
+    im_only: bool,
+    shown: L::Mask,
+    kappa_task: L,
+    kappa_im: L,
+) -> L {
+    L::select(
+        instruction_model_acts(im_only, shown, kappa_task, kappa_im),
+        kappa_im,
+        kappa_task,
+    )
+}
+
 /// The largest preference, whose holders are the greedy candidates.
 #[inline(always)]
 pub fn greedy_value<L: Lane>(prefs: &[L]) -> L {
@@ -134,6 +151,15 @@ mod tests {
             "im-only ignores confidence"
         );
         assert!(!instruction_model_acts(true, false, 0.0f32, 0.9));
+    }
+
+    #[test]
+    fn the_decision_confidence_is_the_acting_policys() {
+        assert_eq!(decision_confidence(false, true, 0.1f32, 0.3), 0.3);
+        assert_eq!(decision_confidence(false, true, 0.4f32, 0.3), 0.4);
+        assert_eq!(decision_confidence(false, false, 0.1f32, 0.3), 0.1);
+        assert_eq!(decision_confidence(true, true, 0.4f32, 0.3), 0.3);
+        assert_eq!(decision_confidence(true, false, 0.4f32, 0.3), 0.4);
     }
 
     #[test]

@@ -149,11 +149,7 @@ fn config_columns(point: &Point, rows: usize) -> Vec<ArrayRef> {
 /// The column of parameter `p` in `config`, `rows` times its value: null when the model ignores
 /// it or the configuration leaves it unset.
 fn parameter_column(p: &Parameter, config: &Config, rows: usize) -> ArrayRef {
-    let value = config
-        .model
-        .uses(p.relevance)
-        .then(|| p.get(config))
-        .flatten();
+    let value = config.uses(p.relevance).then(|| p.get(config)).flatten();
     let repeat = |v: Option<Value>| std::iter::repeat_n(v, rows);
     match p.kind {
         ValueKind::Text => Arc::new(StringArray::from_iter(repeat(value).map(|v| match v {

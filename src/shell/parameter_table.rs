@@ -225,7 +225,6 @@ fn the_report_reads_back_every_parameter() {
         let recorded = point.recorded_config();
         for p in PARAMETERS {
             let expected = recorded
-                .model
                 .uses(p.relevance)
                 .then(|| p.get(&recorded))
                 .flatten();
@@ -240,8 +239,7 @@ fn the_report_reads_back_every_parameter() {
     }
     let csv = report::csv(&records, 99.0, None);
     for p in tested {
-        let varies =
-            p.swept && p.default_value().is_some() && Config::default().model.uses(p.relevance);
+        let varies = p.swept && p.default_value().is_some() && Config::default().uses(p.relevance);
         let wanted = if varies { p.field } else { "" };
         for line in csv
             .lines()

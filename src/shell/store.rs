@@ -60,7 +60,10 @@ pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 /// sessions of such configurations, and are written as null.
 /// Version 3: the measures' columns gain `horizon` and `convergence` (SPEC §5's alternative
 /// readings), so a file of version 2 lacks columns its configuration now has.
-pub const RESULTS_VERSION: u32 = 3;
+/// Version 4: the configuration columns gain the teacher and learner variants of issue 12
+/// (`protocol`, `ask-below`, `signals-per-action`, `signal-choice`, `teacher-policy`); at
+/// their defaults every session is as in version 3.
+pub const RESULTS_VERSION: u32 = 4;
 
 /// The git commit the binary was built from, when `build.rs` could find one.
 pub const COMMIT: Option<&str> = option_env!("TICS_COMMIT");

@@ -16,7 +16,10 @@ from synthetic import CURVES_SCHEMA, INERT_UNLESS, SESSIONS_SCHEMA
 SCHEMAS = {"sessions": SESSIONS_SCHEMA, "curves": CURVES_SCHEMA}
 # Optional parameters (null when unset) and the measures of a session that did not converge.
 NULLABLE = {"map", "horizon", "convergence_episode", "steps_to_convergence",
-            "feedback_to_convergence"}
+            "feedback_to_convergence",
+            # The variants' parameters (issue 12), null where the model or the variant
+            # chosen leaves them inert (Config::uses).
+            "protocol", "ask_below", "signals_per_action", "signal_choice", "teacher_policy"}
 # Parameters a model ignores are null (SPEC §6), and only those.
 METADATA_KEYS = ["tics.version", "tics.sweep", "tics.sweep_name", "tics.seed", "tics.config",
                  "tics.wall_seconds"]
