@@ -754,7 +754,7 @@ mod tests {
         let fb_pu: Model = "FB+PU".parse().unwrap();
         assert_eq!(
             moved(fb_pu).inert_parameters(),
-            ["ask-below", "signal-choice", "gamma", "alpha"]
+            ["gamma", "alpha", "ask-below", "signal-choice"]
         );
     }
 
