@@ -581,7 +581,19 @@ fn survey<'p>(
             .iter()
             .all(|&k| verdict(&dir.path(k, point), None, k) == Some(Verdict::Valid));
         let why = |what: &str| format!("{} ({}): {what}", unit.label(), point.experiment);
+        // Bad whole files beside parts would refuse the report; they are never merged.
+        let bad_whole = |aside: &mut Vec<(PathBuf, String)>| {
+            for &kind in kinds {
+                let path = dir.path(kind, point);
+                if let Some(Verdict::Bad(w)) | Some(Verdict::Superseded(w)) =
+                    verdict(&path, None, kind)
+                {
+                    aside.push((path, why(&w)));
+                }
+            }
+        };
         if let Some(range) = unit.part {
+            bad_whole(&mut aside);
             if whole_valid {
                 notes.push(why(
                     "its configuration's whole files are valid here, so it is done",
@@ -632,6 +644,7 @@ fn survey<'p>(
                 mine == theirs
             });
         if by_parts && !whole_valid {
+            bad_whole(&mut aside);
             continue;
         }
         let set_aside = |aside: &mut Vec<(PathBuf, String)>, what: &str| {

@@ -1,0 +1,236 @@
+//! Balanced plans (issue 11): `tics sweep --plan` is deterministic, covers every session of
+//! every configuration once, balances better than `config_index % N`, and its shards run
+//! the sweep exactly once.
+
+mod common;
+
+use std::path::Path;
+
+use arrow::compute::concat_batches;
+use common::{dataset_files, rows, succeeded, tics};
+
+fn plan_json(dir: &Path, sweep: &str, workers: &str, file: &str) -> serde_json::Value {
+    succeeded(&tics(
+        dir,
+        &[
+            "sweep",
+            sweep,
+            "--plan",
+            "--workers",
+            workers,
+            "--plan-out",
+            file,
+        ],
+    ));
+    serde_json::from_str(&std::fs::read_to_string(dir.join(file)).unwrap()).unwrap()
+}
+
+fn repo(path: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join(path)
+        .display()
+        .to_string()
+}
+
+/// Every session of every configuration is in exactly one unit.
+fn assert_covers_once(plan: &serde_json::Value, sweep: &tics::shell::sweep::Sweep) {
+    let mut covered: Vec<Vec<(u64, u64)>> = vec![Vec::new(); sweep.points.len()];
+    for unit in plan["units"].as_array().unwrap() {
+        let range = unit["sessions"].as_array().unwrap();
+        covered[unit["config_index"].as_u64().unwrap() as usize]
+            .push((range[0].as_u64().unwrap(), range[1].as_u64().unwrap()));
+    }
+    for (point, mut ranges) in sweep.points.iter().zip(covered) {
+        ranges.sort_unstable();
+        let mut next = 0;
+        for (a, b) in ranges {
+            assert_eq!(a, next, "{}", point.id());
+            assert!(b > a);
+            next = b;
+        }
+        assert_eq!(next, u64::from(point.config.sessions), "{}", point.id());
+    }
+}
+
+#[test]
+fn the_paper_plan_is_deterministic_covers_every_session_and_beats_modulo() {
+    let work = tempfile::tempdir().unwrap();
+    let dir = work.path();
+    let paper = repo("sweeps/paper.toml");
+    let first = plan_json(dir, &paper, "8", "a.json");
+    let second = plan_json(dir, &paper, "8", "b.json");
+    assert_eq!(first, second);
+    assert_eq!(
+        std::fs::read(dir.join("a.json")).unwrap(),
+        std::fs::read(dir.join("b.json")).unwrap()
+    );
+    let sweep = tics::shell::sweep::Sweep::load(Path::new(&paper)).unwrap();
+    assert_covers_once(&first, &sweep);
+    let makespan = first["makespan_steps"].as_u64().unwrap();
+    let modulo = first["modulo_makespan_steps"].as_u64().unwrap();
+    assert!(makespan <= modulo, "{makespan} > {modulo}");
+    assert!(first["imbalance"].as_f64().unwrap() <= first["modulo_imbalance"].as_f64().unwrap());
+    // Units are listed largest first, each on a worker; none is above the mean load unless
+    // it is a whole configuration of one session.
+    let units = first["units"].as_array().unwrap();
+    let mean = units
+        .iter()
+        .map(|u| u["estimated_steps"].as_u64().unwrap())
+        .sum::<u64>() as f64
+        / 8.0;
+    assert!(units
+        .iter()
+        .all(|u| u["estimated_steps"].as_u64().unwrap() as f64 <= mean));
+    let steps: Vec<u64> = units
+        .iter()
+        .map(|u| u["estimated_steps"].as_u64().unwrap())
+        .collect();
+    assert!(steps.windows(2).all(|w| w[0] >= w[1]));
+    assert!(units
+        .iter()
+        .all(|u| (1..=8).contains(&u["worker"].as_u64().unwrap())));
+    // The table names the makespans.
+    let printed = tics(dir, &["sweep", &paper, "--plan", "--workers", "8"]);
+    let text = String::from_utf8_lossy(&printed.stdout);
+    assert!(
+        text.contains(&format!("predicted makespan: {makespan} session-steps")),
+        "{text}"
+    );
+}
+
+#[test]
+fn the_shards_of_a_plan_run_the_quick_sweep_exactly_once() {
+    let work = tempfile::tempdir().unwrap();
+    let dir = work.path();
+    std::fs::copy(repo("sweeps/quick.toml"), dir.join("quick.toml")).unwrap();
+    succeeded(&tics(
+        dir,
+        &["sweep", "quick.toml", "--out", "single", "--no-report"],
+    ));
+    let plan = plan_json(dir, "quick.toml", "8", "plan.json");
+    let sweep = tics::shell::sweep::Sweep::load(&dir.join("quick.toml")).unwrap();
+    assert_covers_once(&plan, &sweep);
+    for k in 1..=8 {
+        let shard = format!("{k}/8");
+        succeeded(&tics(
+            dir,
+            &[
+                "sweep",
+                "quick.toml",
+                "--out",
+                "sharded",
+                "--shard",
+                &shard,
+                "--plan",
+                "plan.json",
+                "--no-report",
+            ],
+        ));
+    }
+    let single = String::from_utf8(tics(dir, &["report", "single"]).stdout).unwrap();
+    let sharded = String::from_utf8(tics(dir, &["report", "sharded"]).stdout).unwrap();
+    assert_eq!(single, sharded);
+    // Whole units are the single run's files; a split one's parts, in session order, hold
+    // its rows.
+    let (single_dir, sharded_dir) = (dir.join("single"), dir.join("sharded"));
+    let sharded_files = dataset_files(&sharded_dir);
+    for f in dataset_files(&single_dir) {
+        let name = f
+            .file_name()
+            .unwrap()
+            .to_string_lossy()
+            .replace(".parquet", "");
+        if sharded_files.contains(&f) {
+            assert_eq!(rows(&single_dir.join(&f)), rows(&sharded_dir.join(&f)));
+            continue;
+        }
+        let parts: Vec<_> = sharded_files
+            .iter()
+            .filter(|p| p.parent() == f.parent())
+            .filter(|p| {
+                p.file_name()
+                    .unwrap()
+                    .to_string_lossy()
+                    .starts_with(&format!("{name}.part-"))
+            })
+            .collect();
+        assert!(parts.len() > 1, "{}", f.display());
+        if f.starts_with("sessions") {
+            let joined: Vec<_> = parts
+                .iter()
+                .flat_map(|p| rows(&sharded_dir.join(p)))
+                .collect();
+            let joined = concat_batches(&joined[0].schema(), &joined).unwrap();
+            let expected = rows(&single_dir.join(&f));
+            let expected = concat_batches(&expected[0].schema(), &expected).unwrap();
+            assert_eq!(joined, expected, "{}", f.display());
+        }
+    }
+    // A plan made on the finished directory has nothing left to assign.
+    succeeded(&tics(
+        dir,
+        &[
+            "sweep",
+            "quick.toml",
+            "--plan",
+            "--workers",
+            "8",
+            "--out",
+            "sharded",
+            "--plan-out",
+            "after.json",
+        ],
+    ));
+    let after: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("after.json")).unwrap()).unwrap();
+    assert!(after["units"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|u| u["done"] == true && u["worker"].is_null()));
+
+    // A plan for another number of workers, or of an edited sweep, is refused.
+    let out = tics(
+        dir,
+        &[
+            "sweep",
+            "quick.toml",
+            "--out",
+            "x",
+            "--shard",
+            "1/4",
+            "--plan",
+            "plan.json",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("was made for 8 workers"));
+    let edited = std::fs::read_to_string(dir.join("quick.toml"))
+        .unwrap()
+        .replace("sessions = 100", "sessions = 101");
+    std::fs::write(dir.join("quick.toml"), edited).unwrap();
+    let out = tics(
+        dir,
+        &[
+            "sweep",
+            "quick.toml",
+            "--out",
+            "x",
+            "--shard",
+            "1/8",
+            "--plan",
+            "plan.json",
+        ],
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("not of quick.toml as written now"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("make a new plan with --plan-out"),
+        "{stderr}"
+    );
+    assert!(!dir.join("x").exists());
+}
