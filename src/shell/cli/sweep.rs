@@ -568,9 +568,11 @@ fn survey<'p>(
                 .get(path)
                 .map(|(_, info)| store::judge(info, &identity.part(part), kind))
         };
-        // Every file named for the point is the point's: this unit's, or another part.
+        // Every file named for the point, of a kind it writes, is the point's: this unit's,
+        // or another part. Files of kinds it no longer writes (episodes, once an experiment
+        // stops recording them) are at places no point writes to, and go aside below.
         let mut parts: Vec<(Kind, SessionRange, PathBuf)> = Vec::new();
-        for &kind in &Kind::ALL {
+        for &kind in kinds {
             owned.insert(dir.path(kind, point));
             for (range, path) in dir.parts_of(kind, point)? {
                 owned.insert(path.clone());
