@@ -361,6 +361,30 @@ fn ignored_parameters_given_on_the_command_line_are_warned_about() {
             && warned.contains("--feedback-rate has no effect on model RL"),
         "{warned}"
     );
+    // A parameter the configuration rules out, not the model, names that choice.
+    let (warned, asked) = run(&[
+        "--model",
+        "FB+PU",
+        "--ask-below",
+        "0.5",
+        "--signal-choice",
+        "favourite",
+    ]);
+    assert!(
+        warned.contains("--ask-below has no effect unless protocol = ask (it is transparent)")
+            && warned.contains("--signal-choice has no effect unless signals-per-action > 1"),
+        "{warned}"
+    );
+    assert_eq!(asked, plain);
+    let (warned, _) = run(&[
+        "--model",
+        "FB+PU",
+        "--protocol",
+        "ask",
+        "--ask-below",
+        "0.5",
+    ]);
+    assert!(!warned.contains("--ask-below"), "{warned}");
 }
 
 #[test]

@@ -351,19 +351,12 @@ fn run<'py>(
     let ci = ci_of(ci)?;
     config.validate().map_err(|e| py_error(&e))?;
     let domain = maps::load_domain(&config).map_err(|e| py_error(&e))?;
-    let warnings: Vec<String> = config
-        .inert_parameters()
-        .into_iter()
-        .filter(|name| given.contains(name))
-        .map(|name| {
-            let field = PARAMETERS
-                .iter()
-                .find(|p| p.name == name)
-                .map_or(name, |p| p.field);
-            format!(
-                "{field} has no effect on model {} (SPEC §6); it is ignored",
-                config.model
-            )
+    let warnings: Vec<String> = PARAMETERS
+        .iter()
+        .filter(|p| given.contains(&p.name))
+        .filter_map(|p| {
+            let why = config.ignored_because(p.name)?;
+            Some(format!("{} has no effect {why}; it is ignored", p.field))
         })
         .collect();
     let threads = if threads == 0 {

@@ -447,6 +447,21 @@ impl Config {
             }
     }
 
+    /// Why the parameter `name` has no effect on this configuration, completing "`name`
+    /// has no effect …"; `None` when it has one (or there is no such parameter).
+    pub fn ignored_because(&self, name: &str) -> Option<String> {
+        let p = PARAMETERS.iter().find(|p| p.name == name)?;
+        if self.uses(p.relevance) {
+            return None;
+        }
+        Some(match p.relevance {
+            r if !self.model.uses(r) => format!("on model {} (SPEC §6)", self.model),
+            Relevance::Asking => format!("unless protocol = ask (it is {})", self.protocol),
+            Relevance::SeveralSignals => "unless signals-per-action > 1".to_string(),
+            _ => format!("on model {} (SPEC §6)", self.model),
+        })
+    }
+
     /// The parameters this configuration's model ignores (SPEC §6), by their `tics run`
     /// names, in table order.
     pub fn inert_parameters(&self) -> Vec<&'static str> {

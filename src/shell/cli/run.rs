@@ -218,12 +218,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let ConfigArgs { config, given } = args.parameters;
     config.validate().context("checking the configuration")?;
     let domain = crate::shell::maps::load_domain(&config).context("building the domain")?;
-    for name in config.inert_parameters() {
-        if given.contains(&name) {
-            eprintln!(
-                "warning: --{name} has no effect on model {} (SPEC §6); it is ignored",
-                config.model
-            );
+    for name in &given {
+        if let Some(why) = config.ignored_because(name) {
+            eprintln!("warning: --{name} has no effect {why}; it is ignored");
         }
     }
     let threads = if args.threads == 0 {
