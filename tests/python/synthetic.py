@@ -19,13 +19,17 @@ CONFIG_FIELDS = [
     ("map", pa.string()),
     ("model", pa.string()),
     ("decision", pa.string()),
+    ("protocol", pa.string()),
+    ("signal_choice", pa.string()),
+    ("teacher_policy", pa.string()),
     *[(name, pa.float64()) for name in [
         "instruction_rate", "instruction_error", "feedback_rate", "feedback_error",
-        "gamma", "alpha", "beta", "epsilon", "epsilon_decay",
+        "gamma", "alpha", "beta", "epsilon", "epsilon_decay", "ask_below",
     ]],
     ("sessions", pa.uint32()),
     ("episodes", pa.uint32()),
     ("max_steps", pa.uint32()),
+    ("signals_per_action", pa.uint32()),
     ("seed", pa.uint64()),
 ]
 SESSIONS_SCHEMA = pa.schema(CONFIG_FIELDS + [
@@ -61,7 +65,8 @@ DEFAULTS = dict(
     map=None, decision="arbitrate", instruction_rate=1.0, instruction_error=0.0,
     feedback_rate=1.0, feedback_error=0.0, gamma=0.9, alpha=0.3, beta=1.0, epsilon=0.1,
     epsilon_decay=1.0, episodes=40, max_steps=100, seed=7, stable_episodes=5,
-    horizon=None, convergence="window",
+    horizon=None, convergence="window", protocol="transparent", signal_choice="uniform",
+    teacher_policy="preferred", ask_below=0.5, signals_per_action=1,
 )
 
 # Steps to convergence per session and criterion; None = did not converge. The lists are
@@ -97,7 +102,8 @@ def instructions_of(steps):
 INERT_UNLESS = {
     "decision": ("PU", "RU"), "instruction_rate": ("PU", "RU"), "instruction_error": ("PU", "RU"),
     "feedback_rate": ("FB",), "feedback_error": ("FB",), "gamma": ("RL", "RU"),
-    "alpha": ("RL", "RU"),
+    "alpha": ("RL", "RU"), "protocol": ("PU", "RU"), "signals_per_action": ("PU", "RU"),
+    "teacher_policy": ("FB", "PU", "RU"),
 }
 
 
@@ -108,6 +114,11 @@ def config_columns(spec):
     for name, needs in INERT_UNLESS.items():
         if not any(p in parts for p in needs):
             config[name] = None
+    # The variants' parameters that the configuration itself rules out.
+    if config["protocol"] != "ask":
+        config["ask_below"] = None
+    if not config["signals_per_action"] or config["signals_per_action"] == 1:
+        config["signal_choice"] = None
     return config
 
 

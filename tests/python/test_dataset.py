@@ -16,10 +16,10 @@ from synthetic import CURVES_SCHEMA, INERT_UNLESS, SESSIONS_SCHEMA
 SCHEMAS = {"sessions": SESSIONS_SCHEMA, "curves": CURVES_SCHEMA}
 # Optional parameters (null when unset) and the measures of a session that did not converge.
 NULLABLE = {"map", "horizon", "convergence_episode", "steps_to_convergence",
-            "feedback_to_convergence",
-            # The variants' parameters (issue 12), null where the model or the variant
-            # chosen leaves them inert (Config::uses).
-            "protocol", "ask_below", "signals_per_action", "signal_choice", "teacher_policy"}
+            "feedback_to_convergence"}
+# The variants' parameters that the configuration's own choice can rule out (Config::uses):
+# null unless the protocol is `ask`, unless there are several signals per action.
+RULED_OUT = {"ask_below", "signal_choice"}
 # Parameters a model ignores are null (SPEC §6), and only those.
 METADATA_KEYS = ["tics.version", "tics.sweep", "tics.sweep_name", "tics.seed", "tics.config",
                  "tics.wall_seconds"]
@@ -60,10 +60,14 @@ def test_sessions_nulls_where_not_converged(dataset):
                 lambda m, needs=INERT_UNLESS[column]: any(p in m.split("+") for p in needs),
                 return_dtype=pl.Boolean)
             assert (data[column].is_null() == ~uses).all(), column
-        elif column not in NULLABLE:
+        elif column not in NULLABLE | RULED_OUT:
             assert data[column].null_count() == 0, column
     for column in NULLABLE - {"map", "horizon"}:
         assert (data[column].is_null() == ~data["converged"]).all(), column
+    asks = data["protocol"].fill_null("") == "ask"
+    assert (data["ask_below"].is_null() == ~asks).all()
+    several = data["signals_per_action"].fill_null(1) > 1
+    assert (data["signal_choice"].is_null() == ~several).all()
 
 
 def test_curves_cover_every_episode(dataset):

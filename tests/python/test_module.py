@@ -116,7 +116,8 @@ def invalid_values():
             yield {keyword: "nonsense"}
         elif kind == "float":
             yield {keyword: "x"}
-            yield {keyword: 1.5 if keyword != "epsilon_decay" else -1.0}
+            # Non-negative parameters accept 1.5; a probability or step size does not.
+            yield {keyword: -1.0 if keyword in ("epsilon_decay", "ask_below") else 1.5}
         elif kind == "int":
             yield {keyword: -1}
             yield {keyword: 2.5}
