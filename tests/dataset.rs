@@ -169,6 +169,11 @@ fn schemas_are_pinned() {
         ("steps_total", UInt64, false),
         ("episodes_cut", UInt32, false),
         ("diverged", Boolean, false),
+        ("negative_feedback_total", UInt64, false),
+        ("states_visited", UInt32, false),
+        ("undesired_states_visited", UInt32, true),
+        ("undesired_steps", UInt64, true),
+        ("values_learned", UInt32, false),
     ]);
     let mut curves = config;
     curves.push(("stable_episodes", UInt32, false));
@@ -269,6 +274,15 @@ fn parquet_round_trip_keeps_the_experiment() {
     let cut = cut.as_any().downcast_ref::<UInt32Array>().unwrap();
     let diverged = arr("diverged");
     let diverged = diverged.as_any().downcast_ref::<BooleanArray>().unwrap();
+    let negative = u64col("negative_feedback_total");
+    let visited = arr("states_visited");
+    let visited = visited.as_any().downcast_ref::<UInt32Array>().unwrap();
+    let learned = arr("values_learned");
+    let learned = learned.as_any().downcast_ref::<UInt32Array>().unwrap();
+    // Sorting names no undesired state: null, not 0.
+    for name in ["undesired_states_visited", "undesired_steps"] {
+        assert_eq!(arr(name).null_count(), b.num_rows(), "{name}");
+    }
     let map = arr("map");
     assert_eq!(map.null_count(), b.num_rows());
     let mut row = 0;
@@ -288,6 +302,9 @@ fn parquet_round_trip_keeps_the_experiment() {
             assert_eq!(steps_total[row], s.steps_total);
             assert_eq!(cut.value(row), s.episodes_cut);
             assert_eq!(diverged.value(row), s.diverged);
+            assert_eq!(negative[row], s.behaviour.negative_feedback_total);
+            assert_eq!(visited.value(row), s.behaviour.states_visited);
+            assert_eq!(learned.value(row), s.behaviour.values_learned);
             row += 1;
         }
     }

@@ -150,6 +150,12 @@ fn parts_run_apart_hold_the_whole_run_and_report_as_it() {
     assert_eq!(report(dir, "parts", &[]), report(dir, "whole", &[]));
     let csv = ["--format", "csv", "--ci", "95"];
     assert_eq!(report(dir, "parts", &csv), report(dir, "whole", &csv));
+    // What the sessions did merges session by session too.
+    for behaviour in [&["--behaviour"][..], &["--behaviour", "--format", "csv"]] {
+        let whole = report(dir, "whole", behaviour);
+        assert!(whole.contains("states visited"), "{whole}");
+        assert_eq!(report(dir, "parts", behaviour), whole);
+    }
 
     // Everything is done: a whole rerun and a part rerun run nothing and move nothing.
     let before = dataset_files(&parts);

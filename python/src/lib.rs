@@ -486,7 +486,8 @@ fn sweep(
 /// `tics report DIR`: the report's text in `format` (`table`, `markdown`, `csv`) and its
 /// warnings, with the CLI's checks of the percentile and the confidence.
 #[pyfunction]
-#[pyo3(name = "report", signature = (dir, format, percentile, skip_bad, allow_mixed, ci))]
+#[pyo3(name = "report", signature = (dir, format, percentile, skip_bad, allow_mixed, ci, behaviour))]
+#[allow(clippy::too_many_arguments)]
 fn render_report(
     py: Python<'_>,
     dir: PathBuf,
@@ -495,6 +496,7 @@ fn render_report(
     skip_bad: bool,
     allow_mixed: bool,
     ci: Option<&Bound<'_, PyAny>>,
+    behaviour: bool,
 ) -> PyResult<(String, Vec<String>)> {
     let text = text_of(format)?;
     let format = Format::from_str(&text, false).map_err(|_| {
@@ -512,6 +514,7 @@ fn render_report(
         skip_bad,
         allow_mixed,
         ci: ci_of(ci)?,
+        behaviour,
     };
     let rendered = py
         .detach(|| report::render(&dir, format, q, options))
@@ -527,7 +530,7 @@ fn check(py: Python<'_>, dir: PathBuf, allow_mixed: bool) -> PyResult<Vec<String
     let options = Options {
         skip_bad: false,
         allow_mixed,
-        ci: None,
+        ..Options::default()
     };
     let (_, warnings) = py
         .detach(|| report::read_sessions(&dir, options))

@@ -241,15 +241,19 @@ def report(
     skip_bad: bool = False,
     allow_mixed: bool = False,
     ci: Optional[float] = None,
+    behaviour: bool = False,
 ) -> str:
     """The paper's tables from a results directory, as ``tics report`` prints them.
 
     ``format`` is ``table``, ``markdown`` or ``csv``; ``percentile`` the percentile of steps
     to convergence in the cells; ``skip_bad`` reports without files that cannot be trusted
     (each named in a warning); ``allow_mixed`` merges files of different results versions;
-    ``ci`` adds confidence intervals at this level in percent.
+    ``ci`` adds confidence intervals at this level in percent; ``behaviour`` adds the table of
+    what the sessions did (``tics report --behaviour``; with ``csv``, that table's CSV instead).
     """
-    text, notes = _tics.report(os.fspath(dir), format, percentile, skip_bad, allow_mixed, ci)
+    text, notes = _tics.report(
+        os.fspath(dir), format, percentile, skip_bad, allow_mixed, ci, behaviour
+    )
     _warn(notes)
     return text
 

@@ -81,5 +81,6 @@ def report(
     skip_bad: bool = False,
     allow_mixed: bool = False,
     ci: Optional[float] = None,
+    behaviour: bool = False,
 ) -> str: ...
 def read(dir: Union[str, os.PathLike[str]], *, allow_mixed: bool = False) -> Results: ...

@@ -93,6 +93,9 @@ pub struct Domain {
     /// which the target cannot be reached has the preferred action's bit alone.
     pub optimal: Vec<u8>,
     pub criteria: Vec<Criterion>,
+    /// The states the learner should not be in, one entry per state (the robot experiment's
+    /// measure, [`crate::measure::behaviour`]); empty for a domain that names none.
+    pub undesired: Vec<bool>,
     /// What makes these tables these tables (a maze's canonical grid text, or the domain's
     /// version); it enters every session's random stream.
     source: String,
@@ -169,6 +172,7 @@ impl Domain {
             teacher,
             optimal,
             criteria: criteria(horizon),
+            undesired: Vec::new(),
             source,
         }
     }

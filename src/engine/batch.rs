@@ -396,7 +396,7 @@ pub(crate) fn work<L: Learner, R: Recording>(
         if let Some(report) = progress {
             report(session.steps());
         }
-        sessions.push(session.result());
+        sessions.push(session.result(plan));
         if R::ON {
             episodes.push(session.take_episodes());
         }

@@ -183,6 +183,7 @@ fn session_bytes(config: &Config, domain: &Domain) -> u64 {
         + s.teacher.signal_of.capacity()
         + s.teacher.instructable.capacity() * size_of::<bool>()
         + s.teacher.evaluated.capacity() * size_of::<bool>()
+        + s.visited.capacity() * size_of::<u64>()
         + domain.criteria.len() * size_of::<Tracker>()
         + plan.measure.window_bytes();
     (size_of::<Session>() + heap) as u64
@@ -195,7 +196,8 @@ fn domain_bytes(d: &Domain) -> u64 {
         + d.outcome.capacity() * size_of::<Outcome>()
         + d.starts.capacity() * size_of::<u32>()
         + d.distance.capacity() * size_of::<u32>()
-        + d.teacher.capacity();
+        + d.teacher.capacity()
+        + d.undesired.capacity();
     heap as u64
 }
 

@@ -35,6 +35,8 @@ pub struct Plan<'a> {
     pub stream_key: u64,
     /// Keep every episode's row ([`super::Job::record_episodes`]); it changes no result.
     pub record_episodes: bool,
+    /// The domain names undesired states, whose steps the session counts.
+    pub undesired: bool,
 }
 
 impl<'a> Plan<'a> {
@@ -75,6 +77,7 @@ impl<'a> Plan<'a> {
             measure: Measure::new(config, domain),
             stream_key: config.stream_key(domain),
             record_episodes: false,
+            undesired: !domain.undesired.is_empty(),
         }
     }
 }
@@ -90,6 +93,7 @@ fn check_tables(d: &Domain) {
             && d.outcome.len() == pairs
             && d.teacher.len() == d.n_states
             && d.optimal.len() == d.n_states
+            && (d.undesired.is_empty() || d.undesired.len() == d.n_states)
             && !d.starts.is_empty(),
         "domain `{}`: its tables do not have one entry per state-action pair",
         d.name

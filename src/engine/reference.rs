@@ -103,7 +103,7 @@ pub(crate) fn work<L: Learner, R: Recording>(
         if let Some(report) = progress {
             report(session.steps());
         }
-        sessions.push(session.result());
+        sessions.push(session.result(plan));
         if R::ON {
             episodes.push(session.take_episodes());
         }
@@ -172,5 +172,64 @@ mod tests {
             }
         }
         assert!(mirrored > 100, "{mirrored}");
+    }
+
+    /// A session's behaviour counts equal what stepping it shows: the states it acts in,
+    /// those of them marked undesired (here: the object held), the feedback of −1 (for FB
+    /// alone, a preference that went down) and the preferences off 0 at the end.
+    #[test]
+    fn behaviour_counts_what_the_steps_show() {
+        use crate::domain::sorting::{Location, State};
+        use std::collections::HashSet;
+        let config = Config {
+            model: "FB".parse::<Model>().unwrap(),
+            episodes: 60,
+            feedback_error: 0.3,
+            ..Config::default()
+        };
+        let mut domain = config.build_domain(None).unwrap();
+        domain.undesired = (0..domain.n_states as u32)
+            .map(|s| {
+                matches!(
+                    State::from_index(s).location,
+                    Location::InLeft | Location::InRight
+                )
+            })
+            .collect();
+        let plan = Plan::new(&config, &domain);
+        let mut curves = CurveAccumulator::new(plan.episodes, plan.max_steps);
+        let mut session = Session::new(&plan);
+        session.begin(&plan, 5);
+        let (mut visited, mut undesired_steps, mut negative) = (HashSet::new(), 0u64, 0u64);
+        loop {
+            let s = session.state as usize;
+            visited.insert(s);
+            undesired_steps += u64::from(domain.undesired[s]);
+            let before = session.p.clone();
+            let progress = step::<crate::learner::Fb, Off>(&plan, &mut session, &mut curves);
+            negative += u64::from(session.p.iter().zip(&before).any(|(now, was)| now < was));
+            if matches!(progress, Progress::Finished(_)) {
+                break;
+            }
+        }
+        let result = session.result(&plan);
+        let b = result.behaviour;
+        assert_eq!(b.states_visited as usize, visited.len());
+        let held = visited.iter().filter(|&&s| domain.undesired[s]).count();
+        assert_eq!(b.undesired_states_visited, Some(held as u32));
+        assert_eq!(b.undesired_steps, Some(undesired_steps));
+        assert!(undesired_steps > 0 && undesired_steps < result.steps_total);
+        assert_eq!(b.negative_feedback_total, negative);
+        assert!(negative > 0 && negative < result.feedback_total);
+        let learned = session.p.iter().filter(|&&x| x != 0.0).count();
+        assert_eq!(b.values_learned as usize, learned);
+        // The same domain without undesired states has no figure for them.
+        domain.undesired.clear();
+        let plan = Plan::new(&config, &domain);
+        let b = session.result(&plan).behaviour;
+        assert_eq!(
+            (b.undesired_states_visited, b.undesired_steps),
+            (None, None)
+        );
     }
 }

@@ -430,7 +430,7 @@ fn instructions_per_state(config: &Config, domain: &Domain, index: u32) -> HashM
         if let Progress::Finished(_) = with_learner!(plan.model, L => step_observed::<L, Off>(&plan, &mut session, shown_now, &mut curves))
         {
             assert_eq!(
-                session.result().instructions_total,
+                session.result(&plan).instructions_total,
                 total,
                 "the session counts them all"
             );

@@ -3,13 +3,13 @@
 //! (5), are each engine's own, over `f32` or over SIMD lanes.
 
 use super::episodes::{Recording, SessionEpisodes};
-use super::plan::{at, Plan};
+use super::plan::{at, at_mut, Plan};
 use crate::domain::Outcome;
 use crate::learner::contingency::{perceive, NO_SIGNAL};
 use crate::learner::instruction::{self, Pending};
 use crate::learner::shaping::{choose_action, confidence, decision_confidence, epsilon_at};
 use crate::learner::Learner;
-use crate::measure::{CurveAccumulator, EpisodeRecord, SessionRecorder, SessionResult};
+use crate::measure::{Behaviour, CurveAccumulator, EpisodeRecord, SessionRecorder, SessionResult};
 use crate::rng::{below, Stream};
 use crate::teacher::Teacher;
 
@@ -61,6 +61,12 @@ pub struct Session {
     pub(crate) session_steps: u64,
     pub(crate) episode_feedback: u32,
     pub(crate) episode_instructions: u32,
+    /// Feedback of −1 perceived in the session so far.
+    pub(crate) negative_feedback: u64,
+    /// Steps taken in an undesired state so far (0 where the domain names none).
+    pub(crate) undesired_steps: u64,
+    /// The learner states acted in so far, a bit per state.
+    pub(crate) visited: Vec<u64>,
     /// The current episode's return, summed only while recording.
     pub(crate) episode_return: f64,
     pub(crate) recorder: SessionRecorder,
@@ -97,6 +103,9 @@ impl Session {
             session_steps: 0,
             episode_feedback: 0,
             episode_instructions: 0,
+            negative_feedback: 0,
+            undesired_steps: 0,
+            visited: vec![0; d.n_states.div_ceil(64)],
             episode_return: 0.0,
             recorder: SessionRecorder::new(&plan.measure),
             episodes: SessionEpisodes::default(),
@@ -118,6 +127,9 @@ impl Session {
         self.p_signal.fill(0.0);
         self.episode = 0;
         self.session_steps = 0;
+        self.negative_feedback = 0;
+        self.undesired_steps = 0;
+        self.visited.fill(0);
         self.recorder = SessionRecorder::new(&plan.measure);
         self.episode_return = 0.0;
         if plan.record_episodes {
@@ -304,6 +316,16 @@ impl Session {
         self.episode_steps += 1;
         self.session_steps += 1;
         self.episode_feedback += u32::from(step.feedback_given);
+        // What the session did on its way ([`crate::measure::behaviour`]): a bit, an add and,
+        // for a domain with undesired states, a table read per step.
+        let s = self.state as usize;
+        // SAFETY: `s` is a state of the plan's domain, and `visited` has a bit for each.
+        unsafe { *at_mut(&mut self.visited, s / 64) |= 1 << (s % 64) };
+        self.negative_feedback += u64::from(step.feedback < 0.0);
+        if plan.undesired {
+            // SAFETY: as above; `undesired` has an entry per state when `plan.undesired`.
+            self.undesired_steps += u64::from(unsafe { at(&plan.domain.undesired, s) });
+        }
         if R::ON {
             // In step order, in both engines alike, so the sums are the same bits.
             self.episode_return += f64::from(step.reward);
@@ -350,12 +372,29 @@ impl Session {
     }
 
     /// The finished session's results.
-    pub(crate) fn result(&self) -> SessionResult {
+    pub(crate) fn result(&self, plan: &Plan) -> SessionResult {
         // PERF: a fold without early exit, so the check vectorises.
         let finite = [&self.v, &self.p, &self.v_signal, &self.p_signal]
             .iter()
             .all(|table| table.iter().fold(true, |ok, x| ok & x.is_finite()));
-        self.recorder.finish(self.index, !finite)
+        self.recorder
+            .finish(self.index, !finite, self.behaviour(plan))
+    }
+
+    /// The session's [`Behaviour`] counts so far.
+    fn behaviour(&self, plan: &Plan) -> Behaviour {
+        let undesired = plan.undesired.then(|| {
+            let visited = (0..plan.domain.n_states)
+                .filter(|&s| self.visited[s / 64] >> (s % 64) & 1 == 1 && plan.domain.undesired[s]);
+            visited.count() as u32
+        });
+        Behaviour {
+            negative_feedback_total: self.negative_feedback,
+            states_visited: self.visited.iter().map(|w| w.count_ones()).sum(),
+            undesired_states_visited: undesired,
+            undesired_steps: plan.undesired.then_some(self.undesired_steps),
+            values_learned: self.p.iter().filter(|&&x| x != 0.0).count() as u32,
+        }
     }
 
     /// The finished session's recorded episodes, leaving none behind.

@@ -13,6 +13,7 @@
 //!
 //! Either way the steps and feedback to convergence are those of the episodes before `k*`.
 
+use super::behaviour::Behaviour;
 use crate::config::{Config, ConvergenceRule};
 use crate::domain::{Criterion, Domain, Outcome};
 
@@ -125,6 +126,8 @@ pub struct SessionResult {
     /// that validation accepts never get there; it is counted so that nothing else could
     /// ever pass silently as a result.
     pub diverged: bool,
+    /// What the session did on its way ([`super::behaviour`]).
+    pub behaviour: Behaviour,
 }
 
 /// Follows one session's episodes.
@@ -215,10 +218,11 @@ impl SessionRecorder {
         (self.recent_sum, (episode + 1).min(window) as u64)
     }
 
-    pub fn finish(&self, session: u32, diverged: bool) -> SessionResult {
+    pub fn finish(&self, session: u32, diverged: bool, behaviour: Behaviour) -> SessionResult {
         SessionResult {
             session,
             diverged,
+            behaviour,
             convergence: self.trackers.iter().map(Tracker::result).collect(),
             steps_total: self.steps_total,
             feedback_total: self.feedback_total,
@@ -319,7 +323,7 @@ mod tests {
             };
             recorder.push(&record, &measure);
         }
-        recorder.finish(0, false).convergence[0]
+        recorder.finish(0, false, Behaviour::default()).convergence[0]
     }
 
     /// The trailing-mean rule written out from its definition: the first `k` with

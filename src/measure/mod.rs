@@ -1,13 +1,16 @@
-//! Measures (SPEC §5): convergence per session, learning curves per episode, and summaries
-//! over an experiment's sessions. Everything is computed online, so memory is bounded by the
+//! Measures (SPEC §5): convergence per session, what a session did on its way (the robot
+//! experiment's counts), learning curves per episode, and summaries over an experiment's
+//! sessions. Everything is computed online, so memory is bounded by the
 //! sessions in flight, not by sessions × episodes.
 
+pub mod behaviour;
 pub mod compare;
 pub mod convergence;
 pub mod curves;
 pub mod interval;
 pub mod summary;
 
+pub use behaviour::{Behaviour, BehaviourMeasure, BehaviourSample, MEASURES};
 pub use convergence::{
     Convergence, EpisodeRecord, Measure, SessionRecorder, SessionResult, Tracker,
 };

@@ -271,6 +271,7 @@ mod tests {
             instructions_total: instructions,
             episodes_cut: 0,
             diverged: false,
+            behaviour: Default::default(),
         };
         let sessions = vec![
             session(0, Some((100, 30)), 5),
@@ -412,6 +413,7 @@ mod tests {
             instructions_total: 7,
             episodes_cut: 0,
             diverged: false,
+            behaviour: Default::default(),
         };
         let sessions = vec![
             session(0, vec![Some((10, 1)), None]),

@@ -7,10 +7,12 @@
 //! * [`sweep`] expands sweep files to a grid of configurations (SPEC §7);
 //! * [`dataset`] writes their results as a Hive-partitioned Parquet dataset, atomically and
 //!   resumably;
-//! * [`report`] reads a dataset back into the paper's tables;
+//! * [`report`] reads a dataset back into the paper's tables, and [`behaviour`] into the
+//!   robot experiment's table of what sessions did;
 //! * [`compare`] matches two datasets' cells and compares their figures;
 //! * [`cli`] is the `tics` command line: flags, threads, progress bars, exit status.
 
+pub mod behaviour;
 pub mod cli;
 pub mod compare;
 pub mod dataset;

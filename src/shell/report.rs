@@ -35,7 +35,8 @@ use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use crate::config::{Parameter, Relevance, Value, ValueKind, PARAMETERS};
 use crate::engine::SessionRange;
 use crate::measure::{
-    paper_cell, Converged, CriterionIntervals, CriterionSample, Interval, SampleBuilder,
+    paper_cell, BehaviourSample, Converged, CriterionIntervals, CriterionSample, Interval,
+    SampleBuilder, MEASURES,
 };
 use crate::shell::dataset::Kind;
 use crate::shell::store::{self, FileName, ResultsDir, MANIFEST, RESULTS_VERSION};
@@ -88,6 +89,9 @@ pub struct ConfigRecord {
     pub parameters: Vec<Option<Value>>,
     /// In the domain's criterion order.
     pub criteria: Vec<CriterionSample>,
+    /// The sessions' [`MEASURES`], from the rows of the first criterion (a file of results
+    /// version 4 or earlier has none).
+    pub behaviour: BehaviourSample,
 }
 
 impl ConfigRecord {
@@ -158,6 +162,10 @@ pub struct Options {
     pub allow_mixed: bool,
     /// The confidence of the intervals, in percent (in (0, 100)); `None`: no intervals.
     pub ci: Option<f64>,
+    /// Add each experiment's behaviour table ([`super::behaviour`]); with [`Format::Csv`],
+    /// print its long CSV instead of the convergence one. An experiment on a domain with
+    /// undesired states (the robot's) gets the table without it.
+    pub behaviour: bool,
 }
 
 /// A report and what the reader should know about the files behind it.
@@ -407,6 +415,10 @@ fn merge_parts(
                     builder.finish()
                 })
                 .collect();
+            for record in &rest {
+                merged.behaviour.extend(&record.behaviour);
+            }
+            merged.behaviour = std::mem::take(&mut merged.behaviour).finish();
         }
         records.push(merged);
     }
@@ -554,8 +566,10 @@ fn read_file(experiment: &str, path: &Path) -> Result<ConfigRecord, Error> {
                 config_index: column::<UInt32Array>(&batch, "config_index", path)?.value(0),
                 parameters,
                 criteria: Vec::new(),
+                behaviour: BehaviourSample::default(),
             });
         }
+        let behaviour = behaviour_columns(&batch, path)?;
         for i in 0..batch.num_rows() {
             let name = criterion.value(i);
             let c = match samples.iter().position(|c| c.criterion() == name) {
@@ -576,11 +590,56 @@ fn read_file(experiment: &str, path: &Path) -> Result<ConfigRecord, Error> {
                 }
             };
             samples[c].push(reached, instructions.value(i));
+            if c == 0 {
+                if let (Some(columns), Some(record)) = (&behaviour, record.as_mut()) {
+                    record
+                        .behaviour
+                        .push(std::array::from_fn(|m| columns[m](i)));
+                }
+            }
         }
     }
     let mut record = record.ok_or_else(|| Error::dataset(path, "has no rows"))?;
     record.criteria = samples.into_iter().map(SampleBuilder::finish).collect();
+    record.behaviour = std::mem::take(&mut record.behaviour).finish();
     Ok(record)
+}
+
+/// A row's value of each of [`MEASURES`].
+type MeasureColumn<'a> = Box<dyn Fn(usize) -> Option<u64> + 'a>;
+
+/// Readers of the [`MEASURES`] columns of `batch`, or `None` for a file written before they
+/// existed (results version 4 or earlier, merged only with `--allow-mixed`).
+fn behaviour_columns<'a>(
+    batch: &'a RecordBatch,
+    path: &Path,
+) -> Result<Option<[MeasureColumn<'a>; MEASURES.len()]>, Error> {
+    if batch.column_by_name("values_learned").is_none() {
+        return Ok(None);
+    }
+    let mut columns = Vec::with_capacity(MEASURES.len());
+    for m in MEASURES {
+        let array = batch
+            .column_by_name(m.column)
+            .ok_or_else(|| Error::dataset(path, format!("has no `{}` column", m.column)))?;
+        let read: MeasureColumn<'a> = if let Some(a) = array.as_any().downcast_ref::<UInt64Array>()
+        {
+            Box::new(move |i| a.is_valid(i).then(|| a.value(i)))
+        } else if let Some(a) = array.as_any().downcast_ref::<UInt32Array>() {
+            Box::new(move |i| a.is_valid(i).then(|| u64::from(a.value(i))))
+        } else {
+            return Err(Error::dataset(
+                path,
+                format!(
+                    "column `{}` is {}, not an unsigned integer",
+                    m.column,
+                    array.data_type()
+                ),
+            ));
+        };
+        columns.push(read);
+    }
+    Ok(columns.try_into().ok())
 }
 
 /// The candidate index ([`swept_name`]) of the experiment's swept parameter, and every parameter that
@@ -604,8 +663,11 @@ pub(crate) fn varying(configs: &[&ConfigRecord]) -> Vec<usize> {
 pub fn render(dir: &Path, format: Format, q: f64, options: Options) -> Result<Rendered, Error> {
     let (records, warnings) = read_sessions(dir, options)?;
     let text = match format {
+        Format::Csv if options.behaviour => super::behaviour::csv(&records, q),
         Format::Csv => csv(&records, q, options.ci),
-        Format::Table | Format::Markdown => tables(&records, format, q, options.ci),
+        Format::Table | Format::Markdown => {
+            tables(&records, format, q, options.ci, options.behaviour)
+        }
     };
     Ok(Rendered { text, warnings })
 }
@@ -745,7 +807,13 @@ fn ranks<'a>(
 }
 
 /// The per-experiment tables, experiments in sweep order.
-fn tables(records: &[ConfigRecord], format: Format, q: f64, ci: Option<f64>) -> String {
+fn tables(
+    records: &[ConfigRecord],
+    format: Format,
+    q: f64,
+    ci: Option<f64>,
+    behaviour: bool,
+) -> String {
     let mut groups = by_experiment(records);
     groups.sort_by_key(|(_, configs)| configs.first().map_or(0, |c| c.config_index));
     let mut out = String::new();
@@ -961,6 +1029,9 @@ fn tables(records: &[ConfigRecord], format: Format, q: f64, ci: Option<f64>) -> 
                 })
                 .collect();
             out.push_str(&grid(&header, &body, labels, format));
+        }
+        if behaviour || super::behaviour::has_undesired(&configs) {
+            out.push_str(&super::behaviour::table(experiment, &configs, format, q));
         }
     }
     out

@@ -64,7 +64,12 @@ pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 /// Version 4: the configuration columns gain the teacher and learner variants of issue 12
 /// (`protocol`, `ask-below`, `signals-per-action`, `signal-choice`, `teacher-policy`); at
 /// their defaults every session is as in version 3.
-pub const RESULTS_VERSION: u32 = 4;
+///
+/// Version 5: the sessions files gain the columns of what a session did
+/// (`negative_feedback_total`, `states_visited`, `undesired_states_visited`, `undesired_steps`,
+/// `values_learned`), and the configuration columns the robot experiment's and the last
+/// variants' parameters; at their defaults every session is as in version 4.
+pub const RESULTS_VERSION: u32 = 5;
 
 /// The git commit the binary was built from, when `build.rs` could find one.
 pub const COMMIT: Option<&str> = option_env!("TICS_COMMIT");

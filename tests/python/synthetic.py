@@ -47,6 +47,11 @@ SESSIONS_SCHEMA = pa.schema(CONFIG_FIELDS + [
     ("steps_total", pa.uint64()),
     ("episodes_cut", pa.uint32()),
     ("diverged", pa.bool_()),
+    ("negative_feedback_total", pa.uint64()),
+    ("states_visited", pa.uint32()),
+    ("undesired_states_visited", pa.uint32()),
+    ("undesired_steps", pa.uint64()),
+    ("values_learned", pa.uint32()),
 ])
 CURVES_SCHEMA = pa.schema(CONFIG_FIELDS + [
     ("stable_episodes", pa.uint32()),
@@ -142,6 +147,12 @@ def sessions_rows(spec):
                 "steps_total": 5000,
                 "episodes_cut": 0 if converged else 2,
                 "diverged": False,
+                "negative_feedback_total": 300,
+                "states_visited": 40,
+                # Sorting and the maze name no undesired state.
+                "undesired_states_visited": None,
+                "undesired_steps": None,
+                "values_learned": 90,
             })
     return rows
 

@@ -20,6 +20,8 @@ NULLABLE = {"map", "horizon", "convergence_episode", "steps_to_convergence",
 # The variants' parameters that the configuration's own choice can rule out (Config::uses):
 # null unless the protocol is `ask`, unless there are several signals per action.
 RULED_OUT = {"ask_below", "signal_choice"}
+# Null where the domain names no undesired state, as sorting and the maze do.
+UNDESIRED = {"undesired_states_visited", "undesired_steps"}
 # Parameters a model ignores are null (SPEC §6), and only those.
 METADATA_KEYS = ["tics.version", "tics.sweep", "tics.sweep_name", "tics.seed", "tics.config",
                  "tics.wall_seconds"]
@@ -60,6 +62,8 @@ def test_sessions_nulls_where_not_converged(dataset):
                 lambda m, needs=INERT_UNLESS[column]: any(p in m.split("+") for p in needs),
                 return_dtype=pl.Boolean)
             assert (data[column].is_null() == ~uses).all(), column
+        elif column in UNDESIRED:
+            assert data[column].is_null().all(), column
         elif column not in NULLABLE | RULED_OUT:
             assert data[column].null_count() == 0, column
     for column in NULLABLE - {"map", "horizon"}:

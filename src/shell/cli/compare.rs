@@ -69,6 +69,7 @@ pub fn run(args: CompareArgs) -> anyhow::Result<()> {
             skip_bad: args.skip_bad,
             allow_mixed: args.allow_mixed,
             ci: None,
+            behaviour: false,
         },
     };
     let a = Side {

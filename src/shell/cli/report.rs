@@ -29,6 +29,12 @@ pub struct ReportArgs {
     /// share not converged; CSV gains their columns.
     #[arg(long, value_name = "PERCENT", value_parser = parse_ci)]
     ci: Option<f64>,
+    /// Add each experiment's table of what the sessions did (steps, feedback, negative
+    /// feedback, instructions, states visited, undesired states, values learned: mean, median
+    /// and the percentile); with `--format csv`, print that table's long CSV instead. The robot
+    /// experiment's domain gets the table without it.
+    #[arg(long)]
+    behaviour: bool,
 }
 
 /// A confidence level in percent for `--ci`, strictly between 0 and 100.
@@ -56,6 +62,7 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
         skip_bad: args.skip_bad,
         allow_mixed: args.allow_mixed,
         ci: args.ci,
+        behaviour: args.behaviour,
     };
     print(&args.dir, args.format, args.percentile, options)
 }

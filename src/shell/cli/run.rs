@@ -19,7 +19,9 @@ use serde::Serialize;
 use crate::config::{Config, Parameter, Value, PARAMETERS};
 use crate::domain::Domain;
 use crate::engine::{self, EngineKind, Experiment, Job, RunOptions};
-use crate::measure::{samples, CriterionIntervals, CriterionSummary, Interval};
+use crate::measure::{
+    samples, BehaviourSample, CriterionIntervals, CriterionSummary, Interval, MEASURES,
+};
 use crate::shell::dataset;
 use crate::shell::store::{self, Identity, ResultsDir};
 use crate::shell::sweep::Sweep;
@@ -49,6 +51,12 @@ pub struct RunArgs {
     /// (analysis/README.md); DIR must be new, empty or this very run's.
     #[arg(long, value_name = "DIR")]
     episodes_out: Option<PathBuf>,
+    /// Add the table of what the sessions did (steps, feedback, negative feedback,
+    /// instructions, states visited, undesired states, values learned: mean, p50, p90, p99);
+    /// a domain with undesired states (the robot's) gets it without the flag. `--json` always
+    /// has it.
+    #[arg(long)]
+    behaviour: bool,
 }
 
 /// The configuration's flags, one `--NAME VALUE` per entry of the table of parameters
@@ -174,6 +182,40 @@ struct Report {
     threads: usize,
     /// Sessions whose learner ended with a value that is not finite.
     diverged: u32,
+    /// What the sessions did, one entry per measure ([`crate::measure::behaviour`]).
+    behaviour: Vec<BehaviourReport>,
+}
+
+/// One measure of what the sessions did, over the sessions; all `null` where the domain does
+/// not define it.
+#[derive(Serialize)]
+struct BehaviourReport {
+    measure: &'static str,
+    mean: Option<f64>,
+    p50: Option<f64>,
+    p90: Option<f64>,
+    p99: Option<f64>,
+}
+
+/// The behaviour of `experiment`'s sessions.
+fn behaviour(experiment: &Experiment) -> Vec<BehaviourReport> {
+    let mut sample = BehaviourSample::default();
+    experiment
+        .sessions
+        .iter()
+        .for_each(|s| sample.push_session(s));
+    let sample = sample.finish();
+    MEASURES
+        .iter()
+        .enumerate()
+        .map(|(m, measure)| BehaviourReport {
+            measure: measure.label,
+            mean: sample.mean(m),
+            p50: sample.percentile(m, 50.0),
+            p90: sample.percentile(m, 90.0),
+            p99: sample.percentile(m, 99.0),
+        })
+        .collect()
 }
 
 impl Report {
@@ -209,6 +251,7 @@ impl Report {
             engine,
             threads,
             diverged: experiment.diverged(),
+            behaviour: behaviour(experiment),
         }
     }
 }
@@ -278,7 +321,8 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let text = if args.json {
         format!("{}\n", serde_json::to_string(&summary)?)
     } else {
-        table(&config, &domain.name, &summary)
+        let behaviour = args.behaviour || !domain.undesired.is_empty();
+        table(&config, &domain.name, &summary, behaviour)
     };
     super::write_stdout(&text)
 }
@@ -305,8 +349,8 @@ fn figure_with(value: Option<f64>, interval: Option<Interval>) -> String {
 }
 
 /// The human-readable report: a header, one row per criterion, a line of diverged sessions
-/// when there are any, and the speed.
-fn table(config: &Config, domain: &str, report: &Report) -> String {
+/// when there are any, with `behaviour` the table of what the sessions did, and the speed.
+fn table(config: &Config, domain: &str, report: &Report, behaviour: bool) -> String {
     let mut out = String::new();
     // Writing to a String cannot fail.
     let _ = writeln!(
@@ -374,6 +418,24 @@ fn table(config: &Config, domain: &str, report: &Report) -> String {
             report.diverged, config.sessions
         );
     }
+    if behaviour {
+        let _ = writeln!(
+            out,
+            "{:<26} {:>10} {:>10} {:>10} {:>10}",
+            "what the sessions did", "mean", "p50", "p90", "p99"
+        );
+        for b in &report.behaviour {
+            let _ = writeln!(
+                out,
+                "{:<26} {:>10} {:>10} {:>10} {:>10}",
+                b.measure,
+                figure(b.mean),
+                figure(b.p50),
+                figure(b.p90),
+                figure(b.p99)
+            );
+        }
+    }
     let _ = writeln!(
         out,
         "{} session-steps in {:.2} s: {:.1} M session-steps/s ({} engine, {} threads, lane utilisation {:.1}%)",
@@ -413,7 +475,10 @@ mod tests {
             engine::run(&config, &domain, &RunOptions::new(EngineKind::Batch)).unwrap();
         let table_of = |experiment: &Experiment| {
             let report = Report::new(experiment, &domain, 1.0, EngineKind::Batch, 1, None);
-            (report.diverged, table(&config, &domain.name, &report))
+            (
+                report.diverged,
+                table(&config, &domain.name, &report, false),
+            )
         };
         let (diverged, text) = table_of(&experiment);
         assert_eq!(diverged, 0);
