@@ -1,18 +1,11 @@
 //! What a session did on its way (the robot experiment's measures, issue 12 §1), on the
-//! shipped domains: the counts agree with what the teacher's rules imply, and `tics report
-//! --behaviour` and `tics run --behaviour` print them.
+//! shipped domains: the counts agree with what the teacher's rules imply, they are kept only
+//! when asked for, and `tics run` and `tics report --behaviour` print them.
 
 mod common;
 
 use common::{succeeded, tics};
-
-/// `tics ARGS` in `dir`, which must succeed; its stdout.
-fn stdout(dir: &std::path::Path, args: &[&str]) -> String {
-    let out = tics(dir, args);
-    succeeded(&out);
-    String::from_utf8(out.stdout).unwrap()
-}
-use tics::config::Config;
+use tics::config::{Config, Switch};
 use tics::engine::{self, EngineKind, Experiment, RunOptions};
 
 fn run(config: &Config) -> Experiment {
@@ -20,10 +13,16 @@ fn run(config: &Config) -> Experiment {
     engine::run(config, &domain, &RunOptions::new(EngineKind::Batch)).unwrap()
 }
 
+/// `tics ARGS` in `dir`, which must succeed; its stdout.
+fn stdout(dir: &std::path::Path, args: &[&str]) -> String {
+    let out = tics(dir, args);
+    succeeded(&out);
+    String::from_utf8(out.stdout).unwrap()
+}
+
 /// Under the ideal transparent teacher a state is instructed exactly once, at its first
 /// visit (the Contingency Model shows nothing there before, the right signal after), so a
-/// session's instructions are the states it visited; and every instruction-free state of an
-/// FB learner that acted is in the count of values learned.
+/// session's instructions are the states it visited.
 #[test]
 fn an_ideal_teacher_instructs_each_visited_state_once() {
     for domain in ["sorting", "maze"] {
@@ -32,21 +31,19 @@ fn an_ideal_teacher_instructs_each_visited_state_once() {
             model: "FB+PU".parse().unwrap(),
             sessions: 40,
             episodes: 150,
+            behaviour: Switch::On,
             ..Config::default()
         };
         let n_states = config.build_domain(None).unwrap().n_states as u32;
         for s in run(&config).sessions {
             let b = s.behaviour;
-            assert_eq!(
-                s.instructions_total,
-                u64::from(b.states_visited),
-                "{domain}"
-            );
+            let visited = b.states_visited.unwrap();
+            assert_eq!(s.instructions_total, u64::from(visited), "{domain}");
+            assert!(visited > 1 && visited <= n_states, "{domain}");
             assert!(
-                b.states_visited > 1 && b.states_visited <= n_states,
+                b.negative_feedback_total.unwrap() < s.feedback_total,
                 "{domain}"
             );
-            assert!(b.negative_feedback_total < s.feedback_total, "{domain}");
             assert_eq!(
                 (b.undesired_states_visited, b.undesired_steps),
                 (None, None)
@@ -57,33 +54,51 @@ fn an_ideal_teacher_instructs_each_visited_state_once() {
 
 /// Error-free feedback moves a pair's preference the same way every time, so it never comes
 /// back to 0: every visited state holds at least one learned value, and at most one per
-/// action. A model without feedback perceives no negative feedback.
+/// action. A model without feedback perceives no negative feedback. Not asked for, nothing
+/// is counted, and nothing else changes.
 #[test]
 fn values_learned_are_bounded_by_the_visited_states() {
     let fb = Config {
         model: "FB".parse().unwrap(),
         sessions: 40,
         episodes: 100,
+        behaviour: Switch::On,
         ..Config::default()
     };
-    for s in run(&fb).sessions {
+    let counted = run(&fb).sessions;
+    for s in &counted {
         let b = s.behaviour;
-        assert!(b.values_learned >= b.states_visited, "{b:?}");
-        assert!(b.values_learned <= b.states_visited * 8, "{b:?}");
-        assert!(b.negative_feedback_total > 0, "an untaught FB learner errs");
+        let visited = b.states_visited.unwrap();
+        let learned = b.values_learned.unwrap();
+        assert!(learned >= visited, "{b:?}");
+        assert!(learned <= visited * 8, "{b:?}");
+        assert!(
+            b.negative_feedback_total.unwrap() > 0,
+            "an untaught FB learner errs"
+        );
     }
     let rl = Config {
         model: "RL".parse().unwrap(),
-        ..fb
+        ..fb.clone()
     };
     for s in run(&rl).sessions {
         assert_eq!(s.feedback_total, 0);
-        assert_eq!(s.behaviour.negative_feedback_total, 0);
+        assert_eq!(s.behaviour.negative_feedback_total, Some(0));
+    }
+    let plain = Config {
+        behaviour: Switch::Off,
+        ..fb
+    };
+    for (s, counted) in run(&plain).sessions.iter().zip(&counted) {
+        assert_eq!(s.behaviour, Default::default());
+        assert_eq!(s.convergence, counted.convergence);
+        assert_eq!(s.steps_total, counted.steps_total);
     }
 }
 
-/// The CLI prints the table on request, with one line per measure, and `--json` always
-/// carries it; the undesired measures are NA on a domain that names no undesired state.
+/// `tics run --behaviour on` prints the table, one line per measure, and `--json` carries
+/// it; the undesired measures are NA on a domain that names no undesired state. `tics report
+/// --behaviour` prints it per configuration, as a table and as CSV.
 #[test]
 fn run_and_report_print_the_table() {
     let work = tempfile::tempdir().unwrap();
@@ -99,7 +114,7 @@ fn run_and_report_print_the_table() {
     ];
     let plain = stdout(dir, &args);
     assert!(!plain.contains("states visited"), "{plain}");
-    let with = stdout(dir, &[&args[..], &["--behaviour"]].concat());
+    let with = stdout(dir, &[&args[..], &["--behaviour", "on"]].concat());
     for label in [
         "negative feedback",
         "states visited",
@@ -108,22 +123,21 @@ fn run_and_report_print_the_table() {
         "values learned",
     ] {
         let line = with.lines().find(|l| l.starts_with(label)).unwrap();
-        assert_eq!(
-            line.split_whitespace().count() - label.split(' ').count(),
-            4,
-            "{line}"
-        );
+        let words = label.split(' ').count();
+        assert_eq!(line.split_whitespace().count(), words + 4, "{line}");
     }
-    let json = stdout(dir, &[&args[..], &["--json"]].concat());
+    let json = stdout(dir, &[&args[..], &["--json", "--behaviour", "on"]].concat());
     let json: serde_json::Value = serde_json::from_str(&json).unwrap();
     let measures = json["behaviour"].as_array().unwrap();
     assert_eq!(measures.len(), 8);
+    assert_eq!(measures[5]["measure"], "undesired states visited");
     assert!(measures[5]["mean"].is_null(), "{}", measures[5]);
-    assert!(measures[4]["p99"].as_f64().unwrap() >= measures[4]["p50"].as_f64().unwrap());
+    let (p50, p99) = (&measures[4]["p50"], &measures[4]["p99"]);
+    assert!(p99.as_f64().unwrap() >= p50.as_f64().unwrap());
 
     std::fs::write(
         dir.join("sweep.toml"),
-        "name = \"b\"\nseed = 3\n[defaults]\nsessions = 30\nepisodes = 80\nstable-episodes = 10\n[[experiment]]\nname = \"e\"\nmodel = [\"FB\", \"FB+PU\"]\n",
+        "name = \"b\"\nseed = 3\n[defaults]\nsessions = 30\nepisodes = 80\nstable-episodes = 10\nbehaviour = \"on\"\n[[experiment]]\nname = \"e\"\nmodel = [\"FB\", \"FB+PU\"]\n",
     )
     .unwrap();
     succeeded(&tics(
@@ -152,7 +166,7 @@ fn run_and_report_print_the_table() {
     );
     let undesired = lines
         .iter()
-        .find(|l| l.contains(",undesired_steps,") || l.contains(",steps in undesired states,"))
+        .find(|l| l.contains(",steps in undesired states,"))
         .unwrap();
     assert!(undesired.ends_with(",0,,,"), "{undesired}");
     // Without the flag the report is what it was.

@@ -161,6 +161,7 @@ fn schemas_are_pinned() {
         ("stable_episodes", UInt32, false),
         ("horizon", UInt32, true),
         ("convergence", Utf8, false),
+        ("behaviour", Utf8, false),
         ("convergence_episode", UInt32, true),
         ("steps_to_convergence", UInt64, true),
         ("feedback_to_convergence", UInt64, true),
@@ -169,16 +170,17 @@ fn schemas_are_pinned() {
         ("steps_total", UInt64, false),
         ("episodes_cut", UInt32, false),
         ("diverged", Boolean, false),
-        ("negative_feedback_total", UInt64, false),
-        ("states_visited", UInt32, false),
+        ("negative_feedback_total", UInt64, true),
+        ("states_visited", UInt32, true),
         ("undesired_states_visited", UInt32, true),
         ("undesired_steps", UInt64, true),
-        ("values_learned", UInt32, false),
+        ("values_learned", UInt32, true),
     ]);
     let mut curves = config;
     curves.push(("stable_episodes", UInt32, false));
     curves.push(("horizon", UInt32, true));
     curves.push(("convergence", Utf8, false));
+    curves.push(("behaviour", Utf8, false));
     curves.push(("episode", UInt32, false));
     for name in [
         "steps_median",
@@ -274,7 +276,8 @@ fn parquet_round_trip_keeps_the_experiment() {
     let cut = cut.as_any().downcast_ref::<UInt32Array>().unwrap();
     let diverged = arr("diverged");
     let diverged = diverged.as_any().downcast_ref::<BooleanArray>().unwrap();
-    let negative = u64col("negative_feedback_total");
+    let negative = arr("negative_feedback_total");
+    let negative = negative.as_any().downcast_ref::<UInt64Array>().unwrap();
     let visited = arr("states_visited");
     let visited = visited.as_any().downcast_ref::<UInt32Array>().unwrap();
     let learned = arr("values_learned");
@@ -302,9 +305,9 @@ fn parquet_round_trip_keeps_the_experiment() {
             assert_eq!(steps_total[row], s.steps_total);
             assert_eq!(cut.value(row), s.episodes_cut);
             assert_eq!(diverged.value(row), s.diverged);
-            assert_eq!(negative[row], s.behaviour.negative_feedback_total);
-            assert_eq!(visited.value(row), s.behaviour.states_visited);
-            assert_eq!(learned.value(row), s.behaviour.values_learned);
+            assert_eq!(opt64(negative), s.behaviour.negative_feedback_total);
+            assert_eq!(opt32(visited), s.behaviour.states_visited);
+            assert_eq!(opt32(learned), s.behaviour.values_learned);
             row += 1;
         }
     }
@@ -986,6 +989,7 @@ fn the_episodes_schema_is_pinned() {
     expected.push(("stable_episodes".to_string(), UInt32, false));
     expected.push(("horizon".to_string(), UInt32, true));
     expected.push(("convergence".to_string(), Utf8, false));
+    expected.push(("behaviour".to_string(), Utf8, false));
     for (name, kind) in [
         ("session", UInt32),
         ("episode", UInt32),

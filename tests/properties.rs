@@ -17,7 +17,8 @@ use proptest::prelude::*;
 use proptest::test_runner::{RngSeed, TestCaseError, TestRunner};
 
 use tics::config::{
-    Config, ConvergenceRule, Decision, DomainKind, Model, Protocol, SignalChoice, TeacherPolicy,
+    Config, ConvergenceRule, Decision, DomainKind, Model, Protocol, SignalChoice, Switch,
+    TeacherPolicy,
 };
 use tics::domain::{maze, Domain, Outcome};
 use tics::engine::{self, EngineKind, Experiment, Job, RunOptions};
@@ -141,6 +142,12 @@ fn configs() -> impl Strategy<Value = Config> {
                     ConvergenceRule::TrailingMean
                 } else {
                     ConvergenceRule::Window
+                },
+                // Counting what the sessions did in half of them: it changes no other result.
+                behaviour: if seed % 2 == 0 {
+                    Switch::On
+                } else {
+                    Switch::Off
                 },
                 protocol,
                 ask_below,

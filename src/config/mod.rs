@@ -356,6 +356,14 @@ named_enum! {
     }
 }
 
+named_enum! {
+    /// A setting that is on or off.
+    Switch, "behaviour" {
+        Off = "off",
+        On = "on",
+    }
+}
+
 /// Which part of the learner a parameter needs in order to matter (SPEC §6).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Relevance {

@@ -38,7 +38,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{
     ConvergenceRule, Decision, DomainKind, Interpretation, Model, Protocol, Relevance,
-    SignalChoice, TeacherPolicy,
+    SignalChoice, Switch, TeacherPolicy,
 };
 use crate::Error;
 
@@ -146,6 +146,13 @@ parameters! {
     convergence: ConvergenceRule = ConvergenceRule::Window => {
         name: "convergence", spec: "§5", check: None,
         stream: No, matters: Always, column: Measures, swept: true,
+    },
+    /// Whether sessions count what they did on their way — negative feedback, states
+    /// visited, steps in undesired states (`on`), or leave those columns null (`off`, which
+    /// spares a count per step); the robot domain always counts them.
+    behaviour: Switch = Switch::Off => {
+        name: "behaviour", spec: "§5", check: None,
+        stream: No, matters: Always, column: Measures, swept: false,
     },
     /// How the teacher decides to instruct: `transparent`, when the Contingency Model shows
     /// no signal or a wrong one for the state (SPEC §3); `opaque`, in every instructable
@@ -604,6 +611,7 @@ named_field!(
     DomainKind,
     Decision,
     ConvergenceRule,
+    Switch,
     Protocol,
     SignalChoice,
     TeacherPolicy

@@ -1,10 +1,13 @@
 //! Per-episode recording, when asked for (SPEC §5's per-episode measures: steps, outcome,
-//! return, feedback and instructions of every episode of every session).
+//! return, feedback and instructions of every episode of every session), and the per-step
+//! counts of what a session did ([`crate::measure::behaviour`]), also when asked for.
 //!
 //! Recording is chosen per configuration ([`super::Job::record_episodes`]) and compiled in
 //! per step: the step is generic over [`Recording`], and its [`Off`] copy — the default
 //! path — neither sums the return nor keeps a row, so it is the step it was before
-//! recording existed (`benches/instructions.sh`).
+//! recording existed (`benches/instructions.sh`). [`Counted`] is the copy that counts steps
+//! without recording episodes: counting costs up to 3 % of a step (maze FB), too much to pay
+//! on every sweep for measures most never read.
 //!
 //! Rows are kept per session as columns ([`SessionEpisodes`]): a lane fills its session's,
 //! hands it to its worker when the session ends, and the experiment puts them in session
@@ -15,23 +18,38 @@
 use crate::domain::Outcome;
 use crate::measure::EpisodeRecord;
 
-/// Whether a step records its episode, as a type: the engines' steps are generic over it.
+/// Whether a step records its episode, and whether it counts what the session does
+/// ([`crate::measure::behaviour`]), as a type: the engines' steps are generic over it.
 pub(crate) trait Recording {
+    /// The episode's row is kept.
     const ON: bool;
+    /// The step is counted: its state's visits and, with feedback, whether it was −1.
+    const COUNTS: bool;
 }
 
-/// The default path: no return is summed, no row kept.
+/// The default path: no return is summed, no row kept, nothing counted.
 pub(crate) struct Off;
 
-/// Every episode's row is kept.
+/// Steps are counted (parameter `behaviour`, or the robot domain); no row is kept.
+pub(crate) struct Counted;
+
+/// Every episode's row is kept, and steps are counted (whether the results keep the counts
+/// is the plan's [`super::Plan::behaviour`]).
 pub(crate) struct On;
 
 impl Recording for Off {
     const ON: bool = false;
+    const COUNTS: bool = false;
+}
+
+impl Recording for Counted {
+    const ON: bool = false;
+    const COUNTS: bool = true;
 }
 
 impl Recording for On {
     const ON: bool = true;
+    const COUNTS: bool = true;
 }
 
 /// The bytes of one recorded episode in memory: steps, return, feedback, instructions and

@@ -183,7 +183,7 @@ fn session_bytes(config: &Config, domain: &Domain) -> u64 {
         + s.teacher.signal_of.capacity()
         + s.teacher.instructable.capacity() * size_of::<bool>()
         + s.teacher.evaluated.capacity() * size_of::<bool>()
-        + s.visited.capacity() * size_of::<u64>()
+        + s.visits.capacity() * size_of::<u32>()
         + domain.criteria.len() * size_of::<Tracker>()
         + plan.measure.window_bytes();
     (size_of::<Session>() + heap) as u64

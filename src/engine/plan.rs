@@ -2,7 +2,7 @@
 //! make sound.
 
 use crate::config::MAX_SESSION_STEPS;
-use crate::config::{Config, Decision, Model, Protocol, TeacherPolicy};
+use crate::config::{Config, Decision, Model, Protocol, Switch, TeacherPolicy};
 use crate::domain::{Domain, MAX_ACTIONS};
 use crate::learner::shaping::epsilon_at;
 use crate::learner::task_model::Params;
@@ -35,6 +35,9 @@ pub struct Plan<'a> {
     pub stream_key: u64,
     /// Keep every episode's row ([`super::Job::record_episodes`]); it changes no result.
     pub record_episodes: bool,
+    /// Sessions count what they did on their way (parameter `behaviour`, or a domain with
+    /// undesired states).
+    pub behaviour: bool,
     /// The domain names undesired states, whose steps the session counts.
     pub undesired: bool,
 }
@@ -77,6 +80,7 @@ impl<'a> Plan<'a> {
             measure: Measure::new(config, domain),
             stream_key: config.stream_key(domain),
             record_episodes: false,
+            behaviour: config.behaviour == Switch::On || !domain.undesired.is_empty(),
             undesired: !domain.undesired.is_empty(),
         }
     }

@@ -179,7 +179,10 @@ mod tests {
     /// alone, a preference that went down) and the preferences off 0 at the end.
     #[test]
     fn behaviour_counts_what_the_steps_show() {
+        use crate::config::Switch;
         use crate::domain::sorting::{Location, State};
+        use crate::engine::episodes::Counted;
+        use crate::measure::Behaviour;
         use std::collections::HashSet;
         let config = Config {
             model: "FB".parse::<Model>().unwrap(),
@@ -206,7 +209,7 @@ mod tests {
             visited.insert(s);
             undesired_steps += u64::from(domain.undesired[s]);
             let before = session.p.clone();
-            let progress = step::<crate::learner::Fb, Off>(&plan, &mut session, &mut curves);
+            let progress = step::<crate::learner::Fb, Counted>(&plan, &mut session, &mut curves);
             negative += u64::from(session.p.iter().zip(&before).any(|(now, was)| now < was));
             if matches!(progress, Progress::Finished(_)) {
                 break;
@@ -214,19 +217,26 @@ mod tests {
         }
         let result = session.result(&plan);
         let b = result.behaviour;
-        assert_eq!(b.states_visited as usize, visited.len());
+        assert_eq!(b.states_visited, Some(visited.len() as u32));
         let held = visited.iter().filter(|&&s| domain.undesired[s]).count();
         assert_eq!(b.undesired_states_visited, Some(held as u32));
         assert_eq!(b.undesired_steps, Some(undesired_steps));
         assert!(undesired_steps > 0 && undesired_steps < result.steps_total);
-        assert_eq!(b.negative_feedback_total, negative);
+        assert_eq!(b.negative_feedback_total, Some(negative));
         assert!(negative > 0 && negative < result.feedback_total);
         let learned = session.p.iter().filter(|&&x| x != 0.0).count();
-        assert_eq!(b.values_learned as usize, learned);
-        // The same domain without undesired states has no figure for them.
+        assert_eq!(b.values_learned, Some(learned as u32));
+        // The same domain without undesired states has no figure for them, nor any other
+        // unless asked for.
         domain.undesired.clear();
         let plan = Plan::new(&config, &domain);
-        let b = session.result(&plan).behaviour;
+        assert_eq!(session.result(&plan).behaviour, Behaviour::default());
+        let asked = Config {
+            behaviour: Switch::On,
+            ..config
+        };
+        let b = session.result(&Plan::new(&asked, &domain)).behaviour;
+        assert_eq!(b.states_visited, Some(visited.len() as u32));
         assert_eq!(
             (b.undesired_states_visited, b.undesired_steps),
             (None, None)

@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::sync::{Condvar, Mutex};
 use std::time::Instant;
 
-use super::episodes::{Off, On, SessionEpisodes};
+use super::episodes::{Counted, Off, On, SessionEpisodes};
 use super::{batch, reference, EngineKind, Experiment, Job, Plan, RunOptions, SessionRange};
 use crate::measure::{CurveAccumulator, SessionResult};
 use crate::Error;
@@ -163,14 +163,17 @@ impl<'a> Slot<'a> {
     }
 
     /// Runs this worker's share of the configuration's sessions, with the step of its
-    /// model and engine, recording episodes or not.
+    /// model and engine, recording episodes or not, counting steps or not.
     fn work(&self, options: &RunOptions) -> Option<WorkerOutput> {
         let (plan, queue, progress) = (&self.plan, &self.queue, options.progress);
-        crate::learner::with_learner!(plan.model, L => match (options.engine, plan.record_episodes) {
-            (EngineKind::Reference, false) => reference::work::<L, Off>(plan, queue, progress),
-            (EngineKind::Reference, true) => reference::work::<L, On>(plan, queue, progress),
-            (EngineKind::Batch, false) => batch::work::<L, Off>(plan, queue, progress),
-            (EngineKind::Batch, true) => batch::work::<L, On>(plan, queue, progress),
+        let recording = (plan.record_episodes, plan.behaviour);
+        crate::learner::with_learner!(plan.model, L => match (options.engine, recording) {
+            (EngineKind::Reference, (false, false)) => reference::work::<L, Off>(plan, queue, progress),
+            (EngineKind::Reference, (false, true)) => reference::work::<L, Counted>(plan, queue, progress),
+            (EngineKind::Reference, (true, _)) => reference::work::<L, On>(plan, queue, progress),
+            (EngineKind::Batch, (false, false)) => batch::work::<L, Off>(plan, queue, progress),
+            (EngineKind::Batch, (false, true)) => batch::work::<L, Counted>(plan, queue, progress),
+            (EngineKind::Batch, (true, _)) => batch::work::<L, On>(plan, queue, progress),
         })
     }
 

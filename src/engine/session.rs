@@ -63,10 +63,9 @@ pub struct Session {
     pub(crate) episode_instructions: u32,
     /// Feedback of −1 perceived in the session so far.
     pub(crate) negative_feedback: u64,
-    /// Steps taken in an undesired state so far (0 where the domain names none).
-    pub(crate) undesired_steps: u64,
-    /// The learner states acted in so far, a bit per state.
-    pub(crate) visited: Vec<u64>,
+    /// Steps taken in each learner state so far: the states visited, and the steps in
+    /// undesired ones, follow at the session's end.
+    pub(crate) visits: Vec<u32>,
     /// The current episode's return, summed only while recording.
     pub(crate) episode_return: f64,
     pub(crate) recorder: SessionRecorder,
@@ -104,8 +103,7 @@ impl Session {
             episode_feedback: 0,
             episode_instructions: 0,
             negative_feedback: 0,
-            undesired_steps: 0,
-            visited: vec![0; d.n_states.div_ceil(64)],
+            visits: vec![0; d.n_states],
             episode_return: 0.0,
             recorder: SessionRecorder::new(&plan.measure),
             episodes: SessionEpisodes::default(),
@@ -127,9 +125,10 @@ impl Session {
         self.p_signal.fill(0.0);
         self.episode = 0;
         self.session_steps = 0;
-        self.negative_feedback = 0;
-        self.undesired_steps = 0;
-        self.visited.fill(0);
+        if plan.behaviour {
+            self.negative_feedback = 0;
+            self.visits.fill(0);
+        }
         self.recorder = SessionRecorder::new(&plan.measure);
         self.episode_return = 0.0;
         if plan.record_episodes {
@@ -316,15 +315,17 @@ impl Session {
         self.episode_steps += 1;
         self.session_steps += 1;
         self.episode_feedback += u32::from(step.feedback_given);
-        // What the session did on its way ([`crate::measure::behaviour`]): a bit, an add and,
-        // for a domain with undesired states, a table read per step.
-        let s = self.state as usize;
-        // SAFETY: `s` is a state of the plan's domain, and `visited` has a bit for each.
-        unsafe { *at_mut(&mut self.visited, s / 64) |= 1 << (s % 64) };
-        self.negative_feedback += u64::from(step.feedback < 0.0);
-        if plan.undesired {
-            // SAFETY: as above; `undesired` has an entry per state when `plan.undesired`.
-            self.undesired_steps += u64::from(unsafe { at(&plan.domain.undesired, s) });
+        // What the session did on its way ([`crate::measure::behaviour`]): one count per
+        // step, and one more for a learner that is given feedback.
+        // PERF: in the copies that count only; the counts cost up to a tenth of a maze FB
+        // step, and a test of the plan per step 3 % of it (`benches/instructions.sh`).
+        if R::COUNTS {
+            // SAFETY: `self.state` is a state of the plan's domain, and `visits` has one
+            // entry per state.
+            unsafe { *at_mut(&mut self.visits, self.state as usize) += 1 };
+            if L::FB {
+                self.negative_feedback += u64::from(step.feedback < 0.0);
+            }
         }
         if R::ON {
             // In step order, in both engines alike, so the sums are the same bits.
@@ -383,17 +384,24 @@ impl Session {
 
     /// The session's [`Behaviour`] counts so far.
     fn behaviour(&self, plan: &Plan) -> Behaviour {
-        let undesired = plan.undesired.then(|| {
-            let visited = (0..plan.domain.n_states)
-                .filter(|&s| self.visited[s / 64] >> (s % 64) & 1 == 1 && plan.domain.undesired[s]);
-            visited.count() as u32
+        let visited = |s: &u32| u32::from(*s > 0);
+        let undesired = (plan.behaviour && plan.undesired).then(|| {
+            let undesired = self.visits.iter().zip(&plan.domain.undesired);
+            undesired
+                .filter(|&(_, &bad)| bad)
+                .fold((0, 0), |(states, steps), (&n, _)| {
+                    (states + visited(&n), steps + u64::from(n))
+                })
         });
+        if !plan.behaviour {
+            return Behaviour::default();
+        }
         Behaviour {
-            negative_feedback_total: self.negative_feedback,
-            states_visited: self.visited.iter().map(|w| w.count_ones()).sum(),
-            undesired_states_visited: undesired,
-            undesired_steps: plan.undesired.then_some(self.undesired_steps),
-            values_learned: self.p.iter().filter(|&&x| x != 0.0).count() as u32,
+            negative_feedback_total: Some(self.negative_feedback),
+            states_visited: Some(self.visits.iter().map(visited).sum()),
+            undesired_states_visited: undesired.map(|(states, _)| states),
+            undesired_steps: undesired.map(|(_, steps)| steps),
+            values_learned: Some(self.p.iter().map(|&x| u32::from(x != 0.0)).sum()),
         }
     }
 

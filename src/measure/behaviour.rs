@@ -17,6 +17,10 @@
 //! undesired measures, not zeros, so that no table can read "never in an undesired state"
 //! where the question does not apply.
 //!
+//! Counting costs a few instructions per step, up to a tenth of the cheapest step (maze FB),
+//! so the five counts are kept only under parameter `behaviour = on` (always on the robot
+//! domain) and are null otherwise; the steps, feedback and instructions are always there.
+//!
 //! "Values learned" is the study's "Q-values learned": an entry counts once a step has moved
 //! it off its initial 0. An update that happens to land back on exactly 0 is not counted,
 //! which in `f32` arithmetic of rewards like ±1, −0.1 and rates like 0.1 is rare enough not to
@@ -28,13 +32,16 @@ use super::summary::percentile;
 /// The counts a session keeps beside its convergence.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Behaviour {
-    pub negative_feedback_total: u64,
-    pub states_visited: u32,
-    /// `None` when the domain names no undesired state.
+    /// `None` unless the session counted its behaviour (parameter `behaviour`).
+    pub negative_feedback_total: Option<u64>,
+    /// `None` unless the session counted its behaviour.
+    pub states_visited: Option<u32>,
+    /// `None` when the domain names no undesired state, or unless counted.
     pub undesired_states_visited: Option<u32>,
-    /// `None` when the domain names no undesired state.
+    /// `None` when the domain names no undesired state, or unless counted.
     pub undesired_steps: Option<u64>,
-    pub values_learned: u32,
+    /// `None` unless counted.
+    pub values_learned: Option<u32>,
 }
 
 /// One of the study's measures.
@@ -69,7 +76,7 @@ pub const MEASURES: [BehaviourMeasure; 8] = [
     BehaviourMeasure {
         label: "negative feedback",
         column: "negative_feedback_total",
-        of: |s| Some(s.behaviour.negative_feedback_total),
+        of: |s| s.behaviour.negative_feedback_total,
     },
     BehaviourMeasure {
         label: "instructions",
@@ -79,7 +86,7 @@ pub const MEASURES: [BehaviourMeasure; 8] = [
     BehaviourMeasure {
         label: "states visited",
         column: "states_visited",
-        of: |s| Some(u64::from(s.behaviour.states_visited)),
+        of: |s| s.behaviour.states_visited.map(u64::from),
     },
     BehaviourMeasure {
         label: "undesired states visited",
@@ -94,7 +101,7 @@ pub const MEASURES: [BehaviourMeasure; 8] = [
     BehaviourMeasure {
         label: "values learned",
         column: "values_learned",
-        of: |s| Some(u64::from(s.behaviour.values_learned)),
+        of: |s| s.behaviour.values_learned.map(u64::from),
     },
 ];
 
@@ -170,11 +177,11 @@ mod tests {
             episodes_cut: 0,
             diverged: false,
             behaviour: Behaviour {
-                negative_feedback_total: negative,
-                states_visited: 3,
+                negative_feedback_total: Some(negative),
+                states_visited: Some(3),
                 undesired_states_visited: undesired.map(|u| u as u32),
                 undesired_steps: undesired,
-                values_learned: 7,
+                values_learned: Some(7),
             },
         }
     }

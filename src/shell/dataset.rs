@@ -90,11 +90,11 @@ pub fn sessions_schema() -> SchemaRef {
         Field::new("steps_total", DataType::UInt64, false),
         Field::new("episodes_cut", DataType::UInt32, false),
         Field::new("diverged", DataType::Boolean, false),
-        Field::new("negative_feedback_total", DataType::UInt64, false),
-        Field::new("states_visited", DataType::UInt32, false),
+        Field::new("negative_feedback_total", DataType::UInt64, true),
+        Field::new("states_visited", DataType::UInt32, true),
         Field::new("undesired_states_visited", DataType::UInt32, true),
         Field::new("undesired_steps", DataType::UInt64, true),
-        Field::new("values_learned", DataType::UInt32, false),
+        Field::new("values_learned", DataType::UInt32, true),
     ]);
     Arc::new(Schema::new(fields))
 }
@@ -238,18 +238,16 @@ pub fn sessions_batch(
             .iter()
             .flat_map(|s| criteria.iter().map(|_| Some(s.diverged))),
     )));
-    columns.push(u64s(each(&|s, _| {
-        Some(s.behaviour.negative_feedback_total)
-    })));
+    columns.push(u64s(each(&|s, _| s.behaviour.negative_feedback_total)));
     columns.push(u32s(each(&|s, _| {
-        Some(u64::from(s.behaviour.states_visited))
+        s.behaviour.states_visited.map(u64::from)
     })));
     columns.push(u32s(each(&|s, _| {
         s.behaviour.undesired_states_visited.map(u64::from)
     })));
     columns.push(u64s(each(&|s, _| s.behaviour.undesired_steps)));
     columns.push(u32s(each(&|s, _| {
-        Some(u64::from(s.behaviour.values_learned))
+        s.behaviour.values_learned.map(u64::from)
     })));
     RecordBatch::try_new(sessions_schema(), columns).map_err(|e| arrow_error(Path::new(""), e))
 }

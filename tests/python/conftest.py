@@ -31,6 +31,7 @@ stable-episodes = 5
 name = "ideal"
 domain = ["sorting", "maze"]
 model = ["FB+PU", "FB"]
+behaviour = "on"
 [[experiment]]
 name = "sparse"
 domain = "sorting"

@@ -39,6 +39,7 @@ SESSIONS_SCHEMA = pa.schema(CONFIG_FIELDS + [
     ("stable_episodes", pa.uint32()),
     ("horizon", pa.uint32()),
     ("convergence", pa.string()),
+    ("behaviour", pa.string()),
     ("convergence_episode", pa.uint32()),
     ("steps_to_convergence", pa.uint64()),
     ("feedback_to_convergence", pa.uint64()),
@@ -57,6 +58,7 @@ CURVES_SCHEMA = pa.schema(CONFIG_FIELDS + [
     ("stable_episodes", pa.uint32()),
     ("horizon", pa.uint32()),
     ("convergence", pa.string()),
+    ("behaviour", pa.string()),
     # The contract lists `sessions` again after `episode`; a file cannot hold two columns of
     # one name, so it is the configuration's `sessions` above.
     ("episode", pa.uint32()),
@@ -71,7 +73,7 @@ DEFAULTS = dict(
     feedback_rate=1.0, feedback_error=0.0, gamma=0.9, alpha=0.3, beta=1.0, epsilon=0.1,
     epsilon_decay=1.0, episodes=40, max_steps=100, seed=7, stable_episodes=5,
     horizon=None, convergence="window", protocol="transparent", signal_choice="uniform",
-    teacher_policy="preferred", ask_below=0.5, signals_per_action=1,
+    teacher_policy="preferred", ask_below=0.5, signals_per_action=1, behaviour="on",
 )
 
 # Steps to convergence per session and criterion; None = did not converge. The lists are
@@ -147,12 +149,13 @@ def sessions_rows(spec):
                 "steps_total": 5000,
                 "episodes_cut": 0 if converged else 2,
                 "diverged": False,
-                "negative_feedback_total": 300,
-                "states_visited": 40,
+                # Counted only under behaviour = on.
+                "negative_feedback_total": 300 if config["behaviour"] == "on" else None,
+                "states_visited": 40 if config["behaviour"] == "on" else None,
                 # Sorting and the maze name no undesired state.
                 "undesired_states_visited": None,
                 "undesired_steps": None,
-                "values_learned": 90,
+                "values_learned": 90 if config["behaviour"] == "on" else None,
             })
     return rows
 

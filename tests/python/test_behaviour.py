@@ -46,6 +46,11 @@ def test_behaviour_csv_equals_the_rows(tics, tics_dataset, percentile):
         assert float(row["p50"]) == pytest.approx(np.percentile(values, 50), rel=1e-12)
         assert float(row[f"p{percentile}"]) == pytest.approx(
             np.percentile(values, float(percentile)), rel=1e-12)
-    measured = {row["measure"] for row in rows if row["mean"] != ""}
-    # Sorting and the maze name no undesired state; every other measure has figures.
-    assert measured == set(COLUMNS) - {"undesired states visited", "steps in undesired states"}
+    # Sorting and the maze name no undesired state; the per-step counts are there only where
+    # the experiment asked for them (behaviour = "on": `ideal`, not `sparse`).
+    undesired = {"undesired states visited", "steps in undesired states"}
+    counted = {"negative feedback", "states visited", "values learned"}
+    for experiment, off in [("ideal", set()), ("sparse", counted)]:
+        measured = {row["measure"] for row in rows
+                    if row["experiment"] == experiment and row["mean"] != ""}
+        assert measured == set(COLUMNS) - undesired - off, experiment

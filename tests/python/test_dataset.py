@@ -22,6 +22,8 @@ NULLABLE = {"map", "horizon", "convergence_episode", "steps_to_convergence",
 RULED_OUT = {"ask_below", "signal_choice"}
 # Null where the domain names no undesired state, as sorting and the maze do.
 UNDESIRED = {"undesired_states_visited", "undesired_steps"}
+# Counted per step only under behaviour = on, null otherwise.
+COUNTED = {"negative_feedback_total", "states_visited", "values_learned"}
 # Parameters a model ignores are null (SPEC §6), and only those.
 METADATA_KEYS = ["tics.version", "tics.sweep", "tics.sweep_name", "tics.seed", "tics.config",
                  "tics.wall_seconds"]
@@ -64,6 +66,8 @@ def test_sessions_nulls_where_not_converged(dataset):
             assert (data[column].is_null() == ~uses).all(), column
         elif column in UNDESIRED:
             assert data[column].is_null().all(), column
+        elif column in COUNTED:
+            assert (data[column].is_null() == (data["behaviour"] == "off")).all(), column
         elif column not in NULLABLE | RULED_OUT:
             assert data[column].null_count() == 0, column
     for column in NULLABLE - {"map", "horizon"}:

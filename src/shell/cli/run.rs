@@ -16,7 +16,7 @@ use clap::parser::ValueSource;
 use clap::{Arg, ArgMatches, Args};
 use serde::Serialize;
 
-use crate::config::{Config, Parameter, Value, PARAMETERS};
+use crate::config::{Config, Parameter, Switch, Value, PARAMETERS};
 use crate::domain::Domain;
 use crate::engine::{self, EngineKind, Experiment, Job, RunOptions};
 use crate::measure::{
@@ -51,12 +51,6 @@ pub struct RunArgs {
     /// (analysis/README.md); DIR must be new, empty or this very run's.
     #[arg(long, value_name = "DIR")]
     episodes_out: Option<PathBuf>,
-    /// Add the table of what the sessions did (steps, feedback, negative feedback,
-    /// instructions, states visited, undesired states, values learned: mean, p50, p90, p99);
-    /// a domain with undesired states (the robot's) gets it without the flag. `--json` always
-    /// has it.
-    #[arg(long)]
-    behaviour: bool,
 }
 
 /// The configuration's flags, one `--NAME VALUE` per entry of the table of parameters
@@ -321,7 +315,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let text = if args.json {
         format!("{}\n", serde_json::to_string(&summary)?)
     } else {
-        let behaviour = args.behaviour || !domain.undesired.is_empty();
+        // The table of what the sessions did comes with their counts (`--behaviour on`, or
+        // the robot domain); `--json` always has it.
+        let behaviour = config.behaviour == Switch::On || !domain.undesired.is_empty();
         table(&config, &domain.name, &summary, behaviour)
     };
     super::write_stdout(&text)
