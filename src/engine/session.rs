@@ -3,13 +3,13 @@
 //! (5), are each engine's own, over `f32` or over SIMD lanes.
 
 use super::episodes::{Recording, SessionEpisodes};
-use super::plan::{at, Plan};
+use super::plan::{at, at_mut, Plan};
 use crate::domain::Outcome;
 use crate::learner::contingency::{perceive, NO_SIGNAL};
 use crate::learner::instruction::{self, Pending};
 use crate::learner::shaping::{choose_action, confidence, decision_confidence, epsilon_at};
 use crate::learner::Learner;
-use crate::measure::{CurveAccumulator, EpisodeRecord, SessionRecorder, SessionResult};
+use crate::measure::{Behaviour, CurveAccumulator, EpisodeRecord, SessionRecorder, SessionResult};
 use crate::rng::{below, Stream};
 use crate::teacher::Teacher;
 
@@ -61,6 +61,11 @@ pub struct Session {
     pub(crate) session_steps: u64,
     pub(crate) episode_feedback: u32,
     pub(crate) episode_instructions: u32,
+    /// Feedback of −1 perceived in the session so far.
+    pub(crate) negative_feedback: u64,
+    /// Steps taken in each learner state so far: the states visited, and the steps in
+    /// undesired ones, follow at the session's end.
+    pub(crate) visits: Vec<u32>,
     /// The current episode's return, summed only while recording.
     pub(crate) episode_return: f64,
     pub(crate) recorder: SessionRecorder,
@@ -97,6 +102,8 @@ impl Session {
             session_steps: 0,
             episode_feedback: 0,
             episode_instructions: 0,
+            negative_feedback: 0,
+            visits: vec![0; d.n_states],
             episode_return: 0.0,
             recorder: SessionRecorder::new(&plan.measure),
             episodes: SessionEpisodes::default(),
@@ -118,6 +125,10 @@ impl Session {
         self.p_signal.fill(0.0);
         self.episode = 0;
         self.session_steps = 0;
+        if plan.behaviour {
+            self.negative_feedback = 0;
+            self.visits.fill(0);
+        }
         self.recorder = SessionRecorder::new(&plan.measure);
         self.episode_return = 0.0;
         if plan.record_episodes {
@@ -304,6 +315,18 @@ impl Session {
         self.episode_steps += 1;
         self.session_steps += 1;
         self.episode_feedback += u32::from(step.feedback_given);
+        // What the session did on its way ([`crate::measure::behaviour`]): one count per
+        // step, and one more for a learner that is given feedback.
+        // PERF: in the copies that count only; the counts cost up to a tenth of a maze FB
+        // step, and a test of the plan per step 3 % of it (`benches/instructions.sh`).
+        if R::COUNTS {
+            // SAFETY: `self.state` is a state of the plan's domain, and `visits` has one
+            // entry per state.
+            unsafe { *at_mut(&mut self.visits, self.state as usize) += 1 };
+            if L::FB {
+                self.negative_feedback += u64::from(step.feedback < 0.0);
+            }
+        }
         if R::ON {
             // In step order, in both engines alike, so the sums are the same bits.
             self.episode_return += f64::from(step.reward);
@@ -350,12 +373,36 @@ impl Session {
     }
 
     /// The finished session's results.
-    pub(crate) fn result(&self) -> SessionResult {
+    pub(crate) fn result(&self, plan: &Plan) -> SessionResult {
         // PERF: a fold without early exit, so the check vectorises.
         let finite = [&self.v, &self.p, &self.v_signal, &self.p_signal]
             .iter()
             .all(|table| table.iter().fold(true, |ok, x| ok & x.is_finite()));
-        self.recorder.finish(self.index, !finite)
+        self.recorder
+            .finish(self.index, !finite, self.behaviour(plan))
+    }
+
+    /// The session's [`Behaviour`] counts so far.
+    fn behaviour(&self, plan: &Plan) -> Behaviour {
+        let visited = |s: &u32| u32::from(*s > 0);
+        let undesired = (plan.behaviour && plan.undesired).then(|| {
+            let undesired = self.visits.iter().zip(&plan.domain.undesired);
+            undesired
+                .filter(|&(_, &bad)| bad)
+                .fold((0, 0), |(states, steps), (&n, _)| {
+                    (states + visited(&n), steps + u64::from(n))
+                })
+        });
+        if !plan.behaviour {
+            return Behaviour::default();
+        }
+        Behaviour {
+            negative_feedback_total: Some(self.negative_feedback),
+            states_visited: Some(self.visits.iter().map(visited).sum()),
+            undesired_states_visited: undesired.map(|(states, _)| states),
+            undesired_steps: undesired.map(|(_, steps)| steps),
+            values_learned: Some(self.p.iter().map(|&x| u32::from(x != 0.0)).sum()),
+        }
     }
 
     /// The finished session's recorded episodes, leaving none behind.
