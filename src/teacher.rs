@@ -5,7 +5,10 @@
 //! states (each with probability `p_i`) and the evaluated state-action pairs (each with
 //! probability `p_f`). Rates of exactly 0 or 1 draw nothing. During the session it
 //! instructs by the transparency protocol and evaluates actions against its preferred
-//! policy `π_T*`, with errors at rates `e_i` and `e_f`.
+//! policy `π_T*`, with errors at rates `e_i` and `e_f`. Its subsets (and favourites) are of
+//! the states the learner tells apart ([`Domain::learner_state`]): a state the learner cannot
+//! see apart from another is instructable, or evaluated, with it; its policy is of the
+//! environment's states, which it sees whole.
 //!
 //! # Variants
 //!
@@ -82,9 +85,9 @@ pub struct Teacher {
     pub signal_of: Vec<u8>,
     /// `action_of[i]`: the action signal `i` means.
     pub action_of: Vec<u8>,
-    /// Per state: the teacher may instruct here.
+    /// Per learner state: the teacher may instruct here.
     pub instructable: Vec<bool>,
-    /// Per state-action pair: the teacher evaluates this action here.
+    /// Per learner state-action pair: the teacher evaluates this action here.
     pub evaluated: Vec<bool>,
     /// Per state, under `signal-choice = favourite` with `C > 1`: which of an action's
     /// signals the teacher shows there; empty otherwise.
@@ -103,7 +106,7 @@ fn subset(out: &mut [bool], rate: f64, stream: &mut Stream) {
 
 /// The index of the `k`-th set bit of `bits` (`k` below their number).
 #[inline(always)]
-fn nth_bit(bits: u8, k: u32) -> u8 {
+fn nth_bit(bits: u16, k: u32) -> u8 {
     let mut rest = bits;
     for _ in 0..k {
         rest &= rest - 1;
@@ -126,16 +129,30 @@ impl Teacher {
             per_action: n_signals / domain.n_actions,
             signal_of: (0..n_signals as u8).collect(),
             action_of: vec![0; n_signals],
-            instructable: vec![false; if rates.instructs { domain.n_states } else { 0 }],
-            evaluated: vec![
+            instructable: vec![
                 false;
-                if rates.evaluates {
-                    domain.n_states * domain.n_actions
+                if rates.instructs {
+                    domain.n_learner_states
                 } else {
                     0
                 }
             ],
-            favourite: vec![0; if favourite { domain.n_states } else { 0 }],
+            evaluated: vec![
+                false;
+                if rates.evaluates {
+                    domain.n_learner_states * domain.n_actions
+                } else {
+                    0
+                }
+            ],
+            favourite: vec![
+                0;
+                if favourite {
+                    domain.n_learner_states
+                } else {
+                    0
+                }
+            ],
         }
     }
 
@@ -172,7 +189,7 @@ impl Teacher {
         }
     }
 
-    /// The instruction in `state`, given the signal `shown` the contingency model shows for
+    /// The instruction in learner state `state`, given the signal `shown` the model shows for
     /// it, the preferred action and the state's optimal actions as bits: the signal the
     /// learner perceives, or `None` when the teacher stays silent. Asked only of a teacher
     /// whose rates instruct (its instructable subset is sized for them), and under protocol
@@ -184,7 +201,7 @@ impl Teacher {
         rates: &Rates,
         state: u32,
         preferred: u8,
-        optimal: u8,
+        optimal: u16,
         shown: u8,
         stream: &mut Stream,
         variants: &mut Stream,
@@ -226,7 +243,7 @@ impl Teacher {
         Some(right)
     }
 
-    /// The feedback on `action` in `state`: `+1` for the preferred action (any optimal action,
+    /// The feedback on `action` in learner state `state`: `+1` for the preferred action (any optimal action,
     /// given as the bits `optimal`, under `any-optimal`), `−1` otherwise, possibly flipped;
     /// `None` when the pair is not evaluated. Asked only of a teacher whose rates evaluate
     /// (its evaluated subset is sized for them).
@@ -237,7 +254,7 @@ impl Teacher {
         state: u32,
         action: u8,
         preferred: u8,
-        optimal: u8,
+        optimal: u16,
         stream: &mut Stream,
     ) -> Option<f32> {
         if !self.evaluated[state as usize * self.n_actions + action as usize] {

@@ -18,7 +18,7 @@ use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
-use crate::domain::{maze, sorting, Domain};
+use crate::domain::{maze, robot, sorting, Domain};
 use crate::Error;
 
 pub use parameters::{
@@ -35,13 +35,17 @@ pub enum DomainKind {
     Maze,
     /// The simplified maze: one optimal action in every cell.
     MazeSimplified,
+    /// The study's robot experiment: sorting with `TakePicture`, in presentations
+    /// ([`crate::domain::robot`]).
+    RobotSorting,
 }
 
 impl DomainKind {
-    pub const ALL: [DomainKind; 3] = [
+    pub const ALL: [DomainKind; 4] = [
         DomainKind::Sorting,
         DomainKind::Maze,
         DomainKind::MazeSimplified,
+        DomainKind::RobotSorting,
     ];
 
     pub fn name(self) -> &'static str {
@@ -49,6 +53,7 @@ impl DomainKind {
             DomainKind::Sorting => "sorting",
             DomainKind::Maze => "maze",
             DomainKind::MazeSimplified => "maze-simplified",
+            DomainKind::RobotSorting => "robot-sorting",
         }
     }
 }
@@ -128,6 +133,8 @@ impl Model {
             // What the model needs; the configuration may rule them out (`Config::uses`).
             Relevance::Asking | Relevance::SeveralSignals => self.interprets(),
             Relevance::Teacher => self.fb || self.interprets(),
+            Relevance::Tics | Relevance::Robot | Relevance::QRobot => true,
+            Relevance::Arbitration | Relevance::QShaping => self.interprets(),
         }
     }
 
@@ -356,6 +363,36 @@ named_enum! {
     }
 }
 
+named_enum! {
+    /// What the learner sees of the robot's object (issue 12 §1, [`crate::domain::robot`]).
+    Representation, "representation" {
+        /// The object's type: 72 learner states, each object presented twice.
+        Small = "small",
+        /// Its type, colour and size: 864 learner states, each object presented three times.
+        Large = "large",
+    }
+}
+
+named_enum! {
+    /// The learner's architecture (see [`crate::learner`]).
+    LearnerKind, "learner" {
+        /// TICS (SPEC §4): actor-critic, contingency, interpretation, shaping.
+        Tics = "tics",
+        /// The study's robot variant (issue 12 §1): Q-values with γ = 0, greedy.
+        QRobot = "q-robot",
+    }
+}
+
+named_enum! {
+    /// How `q-robot` breaks ties between its greedy actions.
+    Ties, "ties" {
+        /// Uniformly among them, from the session's main stream (SPEC §4.4's greedy choice).
+        Random = "random",
+        /// The first in the domain's action order; no draw.
+        First = "first",
+    }
+}
+
 /// Which part of the learner a parameter needs in order to matter (SPEC §6).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Relevance {
@@ -373,11 +410,27 @@ pub enum Relevance {
     SeveralSignals,
     /// Models the teacher teaches: with FB or with PU or RU.
     Teacher,
+    /// The TICS learner's own (`β`, `ε`): not `q-robot`'s.
+    Tics,
+    /// The shaping component's decision rule: TICS learners with PU or RU.
+    Arbitration,
+    /// Only with domain `robot-sorting`.
+    Robot,
+    /// Only with learner `q-robot`.
+    QRobot,
+    /// `q-robot` with RU, whose Instruction Model shapes its Task Model.
+    QShaping,
 }
 
 /// The most signals a session may have, `|I| = C·|A|`: a signal's id is a byte, and the
 /// byte's largest value means "no signal" ([`crate::learner::contingency::NO_SIGNAL`]).
 pub const MAX_SIGNALS: u32 = 254;
+
+/// `episodes`' default, which on `robot-sorting` stands for the domain's own count.
+pub(crate) const DEFAULT_EPISODES: u32 = 1000;
+
+/// `stable-episodes`' default.
+pub(crate) const DEFAULT_STABLE_EPISODES: u32 = 100;
 
 /// The largest number of steps one session may take: the contingency counts and the
 /// session's step counter are exact up to here.
@@ -392,12 +445,48 @@ impl Config {
                 return Err(Error::param(p.name, message));
             }
         }
-        if self.stable_episodes > self.episodes {
+        if let Some(fixed) = self.presented_episodes() {
+            if self.episodes != fixed && self.episodes != DEFAULT_EPISODES {
+                return Err(Error::param(
+                    "episodes",
+                    format!(
+                        "domain `robot-sorting` presents each of its six objects {} times \
+                         under representation {}, so a session has {fixed} episodes, not {}; \
+                         remove --episodes (`episodes` in a sweep file) or give {fixed}",
+                        fixed / 6,
+                        self.representation,
+                        self.episodes
+                    ),
+                ));
+            }
+        }
+        if self.learner == LearnerKind::QRobot {
+            let allowed = ["FB", "FB+RU"];
+            if !allowed.contains(&self.model.to_string().as_str()) {
+                return Err(Error::param(
+                    "model",
+                    format!(
+                        "learner q-robot has models FB and FB+RU only, not {}; give one of \
+                         them or choose learner tics",
+                        self.model
+                    ),
+                ));
+            }
+            if self.protocol == Protocol::Ask {
+                return Err(Error::param(
+                    "protocol",
+                    "learner q-robot does not ask for instructions (it has no decision \
+                     confidence); choose protocol transparent or opaque, or learner tics",
+                ));
+            }
+        }
+        let settled = self.with_domain_defaults();
+        if settled.stable_episodes > settled.episodes {
             return Err(Error::param(
                 "stable-episodes",
                 format!(
                     "{} is longer than the session ({} episodes), so no session could converge; lower it or raise --episodes",
-                    self.stable_episodes, self.episodes
+                    settled.stable_episodes, settled.episodes
                 ),
             ));
         }
@@ -413,6 +502,7 @@ impl Config {
         let actions = match self.domain {
             DomainKind::Sorting => sorting::ACTIONS.len(),
             DomainKind::Maze | DomainKind::MazeSimplified => maze::ACTIONS.len(),
+            DomainKind::RobotSorting => robot::ACTIONS.len(),
         } as u64;
         if u64::from(self.signals_per_action) * actions > u64::from(MAX_SIGNALS) {
             return Err(Error::param(
@@ -426,10 +516,15 @@ impl Config {
                 ),
             ));
         }
-        if self.horizon.is_some() && self.domain == DomainKind::Sorting {
+        if self.horizon.is_some()
+            && matches!(self.domain, DomainKind::Sorting | DomainKind::RobotSorting)
+        {
             return Err(Error::param(
                 "horizon",
-                "sets the maze criterion's threshold H, and sorting has none; remove it or choose a maze domain",
+                format!(
+                    "sets the maze criterion's threshold H, and {} has none; remove it or choose a maze domain",
+                    self.domain
+                ),
             ));
         }
         Ok(())
@@ -443,8 +538,34 @@ impl Config {
             && match relevance {
                 Relevance::Asking => self.protocol == Protocol::Ask,
                 Relevance::SeveralSignals => self.signals_per_action > 1,
+                Relevance::Critic | Relevance::Tics | Relevance::Arbitration => {
+                    self.learner == LearnerKind::Tics
+                }
+                Relevance::Robot => self.domain == DomainKind::RobotSorting,
+                Relevance::QRobot | Relevance::QShaping => self.learner == LearnerKind::QRobot,
                 _ => true,
             }
+    }
+
+    /// The episodes a session of this configuration's domain has when the domain fixes them
+    /// (`robot-sorting`'s presentations); `None` for the other domains.
+    pub fn presented_episodes(&self) -> Option<u32> {
+        (self.domain == DomainKind::RobotSorting).then(|| robot::episodes(self.representation))
+    }
+
+    /// The configuration with the defaults its domain sets: on `robot-sorting`, `episodes`
+    /// at its default is the domain's (12 or 18 presentations, an explicit value must agree,
+    /// [`Config::validate`]) and `stable-episodes` at its default is six, one presentation
+    /// of each object on average, since the default 100 is longer than any such session.
+    fn with_domain_defaults(&self) -> Config {
+        let mut config = self.clone();
+        if let Some(fixed) = self.presented_episodes() {
+            config.episodes = fixed;
+            if config.stable_episodes == DEFAULT_STABLE_EPISODES {
+                config.stable_episodes = robot::OBJECTS.len() as u32;
+            }
+        }
+        config
     }
 
     /// Why the parameter `name` has no effect on this configuration, completing "`name`
@@ -458,6 +579,13 @@ impl Config {
             r if !self.model.uses(r) => format!("on model {} (SPEC §6)", self.model),
             Relevance::Asking => format!("unless protocol = ask (it is {})", self.protocol),
             Relevance::SeveralSignals => "unless signals-per-action > 1".to_string(),
+            Relevance::Critic | Relevance::Tics | Relevance::Arbitration => {
+                format!("on learner {}", self.learner)
+            }
+            Relevance::Robot => format!("unless domain = robot-sorting (it is {})", self.domain),
+            Relevance::QRobot | Relevance::QShaping => {
+                format!("unless learner = q-robot (it is {})", self.learner)
+            }
             _ => format!("on model {} (SPEC §6)", self.model),
         })
     }
@@ -474,10 +602,11 @@ impl Config {
 
     /// The configuration as its model sees it (SPEC §6): every parameter the model ignores
     /// is set to its default, so that two configurations that differ only in such
-    /// parameters are equal, and run the same sessions.
+    /// parameters are equal, and run the same sessions; and the defaults its domain sets are
+    /// in place (`robot-sorting`'s episodes).
     pub fn normalized(&self) -> Config {
         let default = Config::default();
-        let mut config = self.clone();
+        let mut config = self.with_domain_defaults();
         for p in PARAMETERS.iter().filter(|p| !self.uses(p.relevance)) {
             p.reset(&mut config, &default);
         }
@@ -492,6 +621,7 @@ impl Config {
             (DomainKind::Sorting, None, None) => Ok(sorting::build()),
             (DomainKind::Maze, None, None) => maze::standard(),
             (DomainKind::MazeSimplified, None, None) => maze::simplified(),
+            (DomainKind::RobotSorting, None, None) => Ok(robot::build(self.representation)),
             (DomainKind::Maze, Some(path), Some(text)) => {
                 maze::parse(&path.display().to_string(), text)
             }

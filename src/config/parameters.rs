@@ -37,8 +37,8 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 use super::{
-    ConvergenceRule, Decision, DomainKind, Interpretation, Model, Protocol, Relevance,
-    SignalChoice, TeacherPolicy,
+    ConvergenceRule, Decision, DomainKind, Interpretation, LearnerKind, Model, Protocol, Relevance,
+    Representation, SignalChoice, TeacherPolicy, Ties, DEFAULT_EPISODES, DEFAULT_STABLE_EPISODES,
 };
 use crate::Error;
 
@@ -67,15 +67,15 @@ parameters! {
     /// How the Shaping Component picks the policy that acts.
     decision: Decision = Decision::Arbitrate => {
         name: "decision", spec: "§4.4", check: None,
-        stream: Value, matters: Interpretation, column: Config, swept: false,
+        stream: Value, matters: Arbitration, column: Config, swept: false,
     },
     /// Independent sessions of the configuration.
     sessions: u32 = 1000 => {
         name: "sessions", spec: "§1", check: AtLeastOne,
         stream: No, matters: Always, column: Config, swept: false,
     },
-    /// Episodes per session.
-    episodes: u32 = 1000 => {
+    /// Episodes per session (on robot-sorting, the domain's presentations: 12 or 18).
+    episodes: u32 = DEFAULT_EPISODES => {
         name: "episodes", spec: "§1", check: AtLeastOne,
         stream: No, matters: Always, column: Config, swept: true,
     },
@@ -117,20 +117,21 @@ parameters! {
     /// `β`: the actors' step size.
     beta: f64 = 0.1 => {
         name: "beta", spec: "§4.1", check: StepSize,
-        stream: Value, matters: Always, column: Config, swept: true,
+        stream: Value, matters: Tics, column: Config, swept: true,
     },
     /// `ε0`, the exploration rate at the session's first step.
     epsilon: f64 = 0.1 => {
         name: "epsilon", spec: "§4.4", check: Probability,
-        stream: Value, matters: Always, column: Config, swept: true,
+        stream: Value, matters: Tics, column: Config, swept: true,
     },
     /// Subtracted from ε after every step of the session.
     epsilon_decay: f64 = 0.001 => {
         name: "epsilon-decay", spec: "§4", check: NonNegative,
-        stream: Value, matters: Always, column: Config, swept: true,
+        stream: Value, matters: Tics, column: Config, swept: true,
     },
-    /// Length of the run of good episodes that marks convergence.
-    stable_episodes: u32 = 100 => {
+    /// Length of the run of good episodes that marks convergence (on robot-sorting, 6 by
+    /// default).
+    stable_episodes: u32 = DEFAULT_STABLE_EPISODES => {
         name: "stable-episodes", spec: "§5", check: AtLeastOne,
         stream: No, matters: Always, column: Measures, swept: true,
     },
@@ -179,6 +180,36 @@ parameters! {
     teacher_policy: TeacherPolicy = TeacherPolicy::Preferred => {
         name: "teacher-policy", spec: "§2.3", check: None,
         stream: Variant, matters: Teacher, column: Config, swept: true,
+    },
+    /// What the learner sees of the robot's object: `small`, its type (72 states, each object
+    /// presented twice), or `large`, type, colour and size (864 states, three times each);
+    /// only with domain robot-sorting.
+    representation: Representation = Representation::Small => {
+        name: "representation", spec: "§2", check: None,
+        stream: Domain, matters: Robot, column: Config, swept: true,
+    },
+    /// The learner: `tics` (SPEC §4), or `q-robot`, the study's robot learner (Q-values with
+    /// γ = 0 learned from feedback, RU in Q form, shaping, greedy), with models FB and FB+RU.
+    learner: LearnerKind = LearnerKind::Tics => {
+        name: "learner", spec: "§4", check: None,
+        stream: Variant, matters: Always, column: Config, swept: true,
+    },
+    /// `α_q`: q-robot's step size towards the feedback, for its Task and Instruction Models.
+    q_rate: f64 = 0.3 => {
+        name: "q-rate", spec: "§4.1", check: StepSize,
+        stream: Variant, matters: QRobot, column: Config, swept: true,
+    },
+    /// `η`: q-robot's step of its Task Model's Q-values towards the Instruction Model's for
+    /// the signal shown, before it acts.
+    shaping_rate: f64 = 0.3 => {
+        name: "shaping-rate", spec: "§4.4", check: StepSize,
+        stream: Variant, matters: QShaping, column: Config, swept: true,
+    },
+    /// How q-robot breaks ties between greedy actions: `random`, uniformly from the session's
+    /// stream, or `first`, the first in action order.
+    ties: Ties = Ties::Random => {
+        name: "ties", spec: "§4.4", check: None,
+        stream: Variant, matters: QRobot, column: Config, swept: true,
     },
     /// The seed every session's random stream derives from.
     seed: u64 = 0 => {
@@ -606,7 +637,10 @@ named_field!(
     ConvergenceRule,
     Protocol,
     SignalChoice,
-    TeacherPolicy
+    TeacherPolicy,
+    Representation,
+    LearnerKind,
+    Ties
 );
 
 impl Field for Option<u32> {

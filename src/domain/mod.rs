@@ -5,7 +5,14 @@
 //! drawn uniformly, and the teacher's preferred action `teacher[s]`, found by breadth-first
 //! search over the tables (SPEC §2.3), with the set of optimal actions `optimal[s]` it is the
 //! first of (for the `any-optimal` teacher, [`crate::teacher`]). The engines see nothing else, so a new domain is only
-//! new tables: see [`sorting`] and [`maze`].
+//! new tables: see [`sorting`], [`maze`] and [`robot`].
+//!
+//! The learner may see less than the environment: `learner_state[s]` is what the learner
+//! observes in environment state `s`, one of `n_learner_states` (the identity for sorting and
+//! the mazes; a projection that hides the object until it is pictured for [`robot`]). The
+//! environment's tables (`next`, `reward`, `outcome`, `teacher`, `optimal`, `undesired`) are
+//! per environment state; the learner's (its values, preferences and counts, and the
+//! teacher's instructable states and evaluated pairs) per learner state.
 //!
 //! ```
 //! let maze = tics::domain::maze::standard().unwrap();
@@ -14,12 +21,14 @@
 //! ```
 
 pub mod maze;
+pub mod robot;
 pub mod sorting;
 
 use std::collections::VecDeque;
 
-/// The most actions a domain may have (the engines keep one lane vector per action).
-pub const MAX_ACTIONS: usize = 8;
+/// The most actions a domain may have (the engines keep one lane vector per action):
+/// the robot's nine ([`robot`]).
+pub const MAX_ACTIONS: usize = 9;
 
 /// How a step, or an episode, ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -91,8 +100,19 @@ pub struct Domain {
     /// The actions on a shortest path from each state, as bits (bit `a` for action `a`):
     /// what a teacher of policy `any-optimal` chooses from and approves of. A state from
     /// which the target cannot be reached has the preferred action's bit alone.
-    pub optimal: Vec<u8>,
+    pub optimal: Vec<u16>,
     pub criteria: Vec<Criterion>,
+    /// What the learner observes in each environment state: `learner_state[s]` is below
+    /// `n_learner_states` (the identity where the learner sees the whole state).
+    pub learner_state: Vec<u32>,
+    pub n_learner_states: usize,
+    /// How each session presents the start states: `0`, one drawn uniformly at each
+    /// episode's start (SPEC §2); `k`, each start `k` times in an order drawn per session
+    /// ([`robot`]), so a session has exactly `k·|starts|` episodes.
+    pub presentations: u32,
+    /// Per environment state, whether it is one of the study's undesired states (only
+    /// [`robot`] has them; empty for the other domains).
+    pub undesired: Vec<bool>,
     /// What makes these tables these tables (a maze's canonical grid text, or the domain's
     /// version); it enters every session's random stream.
     source: String,
@@ -119,36 +139,8 @@ impl Domain {
         );
         let n_states = next.len() / n_actions;
         debug_assert_eq!(next.len(), n_states * n_actions);
-        let distance = distances(n_states, n_actions, &next, &outcome, target);
-        let teacher: Vec<u8> = (0..n_states)
-            .map(|s| {
-                let best = (0..n_actions)
-                    .map(|a| step_cost(&distance, &next, &outcome, target, s * n_actions + a))
-                    .min()
-                    .unwrap_or(u32::MAX);
-                (0..n_actions)
-                    .position(|a| {
-                        step_cost(&distance, &next, &outcome, target, s * n_actions + a) == best
-                    })
-                    .unwrap_or(0) as u8
-            })
-            .collect();
-        let optimal = (0..n_states)
-            .map(|s| {
-                let costs: Vec<u32> = (0..n_actions)
-                    .map(|a| step_cost(&distance, &next, &outcome, target, s * n_actions + a))
-                    .collect();
-                let best = costs.iter().copied().min().unwrap_or(u32::MAX);
-                if best == u32::MAX {
-                    return 1 << teacher[s];
-                }
-                costs
-                    .iter()
-                    .enumerate()
-                    .filter(|&(_, &c)| c == best)
-                    .fold(0u8, |bits, (a, _)| bits | 1 << a)
-            })
-            .collect();
+        let (distance, teacher, optimal) =
+            teacher_policy(n_states, n_actions, &next, &outcome, target, |_| true);
         let horizon = starts
             .iter()
             .map(|&s| distance[s as usize])
@@ -169,8 +161,29 @@ impl Domain {
             teacher,
             optimal,
             criteria: criteria(horizon),
+            learner_state: (0..n_states as u32).collect(),
+            n_learner_states: n_states,
+            presentations: 0,
+            undesired: Vec::new(),
             source,
         }
+    }
+
+    /// Recomputes the teacher's policy (`distance`, `teacher`, `optimal`) by the same
+    /// breadth-first search over the pairs `allowed` admits only: a teacher with a rule of
+    /// its own, such as the robot's "take the picture first" ([`robot`]).
+    pub(crate) fn restrict_teacher(&mut self, allowed: impl Fn(usize) -> bool) {
+        let (distance, teacher, optimal) = teacher_policy(
+            self.n_states,
+            self.n_actions,
+            &self.next,
+            &self.outcome,
+            self.target,
+            &allowed,
+        );
+        self.distance = distance;
+        self.teacher = teacher;
+        self.optimal = optimal;
     }
 
     /// The largest distance to the target over the start states.
@@ -183,7 +196,8 @@ impl Domain {
             .unwrap_or(0)
     }
 
-    /// The actions that start a shortest path to the target from `state`.
+    /// The actions that start a shortest path to the target from `state`, by the tables
+    /// alone (a teacher's rule, [`Domain::restrict_teacher`], is not applied).
     pub fn optimal_actions(&self, state: u32) -> Vec<u8> {
         let s = state as usize;
         let cost = |a: usize| {
@@ -217,6 +231,52 @@ impl Domain {
     }
 }
 
+/// The fewest steps from each state to `target`, the teacher's preferred action and the
+/// optimal actions as bits (SPEC §2.3), over the state-action pairs `allowed` admits.
+fn teacher_policy(
+    n_states: usize,
+    n_actions: usize,
+    next: &[u32],
+    outcome: &[Outcome],
+    target: Outcome,
+    allowed: impl Fn(usize) -> bool,
+) -> (Vec<u32>, Vec<u8>, Vec<u16>) {
+    let distance = distances(n_states, n_actions, next, outcome, target, &allowed);
+    let cost = |sa: usize| {
+        if allowed(sa) {
+            step_cost(&distance, next, outcome, target, sa)
+        } else {
+            u32::MAX
+        }
+    };
+    let teacher: Vec<u8> = (0..n_states)
+        .map(|s| {
+            let best = (0..n_actions)
+                .map(|a| cost(s * n_actions + a))
+                .min()
+                .unwrap_or(u32::MAX);
+            (0..n_actions)
+                .position(|a| cost(s * n_actions + a) == best)
+                .unwrap_or(0) as u8
+        })
+        .collect();
+    let optimal = (0..n_states)
+        .map(|s| {
+            let costs: Vec<u32> = (0..n_actions).map(|a| cost(s * n_actions + a)).collect();
+            let best = costs.iter().copied().min().unwrap_or(u32::MAX);
+            if best == u32::MAX {
+                return 1 << teacher[s];
+            }
+            costs
+                .iter()
+                .enumerate()
+                .filter(|&(_, &c)| c == best)
+                .fold(0u16, |bits, (a, _)| bits | 1 << a)
+        })
+        .collect();
+    (distance, teacher, optimal)
+}
+
 /// Steps to the target when taking the pair `sa` and then following a shortest path.
 fn step_cost(
     distance: &[u32],
@@ -232,13 +292,15 @@ fn step_cost(
     }
 }
 
-/// Breadth-first search backwards from the pairs that reach `target`.
+/// Breadth-first search backwards from the pairs that reach `target`, over the `allowed`
+/// pairs.
 fn distances(
     n_states: usize,
     n_actions: usize,
     next: &[u32],
     outcome: &[Outcome],
     target: Outcome,
+    allowed: impl Fn(usize) -> bool,
 ) -> Vec<u32> {
     let mut predecessors = vec![Vec::new(); n_states];
     let mut distance = vec![u32::MAX; n_states];
@@ -247,6 +309,9 @@ fn distances(
     for s in 0..n_states {
         for a in 0..n_actions {
             let sa = s * n_actions + a;
+            if !allowed(sa) {
+                continue;
+            }
             match outcome[sa] {
                 o if o == target && distance[s] == u32::MAX => {
                     distance[s] = 1;

@@ -23,6 +23,7 @@ use crate::domain::MAX_ACTIONS;
 use crate::lane::{Wide, WIDTH};
 use crate::learner::contingency::NO_SIGNAL;
 use crate::learner::instruction::pu;
+use crate::learner::q_robot::towards;
 use crate::learner::shaping::{candidates, confidence, greedy_value, instruction_model_acts};
 use crate::learner::task_model::{actor_change, critic, td_error};
 use crate::learner::Learner;
@@ -41,11 +42,15 @@ type LaneSet = u32;
 /// sessions otherwise keep a worker stepping nearly empty vectors.
 const TAIL_LANES: u32 = 3;
 
-// The gather transposes 8×8 blocks: two per vector, one row per action; `signalled` compares
-// the lanes' signals as one vector of 16 bytes.
-const _: () = assert!(WIDTH == 16 && MAX_ACTIONS == 8);
+// The gather transposes 8×8 blocks: two per vector, one row per action, for up to 8 actions
+// (a ninth, the robot's, is gathered lane by lane); `signalled` compares the lanes' signals as
+// one vector of 16 bytes.
+const _: () = assert!(WIDTH == 16 && MAX_ACTIONS == 9);
 
-/// Turns `WIDTH` rows of `N` values into `MAX_ACTIONS` lane vectors (zeros beyond `N`).
+/// The actions an 8×8 transpose gathers.
+const BLOCK: usize = 8;
+
+/// Turns `WIDTH` rows of `N ≤ 8` values into `MAX_ACTIONS` lane vectors (zeros beyond `N`).
 ///
 /// PERF: a row is one short load and each half of the lanes one 8×8 transpose, in place of
 /// `WIDTH × N` scalar moves; the row length is a constant so the loads are not `memcpy`
@@ -56,14 +61,20 @@ const _: () = assert!(WIDTH == 16 && MAX_ACTIONS == 8);
 #[inline(always)]
 unsafe fn transpose_rows<const N: usize>(rows: &[*const f32; WIDTH]) -> [Wide; MAX_ACTIONS] {
     let load = |row: *const f32| {
-        let mut values = [0.0f32; MAX_ACTIONS];
+        let mut values = [0.0f32; BLOCK];
         // SAFETY: the caller's.
         values[..N].copy_from_slice(unsafe { &*row.cast::<[f32; N]>() });
         f32x8::new(values)
     };
     let low = f32x8::transpose(std::array::from_fn(|l| load(rows[l])));
     let high = f32x8::transpose(std::array::from_fn(|l| load(rows[l + WIDTH / 2])));
-    std::array::from_fn(|a| wide::bytemuck::cast([low[a], high[a]]))
+    std::array::from_fn(|a| {
+        if a < BLOCK {
+            wide::bytemuck::cast([low[a], high[a]])
+        } else {
+            Wide::splat(0.0)
+        }
+    })
 }
 
 /// One row of `n` values per lane, as one vector per action (see [`transpose_rows`]).
@@ -75,7 +86,7 @@ unsafe fn gather_rows(rows: &[*const f32; WIDTH], n: usize) -> [Wide; MAX_ACTION
     // SAFETY: the caller's, for every branch.
     unsafe {
         match n {
-            MAX_ACTIONS => transpose_rows::<MAX_ACTIONS>(rows),
+            BLOCK => transpose_rows::<BLOCK>(rows),
             4 => transpose_rows::<4>(rows),
             _ => std::array::from_fn(|a| {
                 Wide::new(std::array::from_fn(|l| {
@@ -169,7 +180,7 @@ impl Lanes {
         // `n` a constant, so the loops over actions unroll and their bit values fold
         // (`benches/instructions.sh`); any other number takes the general copy.
         match plan.domain.n_actions {
-            MAX_ACTIONS => self.decide_among::<L>(plan, signalled, MAX_ACTIONS),
+            BLOCK => self.decide_among::<L>(plan, signalled, BLOCK),
             4 => self.decide_among::<L>(plan, signalled, 4),
             n => self.decide_among::<L>(plan, signalled, n),
         }
@@ -182,12 +193,13 @@ impl Lanes {
         // lane's result is never used.
         let task_rows = std::array::from_fn(|l| {
             let s = &self.sessions[l];
-            s.p.as_ptr().wrapping_add(s.state as usize * n)
+            s.p.as_ptr().wrapping_add(s.learner as usize * n)
         });
-        // SAFETY: row `s_t` of `p` is `n` values of the table (see `super::at`).
+        // SAFETY: row `o_t` of `p` is `n` values of the table (see `super::at`).
         let task = unsafe { gather_rows(&task_rows, n) };
         let task_ties = candidates(&task[..n], greedy_value(&task[..n]));
-        if !L::INSTRUCTED || signalled == 0 {
+        // q-robot's Task Model acts alone.
+        if L::Q || !L::INSTRUCTED || signalled == 0 {
             return task_ties.round_int().to_array();
         }
         // A lane without a signal reads row 0, and its values are not selected.
@@ -267,8 +279,8 @@ impl Lanes {
         // `p_I` under PU), so running them first changes nothing.
         //
         // A learner without a critic has no TD error (δ = 0): its phase 5 is one addition per
-        // lane, done in the lane's pass with the same kernels over `f32` — the same
-        // arithmetic, so the same bits.
+        // lane (q-robot's, one step towards the feedback per table), done in the lane's pass
+        // with the same kernels over `f32` — the same arithmetic, so the same bits.
         // PERF: gathering and scattering for it cost more than the addition
         // (`benches/instructions.sh`, sorting FB+PU).
         let mut reward = [0.0f32; WIDTH];
@@ -290,16 +302,26 @@ impl Lanes {
         let mut deferred: LaneSet = 0;
         for l in lanes(self.active) {
             let session = &mut self.sessions[l];
-            let action = session.act(plan, ties[l] as u32);
+            let action = session.act::<L>(plan, ties[l] as u32);
             let out = session.outcome::<L>(plan, action);
-            let s = session.state as usize;
+            let s = session.learner as usize;
             let sa = s * n + action as usize;
             let ia = self.shown[l] as usize * n + action as usize;
-            // SAFETY (all reads and writes): `s` and `out.next` are states, `action` an action
-            // of the plan's domain and a shown signal below `|I|` (see `super::at`); `V` is
-            // read with RL only and `p_I` with PU only, the models that have them.
+            // SAFETY (all reads and writes): `s` and `out.next_learner` are learner states,
+            // `action` an action of the plan's domain and a shown signal below `|I|` (see
+            // `super::at`); `V` is read with RL only and `p_I` with PU or RU only, the models
+            // that have them.
             unsafe {
-                if L::RL {
+                if L::Q {
+                    if out.feedback_given {
+                        let q = at_mut(&mut session.p, sa);
+                        *q = towards(*q, out.feedback, plan.q_rate);
+                        if L::RU && self.shown[l] != NO_SIGNAL {
+                            let q_signal = at_mut(&mut session.p_signal, ia);
+                            *q_signal = towards(*q_signal, out.feedback, plan.q_rate);
+                        }
+                    }
+                } else if L::RL {
                     here[l] = s;
                     pair[l] = sa;
                     signal_pair[l] = ia;
@@ -307,7 +329,7 @@ impl Lanes {
                     continues[l] = if out.outcome.is_terminal() { 0.0 } else { 1.0 };
                     feedback[l] = out.feedback;
                     v_here[l] = at(&session.v, s);
-                    v_next[l] = at(&session.v, out.next as usize);
+                    v_next[l] = at(&session.v, out.next_learner as usize);
                     p_old[l] = at(&session.p, sa);
                     if has(pu_lanes, l) {
                         p_signal_old[l] = at(&session.p_signal, ia);

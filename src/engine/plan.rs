@@ -2,7 +2,7 @@
 //! make sound.
 
 use crate::config::MAX_SESSION_STEPS;
-use crate::config::{Config, Decision, Model, Protocol, TeacherPolicy};
+use crate::config::{Config, Decision, LearnerKind, Model, Protocol, TeacherPolicy, Ties};
 use crate::domain::{Domain, MAX_ACTIONS};
 use crate::learner::shaping::epsilon_at;
 use crate::learner::task_model::Params;
@@ -19,6 +19,13 @@ pub struct Plan<'a> {
     pub params: Params,
     /// The learner's components; the engines step it as its [`crate::learner::Learner`].
     pub model: Model,
+    /// The learner's architecture, which with `model` picks the [`crate::learner::Learner`].
+    pub learner: LearnerKind,
+    /// q-robot's `α_q` and `η` ([`crate::learner::q_robot`]).
+    pub q_rate: f32,
+    pub shaping_rate: f32,
+    /// q-robot breaks ties by action order, with no draw.
+    pub ties_first: bool,
     /// The shaping component's decision rule is `im-only` (SPEC §4.4).
     pub im_only: bool,
     pub rates: Rates,
@@ -44,6 +51,15 @@ impl<'a> Plan<'a> {
     pub fn new(config: &Config, domain: &'a Domain) -> Self {
         check_tables(domain);
         let config = &config.normalized();
+        assert!(
+            domain.presentations == 0
+                || config.episodes as usize == domain.presentations as usize * domain.starts.len(),
+            "domain `{}` presents its starts {} times each, in {} episodes, not {}",
+            domain.name,
+            domain.presentations,
+            domain.presentations as usize * domain.starts.len(),
+            config.episodes
+        );
         Plan {
             domain,
             params: Params {
@@ -52,6 +68,10 @@ impl<'a> Plan<'a> {
                 beta: config.beta as f32,
             },
             model: config.model,
+            learner: config.learner,
+            q_rate: config.q_rate as f32,
+            shaping_rate: config.shaping_rate as f32,
+            ties_first: config.ties == Ties::First,
             im_only: config.decision == Decision::ImOnly,
             rates: Rates {
                 instructs: config.model.interprets(),
@@ -90,6 +110,8 @@ fn check_tables(d: &Domain) {
             && d.outcome.len() == pairs
             && d.teacher.len() == d.n_states
             && d.optimal.len() == d.n_states
+            && d.learner_state.len() == d.n_states
+            && (d.undesired.is_empty() || d.undesired.len() == d.n_states)
             && !d.starts.is_empty(),
         "domain `{}`: its tables do not have one entry per state-action pair",
         d.name
@@ -100,6 +122,9 @@ fn check_tables(d: &Domain) {
             .chain(&d.starts)
             .all(|&s| (s as usize) < d.n_states)
             && d.teacher.iter().all(|&a| (a as usize) < d.n_actions)
+            && d.learner_state
+                .iter()
+                .all(|&o| (o as usize) < d.n_learner_states)
             && d.optimal
                 .iter()
                 .all(|&bits| bits != 0 && u32::from(bits) >> d.n_actions == 0),
@@ -131,7 +156,8 @@ pub(crate) fn explore_steps(epsilon: f64, decay: f64) -> u64 {
 /// # Safety
 /// `i < table.len()`. The step only forms indices from states, actions and signals of the
 /// plan's domain, and each is in range by construction:
-/// * states come from the domain's `starts` and `next` tables, which [`Plan::new`] checked;
+/// * states come from the domain's `starts` and `next` tables, and learner states from its
+///   `learner_state` table, which [`Plan::new`] checked;
 /// * actions come from [`choose_action`], which returns an action below `|A|` whatever its
 ///   candidates — even none, as with NaN preferences (the engine test
 ///   `nan_preferences_act_uniformly_and_count_as_diverged` drives both engines there);

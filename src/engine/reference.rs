@@ -7,6 +7,7 @@ use super::episodes::Recording;
 use super::{Plan, Progress, Queue, Session, WorkerOutput};
 use crate::learner::contingency::NO_SIGNAL;
 use crate::learner::instruction::pu;
+use crate::learner::q_robot::towards;
 use crate::learner::shaping::{candidates, confidence, greedy_value, instruction_model_acts};
 use crate::learner::task_model::{actor_change, critic, td_error};
 use crate::learner::Learner;
@@ -31,10 +32,10 @@ pub(crate) fn step_observed<L: Learner, R: Recording>(
     curves: &mut CurveAccumulator,
 ) -> Progress {
     let n = plan.domain.n_actions;
-    let s = session.state as usize;
+    let o = session.learner as usize;
 
-    let task = &session.p[s * n..(s + 1) * n];
-    let prefs = if shown == NO_SIGNAL {
+    let task = &session.p[o * n..(o + 1) * n];
+    let prefs = if L::Q || shown == NO_SIGNAL {
         task
     } else {
         let signal = &session.p_signal[shown as usize * n..][..n];
@@ -51,25 +52,37 @@ pub(crate) fn step_observed<L: Learner, R: Recording>(
     };
     let ties = candidates(prefs, greedy_value(prefs)) as u32;
 
-    let action = session.act(plan, ties);
+    let action = session.act::<L>(plan, ties);
     let out = session.outcome::<L>(plan, action);
+    let sa = o * n + action as usize;
+
+    if L::Q {
+        if out.feedback_given {
+            let rate = plan.q_rate;
+            session.p[sa] = towards(session.p[sa], out.feedback, rate);
+            if L::RU && shown != NO_SIGNAL {
+                let ia = shown as usize * n + action as usize;
+                session.p_signal[ia] = towards(session.p_signal[ia], out.feedback, rate);
+            }
+        }
+        return session.finish_step::<L, R>(plan, shown, &out, curves);
+    }
 
     let delta = if L::RL {
         let continues = if out.outcome.is_terminal() { 0.0 } else { 1.0 };
         let delta = td_error(
             out.reward,
-            session.v[out.next as usize],
-            session.v[s],
+            session.v[out.next_learner as usize],
+            session.v[o],
             continues,
             plan.params.gamma,
         );
-        session.v[s] = critic(session.v[s], delta, plan.params.alpha);
+        session.v[o] = critic(session.v[o], delta, plan.params.alpha);
         delta
     } else {
         0.0
     };
     let change = actor_change(delta, out.feedback, plan.params.beta);
-    let sa = s * n + action as usize;
     session.p[sa] += change;
     if L::PU && shown != NO_SIGNAL {
         let ia = shown as usize * n + action as usize;
@@ -142,7 +155,7 @@ mod tests {
         let mut mirrored = 0;
         for _ in 0..300 {
             let (p, p_signal) = (session.p.clone(), session.p_signal.clone());
-            let s = session.state as usize;
+            let s = session.learner as usize;
             with_learner!(plan.model, L => step::<L, Off>(&plan, &mut session, &mut curves));
             let changed: Vec<usize> = (0..p.len()).filter(|&k| p[k] != session.p[k]).collect();
             let signal_changed: Vec<usize> = (0..p_signal.len())

@@ -166,7 +166,7 @@ impl<'a> Slot<'a> {
     /// model and engine, recording episodes or not.
     fn work(&self, options: &RunOptions) -> Option<WorkerOutput> {
         let (plan, queue, progress) = (&self.plan, &self.queue, options.progress);
-        crate::learner::with_learner!(plan.model, L => match (options.engine, plan.record_episodes) {
+        crate::learner::with_learner!(plan.model, plan.learner, L => match (options.engine, plan.record_episodes) {
             (EngineKind::Reference, false) => reference::work::<L, Off>(plan, queue, progress),
             (EngineKind::Reference, true) => reference::work::<L, On>(plan, queue, progress),
             (EngineKind::Batch, false) => batch::work::<L, Off>(plan, queue, progress),

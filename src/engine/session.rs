@@ -7,6 +7,7 @@ use super::plan::{at, Plan};
 use crate::domain::Outcome;
 use crate::learner::contingency::{perceive, NO_SIGNAL};
 use crate::learner::instruction::{self, Pending};
+use crate::learner::q_robot;
 use crate::learner::shaping::{choose_action, confidence, decision_confidence, epsilon_at};
 use crate::learner::Learner;
 use crate::measure::{CurveAccumulator, EpisodeRecord, SessionRecorder, SessionResult};
@@ -18,6 +19,8 @@ use crate::teacher::Teacher;
 pub struct StepOutcome {
     pub action: u8,
     pub next: u32,
+    /// The learner state `next` shows.
+    pub next_learner: u32,
     pub reward: f32,
     pub outcome: Outcome,
     /// The feedback, `0` when none was given.
@@ -37,9 +40,10 @@ pub enum Progress {
 
 /// One session: its tables, its teacher, its stream and its place in the session.
 ///
-/// Tables are row-major: `v[s]`, `p[s·A + a]`, `counts[s·I + i]`, `shown[s]` (`i*(s)`),
-/// `v_signal[i]`, `p_signal[i·A + a]`, with `I = |I|` the teacher's signals. A `Session` is allocated once per lane and reset for
-/// each session it runs.
+/// Tables are row-major over learner states `o` ([`crate::domain::Domain::learner_state`]):
+/// `v[o]`, `p[o·A + a]`, `counts[o·I + i]`, `shown[o]` (`i*(o)`), and `v_signal[i]`,
+/// `p_signal[i·A + a]`, with `I = |I|` the teacher's signals. A `Session` is allocated once
+/// per lane and reset for each session it runs.
 #[derive(Clone, Debug)]
 pub struct Session {
     pub(crate) index: u32,
@@ -56,6 +60,12 @@ pub struct Session {
     pub(crate) pending: Option<Pending>,
     /// The current state `s_t`.
     pub(crate) state: u32,
+    /// The learner state `s_t` shows, kept beside it so that no read of the learner's tables
+    /// looks it up.
+    pub(crate) learner: u32,
+    /// The start state of each episode, when the domain presents its starts in an order drawn
+    /// per session ([`crate::domain::Domain::presentations`]); empty otherwise.
+    pub(crate) order: Vec<u32>,
     pub(crate) episode: u32,
     pub(crate) episode_steps: u32,
     pub(crate) session_steps: u64,
@@ -73,6 +83,7 @@ impl Session {
         let d = plan.domain;
         let signalled = plan.model.interprets();
         let table = |n: usize, used: bool| vec![0.0f32; if used { n } else { 0 }];
+        let n = d.n_learner_states;
         let teacher = Teacher::new(d, plan.rates);
         let n_signals = teacher.n_signals();
         let stream = Stream::for_session(plan.stream_key, 0);
@@ -81,17 +92,20 @@ impl Session {
             variants: stream.variants(),
             stream,
             teacher,
-            v: table(d.n_states, plan.model.rl),
-            p: table(d.n_states * d.n_actions, true),
-            counts: vec![0; if signalled { d.n_states * n_signals } else { 0 }],
-            shown: vec![NO_SIGNAL; d.n_states],
+            v: table(n, plan.model.rl),
+            p: table(n * d.n_actions, true),
+            counts: vec![0; if signalled { n * n_signals } else { 0 }],
+            shown: vec![NO_SIGNAL; n],
             v_signal: table(
                 n_signals,
-                plan.model.interpretation == Some(crate::config::Interpretation::Ru),
+                plan.model.interpretation == Some(crate::config::Interpretation::Ru)
+                    && plan.learner == crate::config::LearnerKind::Tics,
             ),
             p_signal: table(n_signals * d.n_actions, signalled),
             pending: None,
             state: 0,
+            learner: 0,
+            order: Vec::with_capacity(d.presentations as usize * d.starts.len()),
             episode: 0,
             episode_steps: 0,
             session_steps: 0,
@@ -110,6 +124,7 @@ impl Session {
         self.variants = self.stream.variants();
         self.teacher
             .begin_session(&plan.rates, &mut self.stream, &mut self.variants);
+        self.draw_order(plan);
         self.v.fill(0.0);
         self.p.fill(0.0);
         self.counts.fill(0);
@@ -126,14 +141,31 @@ impl Session {
         self.begin_episode(plan);
     }
 
+    /// The session's order of presentations: each start `presentations` times, shuffled
+    /// uniformly (Fisher–Yates) from the variants stream, after the teacher's draws; nothing
+    /// is drawn for a domain that draws its starts.
+    fn draw_order(&mut self, plan: &Plan) {
+        let d = plan.domain;
+        self.order.clear();
+        for _ in 0..d.presentations {
+            self.order.extend_from_slice(&d.starts);
+        }
+        for i in (1..self.order.len()).rev() {
+            let j = below(self.variants.draw(), i as u32 + 1) as usize;
+            self.order.swap(i, j);
+        }
+    }
+
     pub(crate) fn begin_episode(&mut self, plan: &Plan) {
         let starts = &plan.domain.starts;
-        let pick = if starts.len() > 1 {
-            below(self.stream.draw(), starts.len() as u32) as usize
+        self.state = if !self.order.is_empty() {
+            self.order[self.episode as usize]
+        } else if starts.len() > 1 {
+            starts[below(self.stream.draw(), starts.len() as u32) as usize]
         } else {
-            0
+            starts[0]
         };
-        self.state = starts[pick];
+        self.learner = plan.domain.learner_state[self.state as usize];
         self.pending = None;
         self.episode_steps = 0;
         self.episode_feedback = 0;
@@ -151,19 +183,20 @@ impl Session {
         let a = plan.domain.n_actions;
         let k = self.teacher.n_signals();
         let s = self.state as usize;
-        // SAFETY: `s` is a state of the plan's domain (see `at`).
+        let o = self.learner as usize;
+        // SAFETY: `s` is a state and `o` a learner state of the plan's domain (see `at`).
         let (preferred, optimal, shown) = unsafe {
             (
                 at(&plan.domain.teacher, s),
                 at(&plan.domain.optimal, s),
-                at(&self.shown, s),
+                at(&self.shown, o),
             )
         };
         let asked = !plan.asks || self.decision_confidence(plan, shown) < plan.rates.ask_below;
         let said = if asked {
             self.teacher.instruct(
                 &plan.rates,
-                self.state,
+                self.learner,
                 preferred,
                 optimal,
                 shown,
@@ -175,15 +208,23 @@ impl Session {
         };
         if let Some(signal) = said {
             perceive(
-                &mut self.counts[s * k..(s + 1) * k],
-                &mut self.shown[s],
+                &mut self.counts[o * k..(o + 1) * k],
+                &mut self.shown[o],
                 signal,
             );
             self.episode_instructions += 1;
         }
         // SAFETY: as above.
-        let shown = unsafe { at(&self.shown, s) };
-        if L::RU {
+        let shown = unsafe { at(&self.shown, o) };
+        if L::Q && shown != NO_SIGNAL {
+            let i = shown as usize;
+            q_robot::shape(
+                &mut self.p[o * a..(o + 1) * a],
+                &self.p_signal[i * a..(i + 1) * a],
+                plan.shaping_rate,
+            );
+        }
+        if L::RU_TD {
             if let Some(step) = self.pending.take() {
                 if shown != NO_SIGNAL {
                     instruction::ru(
@@ -205,8 +246,8 @@ impl Session {
     #[inline(always)]
     fn decision_confidence(&self, plan: &Plan, shown: u8) -> f32 {
         let n = plan.domain.n_actions;
-        let s = self.state as usize;
-        let kappa_task = confidence(&self.p[s * n..(s + 1) * n]);
+        let o = self.learner as usize;
+        let kappa_task = confidence(&self.p[o * n..(o + 1) * n]);
         if shown == NO_SIGNAL {
             return kappa_task;
         }
@@ -215,10 +256,14 @@ impl Session {
         decision_confidence(plan.im_only, true, kappa_task, kappa_im)
     }
 
-    /// Phase 3: the ε-greedy action among the greedy candidates `ties`.
+    /// Phase 3: the ε-greedy action among the greedy candidates `ties` (for q-robot, greedy:
+    /// a uniform candidate, or the first under `ties = first`).
     #[inline(always)]
-    pub(crate) fn act(&mut self, plan: &Plan, ties: u32) -> u8 {
-        if self.session_steps >= plan.explore_steps {
+    pub(crate) fn act<L: Learner>(&mut self, plan: &Plan, ties: u32) -> u8 {
+        if L::Q && plan.ties_first && ties != 0 {
+            return ties.trailing_zeros() as u8;
+        }
+        if L::Q || self.session_steps >= plan.explore_steps {
             // No exploration left: only ties are random.
             return choose_action(ties, plan.domain.n_actions as u32, 0.0, &mut self.stream);
         }
@@ -237,7 +282,8 @@ impl Session {
         let d = plan.domain;
         let s = self.state as usize;
         let sa = s * d.n_actions + action as usize;
-        // SAFETY: `s` is a state and `action` an action of the plan's domain (see `at`).
+        // SAFETY: `s` is a state and `action` an action of the plan's domain, and `next` a
+        // state (see `at`).
         let (next, reward, outcome, preferred, optimal) = unsafe {
             (
                 at(&d.next, sa),
@@ -247,10 +293,12 @@ impl Session {
                 at(&d.optimal, s),
             )
         };
+        // SAFETY: as above.
+        let next_learner = unsafe { at(&d.learner_state, next as usize) };
         let feedback = if L::FB {
             self.teacher.feedback(
                 &plan.rates,
-                self.state,
+                self.learner,
                 action,
                 preferred,
                 optimal,
@@ -262,6 +310,7 @@ impl Session {
         StepOutcome {
             action,
             next,
+            next_learner,
             reward,
             outcome,
             feedback: feedback.unwrap_or(0.0),
@@ -281,7 +330,7 @@ impl Session {
         curves: &mut CurveAccumulator,
     ) -> Progress {
         let terminal = step.outcome.is_terminal();
-        if L::RU && shown != NO_SIGNAL {
+        if L::RU_TD && shown != NO_SIGNAL {
             let rl_reward = if L::RL { step.reward } else { 0.0 };
             let pending = Pending {
                 signal: shown,
@@ -309,13 +358,14 @@ impl Session {
             self.episode_return += f64::from(step.reward);
         }
         self.state = step.next;
+        self.learner = step.next_learner;
         if !terminal && self.episode_steps < plan.max_steps {
             return Progress::Running;
         }
-        if L::RU {
+        if L::RU_TD {
             if let Some(pending) = self.pending.take() {
                 // A cut episode: the successor's signal is read as the model shows it.
-                let shown = self.shown[self.state as usize];
+                let shown = self.shown[self.learner as usize];
                 if shown != NO_SIGNAL {
                     instruction::ru(
                         &mut self.v_signal,

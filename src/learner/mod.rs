@@ -6,14 +6,16 @@
 //! * [`task_model`] — the actor-critic that learns the task (SPEC §4.1);
 //! * [`contingency`] — which signal was perceived in which state (SPEC §4.2);
 //! * [`instruction`] — what each signal means, by PU or RU (SPEC §4.3);
-//! * [`shaping`] — which model acts, and how the action is drawn (SPEC §4.4).
+//! * [`shaping`] — which model acts, and how the action is drawn (SPEC §4.4);
+//! * [`q_robot`] — the study's robot learner, `learner = q-robot` (issue 12 §1).
 
 pub mod contingency;
 pub mod instruction;
+pub mod q_robot;
 pub mod shaping;
 pub mod task_model;
 
-use crate::config::{Interpretation, Model};
+use crate::config::{Interpretation, LearnerKind, Model};
 
 /// A learner whose components are chosen at compile time: the engines are generic over it, so
 /// each model gets a step of its own, with no test of "does this model have RL? FB? PU or
@@ -25,6 +27,13 @@ use crate::config::{Interpretation, Model};
 pub trait Learner: 'static {
     /// The components, as [`Model`] names them (SPEC §4.5).
     const MODEL: Model;
+    /// The architecture the components are of.
+    const KIND: LearnerKind;
+
+    /// `q-robot`'s Q-value Task Model, greedy, with RU in Q form ([`q_robot`]).
+    const Q: bool = matches!(Self::KIND, LearnerKind::QRobot);
+    /// RU as SPEC §4.3 has it, a second actor-critic with its pending update.
+    const RU_TD: bool = Self::RU && !Self::Q;
 
     /// Learns a state-value critic from the reward function (RL).
     const RL: bool = Self::MODEL.rl;
@@ -41,7 +50,7 @@ pub trait Learner: 'static {
 /// Declares one type per model and `with_learner!`, which picks the type for a runtime
 /// [`Model`].
 macro_rules! learners {
-    ($($(#[$doc:meta])* $name:ident = $rl:literal, $fb:literal, $interpretation:expr;)*) => {
+    ($($(#[$doc:meta])* $name:ident = $kind:ident, $rl:literal, $fb:literal, $interpretation:expr;)*) => {
         $(
             $(#[$doc])*
             pub enum $name {}
@@ -52,22 +61,33 @@ macro_rules! learners {
                     fb: $fb,
                     interpretation: $interpretation,
                 };
+                const KIND: LearnerKind = LearnerKind::$kind;
             }
         )*
 
-        /// Evaluates `$body` with `$L` the [`Learner`] type of `$model`: one monomorphised
-        /// copy of `$body` per model.
+        /// Evaluates `$body` with `$L` the [`Learner`] type of `$model` (of learner `$architecture`,
+        /// `tics` when not given): one monomorphised copy of `$body` per learner.
         macro_rules! with_learner {
-            ($model:expr, $L:ident => $body:expr) => {{
+            ($model:expr, $L:ident => $body:expr) => {
+                $crate::learner::with_learner!(
+                    $model,
+                    $crate::config::LearnerKind::Tics,
+                    $L => $body
+                )
+            };
+            ($model:expr, $architecture:expr, $L:ident => $body:expr) => {{
                 use $crate::learner::Learner as _;
                 let model: $crate::config::Model = $model;
+                let kind: $crate::config::LearnerKind = $architecture;
                 $(
-                    if model == <$crate::learner::$name>::MODEL {
+                    if model == <$crate::learner::$name>::MODEL
+                        && kind == <$crate::learner::$name>::KIND
+                    {
                         type $L = $crate::learner::$name;
                         $body
                     } else
                 )* {
-                    unreachable!("{model} is none of the nine models")
+                    unreachable!("{model} is none of learner {kind}'s models")
                 }
             }};
         }
@@ -76,23 +96,27 @@ macro_rules! learners {
 
 learners! {
     /// RL: the task model learns from the reward function only.
-    Rl = true, false, None;
+    Rl = Tics, true, false, None;
     /// FB: from the teacher's feedback only.
-    Fb = false, true, None;
+    Fb = Tics, false, true, None;
     /// RL+FB.
-    RlFb = true, true, None;
+    RlFb = Tics, true, true, None;
     /// RL+PU: reward, and instructions interpreted by policy-based updating.
-    RlPu = true, false, Some(Interpretation::Pu);
+    RlPu = Tics, true, false, Some(Interpretation::Pu);
     /// FB+PU.
-    FbPu = false, true, Some(Interpretation::Pu);
+    FbPu = Tics, false, true, Some(Interpretation::Pu);
     /// RL+FB+PU.
-    RlFbPu = true, true, Some(Interpretation::Pu);
+    RlFbPu = Tics, true, true, Some(Interpretation::Pu);
     /// RL+RU: reward, and instructions interpreted by reward-based updating.
-    RlRu = true, false, Some(Interpretation::Ru);
+    RlRu = Tics, true, false, Some(Interpretation::Ru);
     /// FB+RU.
-    FbRu = false, true, Some(Interpretation::Ru);
+    FbRu = Tics, false, true, Some(Interpretation::Ru);
     /// RL+FB+RU.
-    RlFbRu = true, true, Some(Interpretation::Ru);
+    RlFbRu = Tics, true, true, Some(Interpretation::Ru);
+    /// q-robot FB: Q-values learned from the feedback, greedy.
+    QFb = QRobot, false, true, None;
+    /// q-robot FB+RU: and an Instruction Model in Q form that shapes them.
+    QFbRu = QRobot, false, true, Some(Interpretation::Ru);
 }
 
 pub(crate) use with_learner;
@@ -112,5 +136,11 @@ mod tests {
             assert_eq!(picked.3, model.interpretation == Some(Interpretation::Pu));
             assert_eq!(picked.4, model.interpretation == Some(Interpretation::Ru));
         }
+        for name in ["FB", "FB+RU"] {
+            let model: Model = name.parse().unwrap();
+            let picked = with_learner!(model, LearnerKind::QRobot, L => (L::MODEL, L::Q, L::RU_TD));
+            assert_eq!(picked, (model, true, false), "{name}");
+        }
+        assert!(!with_learner!("FB+RU".parse().unwrap(), L => L::Q));
     }
 }
