@@ -42,6 +42,13 @@ pub struct Plan<'a> {
     pub stream_key: u64,
     /// Keep every episode's row ([`super::Job::record_episodes`]); it changes no result.
     pub record_episodes: bool,
+    /// Per state-action pair, the successor state in the low 32 bits and the learner state
+    /// it shows in the high 32.
+    ///
+    /// PERF: one load gives the step both, where reading `learner_state[next]` after
+    /// `next` costs the domains without a projection a load per step
+    /// (`benches/instructions.sh`, maze FB).
+    pub(crate) successors: Vec<u64>,
 }
 
 impl<'a> Plan<'a> {
@@ -95,6 +102,11 @@ impl<'a> Plan<'a> {
             measure: Measure::new(config, domain),
             stream_key: config.stream_key(domain),
             record_episodes: false,
+            successors: domain
+                .next
+                .iter()
+                .map(|&to| u64::from(to) | u64::from(domain.learner_state[to as usize]) << 32)
+                .collect(),
         }
     }
 }

@@ -156,16 +156,21 @@ impl Session {
         }
     }
 
+    #[inline(always)]
     pub(crate) fn begin_episode(&mut self, plan: &Plan) {
         let starts = &plan.domain.starts;
-        self.state = if !self.order.is_empty() {
-            self.order[self.episode as usize]
-        } else if starts.len() > 1 {
-            starts[below(self.stream.draw(), starts.len() as u32) as usize]
+        self.state = if self.order.is_empty() {
+            let pick = if starts.len() > 1 {
+                below(self.stream.draw(), starts.len() as u32) as usize
+            } else {
+                0
+            };
+            starts[pick]
         } else {
-            starts[0]
+            self.order[self.episode as usize]
         };
-        self.learner = plan.domain.learner_state[self.state as usize];
+        // SAFETY: a start is a state (see `at`).
+        self.learner = unsafe { at(&plan.domain.learner_state, self.state as usize) };
         self.pending = None;
         self.episode_steps = 0;
         self.episode_feedback = 0;
@@ -282,19 +287,17 @@ impl Session {
         let d = plan.domain;
         let s = self.state as usize;
         let sa = s * d.n_actions + action as usize;
-        // SAFETY: `s` is a state and `action` an action of the plan's domain, and `next` a
-        // state (see `at`).
-        let (next, reward, outcome, preferred, optimal) = unsafe {
+        // SAFETY: `s` is a state and `action` an action of the plan's domain (see `at`).
+        let (successor, reward, outcome, preferred, optimal) = unsafe {
             (
-                at(&d.next, sa),
+                at(&plan.successors, sa),
                 at(&d.reward, sa),
                 at(&d.outcome, sa),
                 at(&d.teacher, s),
                 at(&d.optimal, s),
             )
         };
-        // SAFETY: as above.
-        let next_learner = unsafe { at(&d.learner_state, next as usize) };
+        let (next, next_learner) = (successor as u32, (successor >> 32) as u32);
         let feedback = if L::FB {
             self.teacher.feedback(
                 &plan.rates,
