@@ -25,8 +25,10 @@ import polars as pl
 PARAMETERS = [
     "instruction_rate", "instruction_error", "feedback_rate", "feedback_error",
     "gamma", "alpha", "beta", "epsilon", "epsilon_decay", "ask_below",
+    "q_rate", "shaping_rate",
     "episodes", "max_steps", "stable_episodes", "horizon", "signals_per_action",
     "convergence", "protocol", "signal_choice", "teacher_policy",
+    "representation", "learner", "ties",
 ]
 CRITERIA = ["sort4", "sort5", "horizon"]
 CSV_COLUMNS = [

@@ -2,7 +2,10 @@
 //! reference engine session for session, bit for bit, on every model and domain, with any
 //! thread count and with session counts that leave lanes empty.
 
-use tics::config::{Config, Decision, DomainKind, Model, Protocol, SignalChoice, TeacherPolicy};
+use tics::config::{
+    Config, Decision, DomainKind, LearnerKind, Model, Protocol, Representation, SignalChoice,
+    TeacherPolicy, Ties,
+};
 use tics::domain::Outcome;
 use tics::engine::{self, EngineKind, Experiment, Job, RunOptions};
 
@@ -130,6 +133,77 @@ fn variant_scenarios() -> Vec<(String, Config)> {
         out.push((format!("{config_name} {name}"), config));
     }
     out
+}
+
+/// The robot experiment (issue 12 §1): both representations, TICS learners and q-robot's two
+/// models under both tie rules, noisy and not, some with a variant teacher; the domain's
+/// own episodes (12 or 18 presentations), and steps short enough that some are cut.
+fn robot_scenarios() -> Vec<(String, Config)> {
+    let mut out = Vec::new();
+    let learners = [
+        (LearnerKind::Tics, "FB+PU", Ties::Random),
+        (LearnerKind::Tics, "RL+FB+RU", Ties::Random),
+        (LearnerKind::Tics, "RL", Ties::Random),
+        (LearnerKind::Tics, "FB+RU", Ties::Random),
+        (LearnerKind::QRobot, "FB", Ties::Random),
+        (LearnerKind::QRobot, "FB+RU", Ties::Random),
+        (LearnerKind::QRobot, "FB", Ties::First),
+        (LearnerKind::QRobot, "FB+RU", Ties::First),
+    ];
+    for representation in Representation::ALL.iter().copied() {
+        for (learner, model, ties) in learners {
+            for noisy in [false, true] {
+                let k = out.len();
+                let config = Config {
+                    domain: DomainKind::RobotSorting,
+                    representation,
+                    learner,
+                    model: model.parse().unwrap(),
+                    ties,
+                    sessions: 37,
+                    max_steps: 40,
+                    instruction_rate: if noisy { 0.6 } else { 1.0 },
+                    instruction_error: if noisy { 0.2 } else { 0.0 },
+                    feedback_rate: if noisy { 0.7 } else { 1.0 },
+                    feedback_error: if noisy { 0.1 } else { 0.0 },
+                    protocol: if k % 3 == 2 {
+                        Protocol::Opaque
+                    } else {
+                        Protocol::Transparent
+                    },
+                    signals_per_action: if k % 4 == 3 { 2 } else { 1 },
+                    q_rate: if noisy { 0.5 } else { 0.3 },
+                    shaping_rate: if noisy { 0.1 } else { 0.3 },
+                    seed: 13,
+                    ..Config::default()
+                };
+                out.push((
+                    format!("robot {representation} {learner} {model} ties={ties} noisy={noisy}"),
+                    config,
+                ));
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn batch_equals_reference_on_the_robot() {
+    for (name, config) in robot_scenarios() {
+        assert!(config.validate().is_ok(), "{name}: {:?}", config.validate());
+        let reference = run(&config, EngineKind::Reference, 1);
+        let batch = run(&config, EngineKind::Batch, 2);
+        assert_same(&name, &reference, &batch);
+        let episodes = config.normalized().episodes;
+        assert_eq!(reference.curves.curves().len(), episodes as usize, "{name}");
+        let recording = run_recording(&config, EngineKind::Batch, 1);
+        assert_same(&name, &reference, &recording);
+        assert_eq!(
+            recording.episodes,
+            run_recording(&config, EngineKind::Reference, 1).episodes,
+            "{name}"
+        );
+    }
 }
 
 #[test]

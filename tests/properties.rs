@@ -17,9 +17,10 @@ use proptest::prelude::*;
 use proptest::test_runner::{RngSeed, TestCaseError, TestRunner};
 
 use tics::config::{
-    Config, ConvergenceRule, Decision, DomainKind, Model, Protocol, SignalChoice, TeacherPolicy,
+    Config, ConvergenceRule, Decision, DomainKind, LearnerKind, Model, Protocol, Representation,
+    SignalChoice, TeacherPolicy, Ties,
 };
-use tics::domain::{maze, Domain, Outcome};
+use tics::domain::{maze, robot, Domain, Outcome};
 use tics::engine::{self, EngineKind, Experiment, Job, RunOptions};
 use tics::measure::{EpisodeRecord, Measure};
 
@@ -71,6 +72,7 @@ fn domains() -> impl Strategy<Value = DomainKind> {
         DomainKind::Sorting,
         DomainKind::Maze,
         DomainKind::MazeSimplified,
+        DomainKind::RobotSorting,
     ])
 }
 
@@ -93,6 +95,18 @@ fn variants() -> impl Strategy<Value = (Protocol, f64, u32, SignalChoice, Teache
     )
 }
 
+/// The robot experiment's parameters (issue 12 §1): the representation, and learner
+/// q-robot a third of the time, with its rates and tie rule.
+fn robot_parameters() -> impl Strategy<Value = (Representation, bool, f64, f64, Ties)> {
+    (
+        prop::sample::select(Representation::ALL.to_vec()),
+        prop_oneof![2 => Just(false), 1 => Just(true)],
+        0.0..=1.0f64,
+        0.0..=1.0f64,
+        prop::sample::select(Ties::ALL.to_vec()),
+    )
+}
+
 /// Any small configuration that validation accepts.
 fn configs() -> impl Strategy<Value = Config> {
     (
@@ -102,6 +116,7 @@ fn configs() -> impl Strategy<Value = Config> {
         (unit(), unit(), unit(), unit(), 0.0..=0.05f64),
         any::<u64>(),
         variants(),
+        robot_parameters(),
     )
         .prop_map(
             |(
@@ -111,43 +126,74 @@ fn configs() -> impl Strategy<Value = Config> {
                 (gamma, alpha, beta, epsilon, epsilon_decay),
                 seed,
                 (protocol, ask_below, signals_per_action, signal_choice, teacher_policy),
-            )| Config {
-                domain,
-                map: None,
-                model,
-                decision: if im_only {
-                    Decision::ImOnly
+                (representation, q_robot, q_rate, shaping_rate, ties),
+            )| {
+                // q-robot has FB and FB+RU only, and does not ask.
+                let model = match (q_robot, model.interpretation) {
+                    (false, _) => model,
+                    (true, None) => "FB".parse().unwrap(),
+                    (true, Some(_)) => "FB+RU".parse().unwrap(),
+                };
+                let protocol = if q_robot && protocol == Protocol::Ask {
+                    Protocol::Opaque
                 } else {
-                    Decision::Arbitrate
-                },
-                sessions,
-                episodes,
-                max_steps,
-                instruction_rate,
-                instruction_error,
-                feedback_rate,
-                feedback_error,
-                gamma,
-                alpha,
-                beta,
-                epsilon,
-                epsilon_decay,
-                // Short windows mostly, so that sessions converge and the rule is exercised.
-                stable_episodes: 1 + (window * window * f64::from(episodes - 1)) as u32,
-                // Half the mazes under another threshold, half the configurations under the
-                // other reading.
-                horizon: (domain != DomainKind::Sorting && horizon % 2 == 0).then_some(horizon),
-                convergence: if trailing {
-                    ConvergenceRule::TrailingMean
+                    protocol
+                };
+                // The robot's sessions are its presentations.
+                let episodes = if domain == DomainKind::RobotSorting {
+                    robot::episodes(representation)
                 } else {
-                    ConvergenceRule::Window
-                },
-                protocol,
-                ask_below,
-                signals_per_action,
-                signal_choice,
-                teacher_policy,
-                seed,
+                    episodes
+                };
+                Config {
+                    domain,
+                    map: None,
+                    model,
+                    decision: if im_only {
+                        Decision::ImOnly
+                    } else {
+                        Decision::Arbitrate
+                    },
+                    sessions,
+                    episodes,
+                    max_steps,
+                    instruction_rate,
+                    instruction_error,
+                    feedback_rate,
+                    feedback_error,
+                    gamma,
+                    alpha,
+                    beta,
+                    epsilon,
+                    epsilon_decay,
+                    // Short windows mostly, so that sessions converge and the rule is exercised.
+                    stable_episodes: 1 + (window * window * f64::from(episodes - 1)) as u32,
+                    // Half the mazes under another threshold, half the configurations under the
+                    // other reading.
+                    horizon: (matches!(domain, DomainKind::Maze | DomainKind::MazeSimplified)
+                        && horizon % 2 == 0)
+                        .then_some(horizon),
+                    convergence: if trailing {
+                        ConvergenceRule::TrailingMean
+                    } else {
+                        ConvergenceRule::Window
+                    },
+                    protocol,
+                    ask_below,
+                    signals_per_action,
+                    signal_choice,
+                    teacher_policy,
+                    representation,
+                    learner: if q_robot {
+                        LearnerKind::QRobot
+                    } else {
+                        LearnerKind::Tics
+                    },
+                    q_rate,
+                    shaping_rate,
+                    ties,
+                    seed,
+                }
             },
         )
 }

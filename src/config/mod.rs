@@ -767,6 +767,13 @@ mod tests {
             config.domain = DomainKind::Maze;
         }
         p.set(&mut config, p.moved()).unwrap();
+        if config.learner == LearnerKind::QRobot && !config.model.fb {
+            // q-robot learns from feedback (FB, FB+RU).
+            config.model = "FB".parse().unwrap();
+        } else if config.learner == LearnerKind::QRobot {
+            config.model.interpretation = config.model.interpretation.map(|_| Interpretation::Ru);
+            config.model.rl = false;
+        }
         config
     }
 
@@ -899,7 +906,16 @@ mod tests {
         let fb_pu: Model = "FB+PU".parse().unwrap();
         assert_eq!(
             moved(fb_pu).inert_parameters(),
-            ["gamma", "alpha", "ask-below", "signal-choice"]
+            [
+                "gamma",
+                "alpha",
+                "ask-below",
+                "signal-choice",
+                "representation",
+                "q-rate",
+                "shaping-rate",
+                "ties"
+            ]
         );
     }
 

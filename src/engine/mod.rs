@@ -206,6 +206,16 @@ impl Experiment {
     }
 }
 
+/// The start state of each episode of session `session` of `config` on a domain that
+/// presents its starts in an order drawn per session ([`Domain::presentations`]), drawn as
+/// the engines draw it; empty for a domain that draws each episode's start.
+pub fn presentation_order(config: &Config, domain: &Domain, session: u32) -> Vec<u32> {
+    let plan = Plan::new(config, domain);
+    let mut s = Session::new(&plan);
+    s.begin(&plan, session);
+    std::mem::take(&mut s.order)
+}
+
 /// Runs every session of `config` on `domain`.
 pub fn run(config: &Config, domain: &Domain, options: &RunOptions) -> Result<Experiment, Error> {
     run_job(Job::new(config, domain), options)

@@ -137,6 +137,77 @@ mod tests {
     use crate::engine::episodes::Off;
     use crate::learner::with_learner;
 
+    /// q-robot on one step, by hand: shaping in phase 1, the greedy action, and the update
+    /// of both models towards the feedback.
+    #[test]
+    fn q_robot_shapes_acts_greedily_and_updates_towards_the_feedback() {
+        use crate::config::{DomainKind, LearnerKind, Ties};
+        use crate::domain::robot::TAKE_PICTURE;
+        for model in ["FB", "FB+RU"] {
+            let config = Config {
+                domain: DomainKind::RobotSorting,
+                learner: LearnerKind::QRobot,
+                model: model.parse().unwrap(),
+                ties: Ties::First,
+                ..Config::default()
+            };
+            config.validate().unwrap();
+            let domain = config.build_domain(None).unwrap();
+            let plan = Plan::new(&config, &domain);
+            let mut curves = CurveAccumulator::new(plan.episodes, plan.max_steps);
+            let mut session = Session::new(&plan);
+            session.begin(&plan, 0);
+            let n = domain.n_actions;
+            let o = session.learner as usize;
+            let ru = model == "FB+RU";
+            // The Task Model prefers LeftMoveLeft; the Instruction Model, for the picture's
+            // signal, the picture.
+            session.p[o * n..(o + 1) * n].fill(0.2);
+            session.p[o * n] = 0.25;
+            let signal = session.teacher.signal_of[TAKE_PICTURE] as usize;
+            if ru {
+                session.p_signal[signal * n] = 0.5;
+                session.p_signal[signal * n + TAKE_PICTURE] = 0.7;
+            }
+            let shown = with_learner!(plan.model, plan.learner, L => session.observe::<L>(&plan));
+            let (eta, rate) = (0.3f32, 0.3f32);
+            let shape = |q: f32, target: f32| q + eta * (target - q);
+            if ru {
+                // The first step is instructed, the CM shows the picture's signal, and the
+                // Task Model's row moved towards the signal's.
+                assert_eq!(shown as usize, signal);
+                assert_eq!(session.p[o * n], shape(0.25, 0.5));
+                assert_eq!(session.p[o * n + TAKE_PICTURE], shape(0.2, 0.7));
+                assert_eq!(session.p[o * n + 1], shape(0.2, 0.0));
+            } else {
+                assert_eq!(shown, NO_SIGNAL);
+                assert_eq!(session.p[o * n], 0.25);
+            }
+            let before = session.p[o * n..(o + 1) * n].to_vec();
+            let progress = with_learner!(plan.model, plan.learner, L => step_observed::<L, Off>(&plan, &mut session, shown, &mut curves));
+            assert!(matches!(progress, Progress::Running));
+            // Greedy: shaping made the picture the best action (0.2 + 0.3·0.5 = 0.35 against
+            // 0.25 + 0.3·0.25 = 0.325), which the teacher approves of, f = +1; without it
+            // LeftMoveLeft acts, f = −1.
+            let (acted, f) = if ru { (TAKE_PICTURE, 1.0) } else { (0, -1.0) };
+            assert_eq!(
+                before[acted],
+                before.iter().copied().fold(f32::MIN, f32::max)
+            );
+            let after = &session.p[o * n..(o + 1) * n];
+            assert_eq!(after[acted], before[acted] + rate * (f - before[acted]));
+            for b in (0..n).filter(|&b| b != acted) {
+                assert_eq!(after[b], before[b], "{model}: only the acted pair learns");
+            }
+            if ru {
+                let q_signal = &session.p_signal[signal * n..(signal + 1) * n];
+                assert_eq!(q_signal[acted], 0.7 + rate * (f - 0.7));
+                assert_eq!(q_signal[0], 0.5, "only the acted action learns");
+            }
+            assert_eq!(session.episode_feedback, 1);
+        }
+    }
+
     #[test]
     fn pu_mirrors_every_task_update_onto_the_shown_signal() {
         let config = Config {

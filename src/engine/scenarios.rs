@@ -312,6 +312,7 @@ fn step_from(
 ) -> (u8, Vec<f32>, Option<Vec<f32>>) {
     let n = plan.domain.n_actions;
     session.state = s;
+    session.learner = plan.domain.learner_state[s as usize];
     let task = random_row(stream, n);
     session.p[s as usize * n..][..n].copy_from_slice(&task);
     for i in 0..n {

@@ -98,7 +98,11 @@ fn every_sweep_key_takes_its_parameter() {
             assert_eq!(p.get(&grid.points[0].config), Some(p.moved()));
             continue;
         };
-        let line = format!("{} = [{}, {}]", p.name, toml(&default), toml(&p.moved()));
+        let mut line = format!("{} = [{}, {}]", p.name, toml(&default), toml(&p.moved()));
+        if p.name == "learner" {
+            // q-robot has models FB and FB+RU only.
+            line.push_str("\nmodel = \"FB+RU\"");
+        }
         let text = format!("name = \"t\"\nseed = 1\n[[experiment]]\nname = \"e\"\n{line}\n");
         let parsed = sweep::parse("t.toml", &text, Path::new(""));
         if let Err(crate::Error::Sweep { message, line, .. }) = &parsed {
@@ -194,6 +198,12 @@ fn the_report_reads_back_every_parameter() {
     let mut tested = Vec::new();
     for p in PARAMETERS {
         let values = match p.default_value() {
+            // q-robot has models FB and FB+RU only.
+            Some(default) if p.name == "learner" => format!(
+                "[{}, {}]\nmodel = \"FB+RU\"",
+                toml(&default),
+                toml(&p.moved())
+            ),
             Some(default) => format!("[{}, {}]", toml(&default), toml(&p.moved())),
             None => format!("[{}]\ndomain = \"maze\"", toml(&p.moved())),
         };
