@@ -6,6 +6,9 @@
 //! * core — [`domain`] compiles a task to dense tables; [`teacher`] simulates the teacher,
 //!   with the study's open questions as its variants (protocol, signals per action, teacher
 //!   policy: issue 12, documented there as extensions of SPEC §2.3, §3 and §4.4);
+//!   [`domain::robot`] is the study's robot experiment as a domain, whose learner sees a
+//!   projection of the environment's state, and [`learner::q_robot`] its learner (issue
+//!   12 §1, documented there in SPEC's style);
 //!   [`learner`] holds the four TICS components, small kernels generic over a [`lane::Lane`]
 //!   type (plain `f32` or a SIMD vector); [`config`] is one experiment's parameters;
 //!   [`engine`] steps sessions, one at a time ([`engine::reference`]) or many in lockstep

@@ -22,9 +22,13 @@ CONFIG_FIELDS = [
     ("protocol", pa.string()),
     ("signal_choice", pa.string()),
     ("teacher_policy", pa.string()),
+    ("representation", pa.string()),
+    ("learner", pa.string()),
+    ("ties", pa.string()),
     *[(name, pa.float64()) for name in [
         "instruction_rate", "instruction_error", "feedback_rate", "feedback_error",
-        "gamma", "alpha", "beta", "epsilon", "epsilon_decay", "ask_below",
+        "gamma", "alpha", "beta", "epsilon", "epsilon_decay", "ask_below", "q_rate",
+        "shaping_rate",
     ]],
     ("sessions", pa.uint32()),
     ("episodes", pa.uint32()),
@@ -66,7 +70,8 @@ DEFAULTS = dict(
     feedback_rate=1.0, feedback_error=0.0, gamma=0.9, alpha=0.3, beta=1.0, epsilon=0.1,
     epsilon_decay=1.0, episodes=40, max_steps=100, seed=7, stable_episodes=5,
     horizon=None, convergence="window", protocol="transparent", signal_choice="uniform",
-    teacher_policy="preferred", ask_below=0.5, signals_per_action=1,
+    teacher_policy="preferred", ask_below=0.5, signals_per_action=1, representation="small",
+    learner="tics", q_rate=0.3, shaping_rate=0.3, ties="random",
 )
 
 # Steps to convergence per session and criterion; None = did not converge. The lists are
@@ -119,6 +124,11 @@ def config_columns(spec):
         config["ask_below"] = None
     if not config["signals_per_action"] or config["signals_per_action"] == 1:
         config["signal_choice"] = None
+    # The robot experiment's: its domain's, and learner q-robot's (issue 12 §1).
+    if config["domain"] != "robot-sorting":
+        config["representation"] = None
+    if config["learner"] != "q-robot":
+        config["q_rate"] = config["shaping_rate"] = config["ties"] = None
     return config
 
 

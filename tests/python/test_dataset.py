@@ -18,8 +18,9 @@ SCHEMAS = {"sessions": SESSIONS_SCHEMA, "curves": CURVES_SCHEMA}
 NULLABLE = {"map", "horizon", "convergence_episode", "steps_to_convergence",
             "feedback_to_convergence"}
 # The variants' parameters that the configuration's own choice can rule out (Config::uses):
-# null unless the protocol is `ask`, unless there are several signals per action.
-RULED_OUT = {"ask_below", "signal_choice"}
+# null unless the protocol is `ask`, unless there are several signals per action, unless the
+# domain is robot-sorting, unless the learner is q-robot.
+RULED_OUT = {"ask_below", "signal_choice", "representation", "q_rate", "shaping_rate", "ties"}
 # Parameters a model ignores are null (SPEC §6), and only those.
 METADATA_KEYS = ["tics.version", "tics.sweep", "tics.sweep_name", "tics.seed", "tics.config",
                  "tics.wall_seconds"]
@@ -68,6 +69,11 @@ def test_sessions_nulls_where_not_converged(dataset):
     assert (data["ask_below"].is_null() == ~asks).all()
     several = data["signals_per_action"].fill_null(1) > 1
     assert (data["signal_choice"].is_null() == ~several).all()
+    robot = data["domain"].cast(pl.String) == "robot-sorting"
+    assert (data["representation"].is_null() == ~robot).all()
+    q_robot = data["learner"] == "q-robot"
+    for column in ["q_rate", "ties"]:
+        assert (data[column].is_null() == ~q_robot).all(), column
 
 
 def test_curves_cover_every_episode(dataset):

@@ -312,7 +312,12 @@ fn table(config: &Config, domain: &str, report: &Report) -> String {
     let _ = writeln!(
         out,
         "{domain} {} {}, {} sessions × {} episodes, seed {}",
-        config.model, config.decision, config.sessions, config.episodes, config.seed
+        config.model,
+        config.decision,
+        config.sessions,
+        // The domain's own count where it fixes it (robot-sorting's presentations).
+        config.normalized().episodes,
+        config.seed
     );
     let ci = report.criteria.iter().find_map(|c| c.intervals.as_ref());
     // Figures with their intervals need room for three numbers.
