@@ -426,6 +426,9 @@ pub enum Relevance {
 /// byte's largest value means "no signal" ([`crate::learner::contingency::NO_SIGNAL`]).
 pub const MAX_SIGNALS: u32 = 254;
 
+/// [`Config::domain_key`]: the domain, its map file, and the representation that matters.
+pub type DomainKey = (DomainKind, Option<std::path::PathBuf>, Representation);
+
 /// `episodes`' default, which on `robot-sorting` stands for the domain's own count.
 pub(crate) const DEFAULT_EPISODES: u32 = 1000;
 
@@ -545,6 +548,18 @@ impl Config {
                 Relevance::QRobot | Relevance::QShaping => self.learner == LearnerKind::QRobot,
                 _ => true,
             }
+    }
+
+    /// What identifies the tables [`Config::build_domain`] builds: the domain, its map and,
+    /// on `robot-sorting`, the representation; configurations with equal keys share a
+    /// domain.
+    pub fn domain_key(&self) -> DomainKey {
+        let representation = if self.domain == DomainKind::RobotSorting {
+            self.representation
+        } else {
+            Representation::Small
+        };
+        (self.domain, self.map.clone(), representation)
     }
 
     /// The episodes a session of this configuration's domain has when the domain fixes them

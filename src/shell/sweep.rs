@@ -54,7 +54,7 @@ use std::str::FromStr;
 use toml::de::{DeTable, DeValue};
 use toml::Spanned;
 
-use crate::config::{parameter, Config, DomainKind, Parameter, Value, ValueKind, PARAMETERS};
+use crate::config::{parameter, Config, DomainKey, Parameter, Value, ValueKind, PARAMETERS};
 use crate::engine::SessionRange;
 use crate::Error;
 
@@ -661,7 +661,7 @@ struct Block<'i> {
 
 /// Domains already built, by (domain, map), so a map file is read and checked once.
 #[derive(Default)]
-struct DomainCheck(HashSet<(DomainKind, Option<PathBuf>)>);
+struct DomainCheck(HashSet<DomainKey>);
 
 struct Parser<'a> {
     source: &'a str,
@@ -817,7 +817,7 @@ impl Parser<'_> {
             };
             self.error(Some(at), format!("experiment `{experiment}`: {e}"))
         })?;
-        if self.load_maps && domains.0.insert((config.domain, config.map.clone())) {
+        if self.load_maps && domains.0.insert(config.domain_key()) {
             super::maps::load_domain(&config).map_err(|e| {
                 let key = if config.map.is_some() {
                     "map"

@@ -10,7 +10,7 @@ use std::time::Instant;
 use anyhow::Context;
 use clap::Args;
 
-use crate::config::DomainKind;
+use crate::config::DomainKey;
 use crate::domain::Domain;
 use crate::engine::{self, EngineKind, Job, RunOptions, SessionRange};
 use crate::measure::paper_cell;
@@ -160,7 +160,7 @@ fn make_plan(args: &SweepArgs, sweep: &Sweep, out: &Path) -> anyhow::Result<()> 
         None => std::thread::available_parallelism().map_or(1, |n| n.get() as u32),
     };
     let domains = domains(sweep.points.iter())?;
-    let domain_of = |point: &Point| &domains[&(point.config.domain, point.config.map.clone())];
+    let domain_of = |point: &Point| &domains[&point.config.domain_key()];
     let estimates =
         workload::pilot(sweep, &domain_of, args.threads).context("running the pilot")?;
     let dir = ResultsDir::new(out);
@@ -185,10 +185,10 @@ fn make_plan(args: &SweepArgs, sweep: &Sweep, out: &Path) -> anyhow::Result<()> 
 /// The domain of every point of `points`, built once per (domain, map).
 fn domains<'p>(
     points: impl Iterator<Item = &'p Point>,
-) -> anyhow::Result<HashMap<(DomainKind, Option<PathBuf>), Domain>> {
-    let mut domains: HashMap<(DomainKind, Option<PathBuf>), Domain> = HashMap::new();
+) -> anyhow::Result<HashMap<DomainKey, Domain>> {
+    let mut domains: HashMap<DomainKey, Domain> = HashMap::new();
     for point in points {
-        let key = (point.config.domain, point.config.map.clone());
+        let key = point.config.domain_key();
         if let std::collections::hash_map::Entry::Vacant(slot) = domains.entry(key) {
             let domain = crate::shell::maps::load_domain(&point.config)
                 .with_context(|| format!("building the domain of {}", point.id()))?;
@@ -202,7 +202,7 @@ fn domains<'p>(
 /// sweep, then published into `out` ([`store::adopt`]).
 fn adopt(sweep: &Sweep, out: &Path, src: &Path) -> anyhow::Result<()> {
     let domains = domains(sweep.points.iter())?;
-    let domain_of = |point: &Point| &domains[&(point.config.domain, point.config.map.clone())];
+    let domain_of = |point: &Point| &domains[&point.config.domain_key()];
     let adopted = store::adopt(&ResultsDir::new(out), src, sweep, &domain_of)
         .with_context(|| format!("adopting {}", src.display()))?;
     for line in &adopted.notes {
@@ -274,7 +274,7 @@ pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
         .collect();
     // The sweep was validated when parsed; the domains are built again here, once each.
     let domains = domains(units.iter().map(|u| u.point))?;
-    let domain_of = |point: &Point| &domains[&(point.config.domain, point.config.map.clone())];
+    let domain_of = |point: &Point| &domains[&point.config.domain_key()];
     let dir = ResultsDir::new(&plan.out);
     let claim = dir
         .claim(sweep, plan.force)
