@@ -172,7 +172,7 @@ fn a_run_that_cannot_fit_is_refused_before_it_starts_with_status_2() {
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{all:?}: {stderr}");
         assert!(stderr.contains(flag), "{all:?}: {stderr}");
-        assert!(stderr.contains("GiB of memory"), "{stderr}");
+        assert!(stderr.contains("iB of memory but"), "{stderr}");
         assert!(stderr.contains("MemAvailable"), "{stderr}");
         assert!(out.stdout.is_empty(), "{all:?} printed results");
     }

@@ -2,7 +2,7 @@
 //! make sound.
 
 use crate::config::MAX_SESSION_STEPS;
-use crate::config::{Config, Decision, Model, Protocol, Switch, TeacherPolicy};
+use crate::config::{Config, Decision, LearnerKind, Model, Protocol, Switch, TeacherPolicy, Ties};
 use crate::domain::{Domain, MAX_ACTIONS};
 use crate::learner::shaping::epsilon_at;
 use crate::learner::task_model::Params;
@@ -19,6 +19,13 @@ pub struct Plan<'a> {
     pub params: Params,
     /// The learner's components; the engines step it as its [`crate::learner::Learner`].
     pub model: Model,
+    /// The learner's architecture, which with `model` picks the [`crate::learner::Learner`].
+    pub learner: LearnerKind,
+    /// q-robot's `α_q` and `η` ([`crate::learner::q_robot`]).
+    pub q_rate: f32,
+    pub shaping_rate: f32,
+    /// q-robot breaks ties by action order, with no draw.
+    pub ties_first: bool,
     /// The shaping component's decision rule is `im-only` (SPEC §4.4).
     pub im_only: bool,
     pub rates: Rates,
@@ -38,8 +45,16 @@ pub struct Plan<'a> {
     /// Sessions count what they did on their way (parameter `behaviour`, or a domain with
     /// undesired states).
     pub behaviour: bool,
-    /// The domain names undesired states, whose steps the session counts.
-    pub undesired: bool,
+    /// Per learner state, whether it is undesired: the domain's undesired environment
+    /// states, as the learner sees them; empty when the domain names none.
+    pub(crate) undesired: Vec<bool>,
+    /// Per state-action pair, the successor state in the low 32 bits and the learner state
+    /// it shows in the high 32.
+    ///
+    /// PERF: one load gives the step both, where reading `learner_state[next]` after
+    /// `next` costs the domains without a projection a load per step
+    /// (`benches/instructions.sh`, maze FB).
+    pub(crate) successors: Vec<u64>,
 }
 
 impl<'a> Plan<'a> {
@@ -49,6 +64,15 @@ impl<'a> Plan<'a> {
     pub fn new(config: &Config, domain: &'a Domain) -> Self {
         check_tables(domain);
         let config = &config.normalized();
+        assert!(
+            domain.presentations == 0
+                || config.episodes as usize == domain.presentations as usize * domain.starts.len(),
+            "domain `{}` presents its starts {} times each, in {} episodes, not {}",
+            domain.name,
+            domain.presentations,
+            domain.presentations as usize * domain.starts.len(),
+            config.episodes
+        );
         Plan {
             domain,
             params: Params {
@@ -57,6 +81,10 @@ impl<'a> Plan<'a> {
                 beta: config.beta as f32,
             },
             model: config.model,
+            learner: config.learner,
+            q_rate: config.q_rate as f32,
+            shaping_rate: config.shaping_rate as f32,
+            ties_first: config.ties == Ties::First,
             im_only: config.decision == Decision::ImOnly,
             rates: Rates {
                 instructs: config.model.interprets(),
@@ -81,9 +109,32 @@ impl<'a> Plan<'a> {
             stream_key: config.stream_key(domain),
             record_episodes: false,
             behaviour: config.behaviour == Switch::On || !domain.undesired.is_empty(),
-            undesired: !domain.undesired.is_empty(),
+            undesired: undesired_learner_states(domain),
+            successors: domain
+                .next
+                .iter()
+                .map(|&to| u64::from(to) | u64::from(domain.learner_state[to as usize]) << 32)
+                .collect(),
         }
     }
+}
+
+/// The learner states the domain's undesired environment states show. Undesired is a
+/// property of what the learner sees (the robot's: an object held in the wrong hand, or held
+/// unpictured), so every environment state behind a learner state agrees.
+fn undesired_learner_states(d: &Domain) -> Vec<bool> {
+    let mut undesired = vec![
+        false;
+        if d.undesired.is_empty() {
+            0
+        } else {
+            d.n_learner_states
+        }
+    ];
+    for (s, &bad) in d.undesired.iter().enumerate() {
+        undesired[d.learner_state[s] as usize] |= bad;
+    }
+    undesired
 }
 
 /// What the unchecked reads of the step rely on: every table has one entry per state or
@@ -97,6 +148,7 @@ fn check_tables(d: &Domain) {
             && d.outcome.len() == pairs
             && d.teacher.len() == d.n_states
             && d.optimal.len() == d.n_states
+            && d.learner_state.len() == d.n_states
             && (d.undesired.is_empty() || d.undesired.len() == d.n_states)
             && !d.starts.is_empty(),
         "domain `{}`: its tables do not have one entry per state-action pair",
@@ -108,6 +160,9 @@ fn check_tables(d: &Domain) {
             .chain(&d.starts)
             .all(|&s| (s as usize) < d.n_states)
             && d.teacher.iter().all(|&a| (a as usize) < d.n_actions)
+            && d.learner_state
+                .iter()
+                .all(|&o| (o as usize) < d.n_learner_states)
             && d.optimal
                 .iter()
                 .all(|&bits| bits != 0 && u32::from(bits) >> d.n_actions == 0),
@@ -139,7 +194,8 @@ pub(crate) fn explore_steps(epsilon: f64, decay: f64) -> u64 {
 /// # Safety
 /// `i < table.len()`. The step only forms indices from states, actions and signals of the
 /// plan's domain, and each is in range by construction:
-/// * states come from the domain's `starts` and `next` tables, which [`Plan::new`] checked;
+/// * states come from the domain's `starts` and `next` tables, and learner states from its
+///   `learner_state` table, which [`Plan::new`] checked;
 /// * actions come from [`choose_action`], which returns an action below `|A|` whatever its
 ///   candidates — even none, as with NaN preferences (the engine test
 ///   `nan_preferences_act_uniformly_and_count_as_diverged` drives both engines there);

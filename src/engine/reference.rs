@@ -7,6 +7,7 @@ use super::episodes::Recording;
 use super::{Plan, Progress, Queue, Session, WorkerOutput};
 use crate::learner::contingency::NO_SIGNAL;
 use crate::learner::instruction::pu;
+use crate::learner::q_robot::towards;
 use crate::learner::shaping::{candidates, confidence, greedy_value, instruction_model_acts};
 use crate::learner::task_model::{actor_change, critic, td_error};
 use crate::learner::Learner;
@@ -31,10 +32,10 @@ pub(crate) fn step_observed<L: Learner, R: Recording>(
     curves: &mut CurveAccumulator,
 ) -> Progress {
     let n = plan.domain.n_actions;
-    let s = session.state as usize;
+    let o = session.learner as usize;
 
-    let task = &session.p[s * n..(s + 1) * n];
-    let prefs = if shown == NO_SIGNAL {
+    let task = &session.p[o * n..(o + 1) * n];
+    let prefs = if L::Q || shown == NO_SIGNAL {
         task
     } else {
         let signal = &session.p_signal[shown as usize * n..][..n];
@@ -51,25 +52,37 @@ pub(crate) fn step_observed<L: Learner, R: Recording>(
     };
     let ties = candidates(prefs, greedy_value(prefs)) as u32;
 
-    let action = session.act(plan, ties);
+    let action = session.act::<L>(plan, ties);
     let out = session.outcome::<L>(plan, action);
+    let sa = o * n + action as usize;
+
+    if L::Q {
+        if out.feedback_given {
+            let rate = plan.q_rate;
+            session.p[sa] = towards(session.p[sa], out.feedback, rate);
+            if L::RU && shown != NO_SIGNAL {
+                let ia = shown as usize * n + action as usize;
+                session.p_signal[ia] = towards(session.p_signal[ia], out.feedback, rate);
+            }
+        }
+        return session.finish_step::<L, R>(plan, shown, &out, curves);
+    }
 
     let delta = if L::RL {
         let continues = if out.outcome.is_terminal() { 0.0 } else { 1.0 };
         let delta = td_error(
             out.reward,
-            session.v[out.next as usize],
-            session.v[s],
+            session.v[out.next_learner as usize],
+            session.v[o],
             continues,
             plan.params.gamma,
         );
-        session.v[s] = critic(session.v[s], delta, plan.params.alpha);
+        session.v[o] = critic(session.v[o], delta, plan.params.alpha);
         delta
     } else {
         0.0
     };
     let change = actor_change(delta, out.feedback, plan.params.beta);
-    let sa = s * n + action as usize;
     session.p[sa] += change;
     if L::PU && shown != NO_SIGNAL {
         let ia = shown as usize * n + action as usize;
@@ -124,6 +137,77 @@ mod tests {
     use crate::engine::episodes::Off;
     use crate::learner::with_learner;
 
+    /// q-robot on one step, by hand: shaping in phase 1, the greedy action, and the update
+    /// of both models towards the feedback.
+    #[test]
+    fn q_robot_shapes_acts_greedily_and_updates_towards_the_feedback() {
+        use crate::config::{DomainKind, LearnerKind, Ties};
+        use crate::domain::robot::TAKE_PICTURE;
+        for model in ["FB", "FB+RU"] {
+            let config = Config {
+                domain: DomainKind::RobotSorting,
+                learner: LearnerKind::QRobot,
+                model: model.parse().unwrap(),
+                ties: Ties::First,
+                ..Config::default()
+            };
+            config.validate().unwrap();
+            let domain = config.build_domain(None).unwrap();
+            let plan = Plan::new(&config, &domain);
+            let mut curves = CurveAccumulator::new(plan.episodes, plan.max_steps);
+            let mut session = Session::new(&plan);
+            session.begin(&plan, 0);
+            let n = domain.n_actions;
+            let o = session.learner as usize;
+            let ru = model == "FB+RU";
+            // The Task Model prefers LeftMoveLeft; the Instruction Model, for the picture's
+            // signal, the picture.
+            session.p[o * n..(o + 1) * n].fill(0.2);
+            session.p[o * n] = 0.25;
+            let signal = session.teacher.signal_of[TAKE_PICTURE] as usize;
+            if ru {
+                session.p_signal[signal * n] = 0.5;
+                session.p_signal[signal * n + TAKE_PICTURE] = 0.7;
+            }
+            let shown = with_learner!(plan.model, plan.learner, L => session.observe::<L>(&plan));
+            let (eta, rate) = (0.3f32, 0.3f32);
+            let shape = |q: f32, target: f32| q + eta * (target - q);
+            if ru {
+                // The first step is instructed, the CM shows the picture's signal, and the
+                // Task Model's row moved towards the signal's.
+                assert_eq!(shown as usize, signal);
+                assert_eq!(session.p[o * n], shape(0.25, 0.5));
+                assert_eq!(session.p[o * n + TAKE_PICTURE], shape(0.2, 0.7));
+                assert_eq!(session.p[o * n + 1], shape(0.2, 0.0));
+            } else {
+                assert_eq!(shown, NO_SIGNAL);
+                assert_eq!(session.p[o * n], 0.25);
+            }
+            let before = session.p[o * n..(o + 1) * n].to_vec();
+            let progress = with_learner!(plan.model, plan.learner, L => step_observed::<L, Off>(&plan, &mut session, shown, &mut curves));
+            assert!(matches!(progress, Progress::Running));
+            // Greedy: shaping made the picture the best action (0.2 + 0.3·0.5 = 0.35 against
+            // 0.25 + 0.3·0.25 = 0.325), which the teacher approves of, f = +1; without it
+            // LeftMoveLeft acts, f = −1.
+            let (acted, f) = if ru { (TAKE_PICTURE, 1.0) } else { (0, -1.0) };
+            assert_eq!(
+                before[acted],
+                before.iter().copied().fold(f32::MIN, f32::max)
+            );
+            let after = &session.p[o * n..(o + 1) * n];
+            assert_eq!(after[acted], before[acted] + rate * (f - before[acted]));
+            for b in (0..n).filter(|&b| b != acted) {
+                assert_eq!(after[b], before[b], "{model}: only the acted pair learns");
+            }
+            if ru {
+                let q_signal = &session.p_signal[signal * n..(signal + 1) * n];
+                assert_eq!(q_signal[acted], 0.7 + rate * (f - 0.7));
+                assert_eq!(q_signal[0], 0.5, "only the acted action learns");
+            }
+            assert_eq!(session.episode_feedback, 1);
+        }
+    }
+
     #[test]
     fn pu_mirrors_every_task_update_onto_the_shown_signal() {
         let config = Config {
@@ -142,7 +226,7 @@ mod tests {
         let mut mirrored = 0;
         for _ in 0..300 {
             let (p, p_signal) = (session.p.clone(), session.p_signal.clone());
-            let s = session.state as usize;
+            let s = session.learner as usize;
             with_learner!(plan.model, L => step::<L, Off>(&plan, &mut session, &mut curves));
             let changed: Vec<usize> = (0..p.len()).filter(|&k| p[k] != session.p[k]).collect();
             let signal_changed: Vec<usize> = (0..p_signal.len())

@@ -167,7 +167,7 @@ impl<'a> Slot<'a> {
     fn work(&self, options: &RunOptions) -> Option<WorkerOutput> {
         let (plan, queue, progress) = (&self.plan, &self.queue, options.progress);
         let recording = (plan.record_episodes, plan.behaviour);
-        crate::learner::with_learner!(plan.model, L => match (options.engine, recording) {
+        crate::learner::with_learner!(plan.model, plan.learner, L => match (options.engine, recording) {
             (EngineKind::Reference, (false, false)) => reference::work::<L, Off>(plan, queue, progress),
             (EngineKind::Reference, (false, true)) => reference::work::<L, Counted>(plan, queue, progress),
             (EngineKind::Reference, (true, _)) => reference::work::<L, On>(plan, queue, progress),
