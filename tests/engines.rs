@@ -2,7 +2,9 @@
 //! reference engine session for session, bit for bit, on every model and domain, with any
 //! thread count and with session counts that leave lanes empty.
 
-use tics::config::{Config, Decision, DomainKind, Model, Protocol, SignalChoice, TeacherPolicy};
+use tics::config::{
+    Config, Contingency, Decision, DomainKind, Model, Protocol, SignalChoice, TeacherPolicy,
+};
 use tics::domain::Outcome;
 use tics::engine::{self, EngineKind, Experiment, Job, RunOptions};
 
@@ -135,6 +137,24 @@ fn variant_scenarios() -> Vec<(String, Config)> {
 #[test]
 fn batch_equals_reference_on_every_variant() {
     for (name, config) in variant_scenarios() {
+        assert!(config.validate().is_ok(), "{name}");
+        let reference = run(&config, EngineKind::Reference, 1);
+        let batch = run(&config, EngineKind::Batch, 2);
+        assert_same(&name, &reference, &batch);
+    }
+}
+
+/// The learner variants (issue 12) over the teacher variants' scenarios: the weighted
+/// contingency, where several signals per action, errors, an opaque or alternating teacher
+/// make states that have seen several signals.
+#[test]
+fn batch_equals_reference_on_the_learner_variants() {
+    for (name, config) in variant_scenarios() {
+        let config = Config {
+            contingency: Contingency::Weighted,
+            ..config
+        };
+        let name = format!("{name} weighted");
         assert!(config.validate().is_ok(), "{name}");
         let reference = run(&config, EngineKind::Reference, 1);
         let batch = run(&config, EngineKind::Batch, 2);

@@ -356,6 +356,17 @@ named_enum! {
     }
 }
 
+named_enum! {
+    /// How the Instruction Model reads the Contingency Model (SPEC §4.2–§4.4, extended by
+    /// issue 12; see [`crate::learner`]).
+    Contingency, "contingency" {
+        /// SPEC §4.2: the shown signal `i*(s)` alone is interpreted and proposes.
+        Counts = "counts",
+        /// Every signal seen in the state, weighted by its share of the state's counts.
+        Weighted = "weighted",
+    }
+}
+
 /// Which part of the learner a parameter needs in order to matter (SPEC §6).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Relevance {

@@ -37,7 +37,7 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 use super::{
-    ConvergenceRule, Decision, DomainKind, Interpretation, Model, Protocol, Relevance,
+    Contingency, ConvergenceRule, Decision, DomainKind, Interpretation, Model, Protocol, Relevance,
     SignalChoice, TeacherPolicy,
 };
 use crate::Error;
@@ -179,6 +179,14 @@ parameters! {
     teacher_policy: TeacherPolicy = TeacherPolicy::Preferred => {
         name: "teacher-policy", spec: "§2.3", check: None,
         stream: Variant, matters: Teacher, column: Config, swept: true,
+    },
+    /// How the Instruction Model reads the Contingency Model: `counts`, the shown signal
+    /// `i*(s)` alone (SPEC §4.2); `weighted`, every signal seen in the state weighted by its
+    /// share of the state's counts, both for interpretation and for the shaping component's
+    /// proposal and confidence.
+    contingency: Contingency = Contingency::Counts => {
+        name: "contingency", spec: "§4.2", check: None,
+        stream: Variant, matters: Interpretation, column: Config, swept: true,
     },
     /// The seed every session's random stream derives from.
     seed: u64 = 0 => {
@@ -606,7 +614,8 @@ named_field!(
     ConvergenceRule,
     Protocol,
     SignalChoice,
-    TeacherPolicy
+    TeacherPolicy,
+    Contingency
 );
 
 impl Field for Option<u32> {

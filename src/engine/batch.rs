@@ -22,7 +22,7 @@ use super::{reference, Plan, Progress, Queue, Session, WorkerOutput};
 use crate::domain::MAX_ACTIONS;
 use crate::lane::{Wide, WIDTH};
 use crate::learner::contingency::NO_SIGNAL;
-use crate::learner::instruction::pu;
+use crate::learner::instruction::{pu, pu_weighted};
 use crate::learner::shaping::{candidates, confidence, greedy_value, instruction_model_acts};
 use crate::learner::task_model::{actor_change, critic, td_error};
 use crate::learner::Learner;
@@ -259,7 +259,20 @@ impl Lanes {
     ) {
         let n = plan.domain.n_actions;
         let signalled = if L::INSTRUCTED { self.signalled() } else { 0 };
-        let ties = self.decide::<L>(plan, signalled);
+        let mut ties = self.decide::<L>(plan, signalled);
+        // Under `contingency = weighted`, the lanes whose state has seen several signals
+        // decide in their own pass, by the kernels over `f32`: the mixture's signals and
+        // weights differ from lane to lane.
+        let mut mixed: LaneSet = 0;
+        if L::INSTRUCTED && plan.weighted {
+            for l in lanes(signalled) {
+                let session = &self.sessions[l];
+                if session.mixed(plan, self.shown[l]) {
+                    mixed |= 1 << l;
+                    ties[l] = session.decide_mixed(plan) as i32;
+                }
+            }
+        }
 
         // Phases 3, 4 and 6, per lane: the action, the domain's response, the feedback, what
         // phase 5 reads and where it writes; the step's bookkeeping; and phase 1 of the
@@ -281,7 +294,8 @@ impl Lanes {
         let mut here = [0usize; WIDTH];
         let mut pair = [0usize; WIDTH];
         let mut signal_pair = [0usize; WIDTH];
-        let pu_lanes = if L::PU { signalled } else { 0 };
+        let pu_lanes = if L::PU { signalled & !mixed } else { 0 };
+        let pu_mixed = if L::PU { mixed } else { 0 };
         let mut finished: LaneSet = 0;
         // A learner that asks reads in phase 1 the preferences phase 5 writes (its decision
         // confidence at `s_{t+1}`, which may be `s_t`), so with a critic its lanes observe
@@ -321,6 +335,15 @@ impl Lanes {
                     }
                 }
             }
+            if has(pu_mixed, l) {
+                // The weights of `s_t` before this lane observes its next state, which may
+                // be `s_t` again with one more count.
+                session.fill_credit(self.shown[l]);
+                if !L::RL {
+                    let change = actor_change(0.0, out.feedback, plan.params.beta);
+                    pu_weighted(&mut session.p_signal, n, &session.credit, action, change);
+                }
+            }
             match session.finish_step::<L, R>(plan, self.shown[l], &out, curves) {
                 Progress::Finished(_) => finished |= 1 << l,
                 _ if defer => deferred |= 1 << l,
@@ -342,6 +365,7 @@ impl Lanes {
             let change = actor_change(delta, Wide::new(feedback), Wide::splat(plan.params.beta));
             let p_new = (Wide::new(p_old) + change).to_array();
             let p_signal_new = pu(Wide::new(p_signal_old), change).to_array();
+            let change = change.to_array();
             // Phase 5's scatter.
             for l in lanes(self.active) {
                 let session = &mut self.sessions[l];
@@ -352,6 +376,10 @@ impl Lanes {
                     if has(pu_lanes, l) {
                         *at_mut(&mut session.p_signal, signal_pair[l]) = p_signal_new[l];
                     }
+                }
+                if has(pu_mixed, l) {
+                    let action = (pair[l] - here[l] * n) as u8;
+                    pu_weighted(&mut session.p_signal, n, &session.credit, action, change[l]);
                 }
             }
         }

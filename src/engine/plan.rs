@@ -2,7 +2,7 @@
 //! make sound.
 
 use crate::config::MAX_SESSION_STEPS;
-use crate::config::{Config, Decision, Model, Protocol, TeacherPolicy};
+use crate::config::{Config, Contingency, Decision, Model, Protocol, TeacherPolicy};
 use crate::domain::{Domain, MAX_ACTIONS};
 use crate::learner::shaping::epsilon_at;
 use crate::learner::task_model::Params;
@@ -24,6 +24,9 @@ pub struct Plan<'a> {
     pub rates: Rates,
     /// The learner asks for its instructions (protocol `ask`).
     pub asks: bool,
+    /// The Instruction Model reads every signal of a state by its weight (`contingency =
+    /// weighted`, see [`crate::learner`]).
+    pub weighted: bool,
     pub epsilon: f64,
     pub epsilon_decay: f64,
     /// The first session step at which ε is 0 (it stays 0 from there on).
@@ -67,6 +70,7 @@ impl<'a> Plan<'a> {
                 any_optimal: config.teacher_policy == TeacherPolicy::AnyOptimal,
             },
             asks: config.model.interprets() && config.protocol == Protocol::Ask,
+            weighted: config.model.interprets() && config.contingency == Contingency::Weighted,
             epsilon: config.epsilon,
             epsilon_decay: config.epsilon_decay,
             explore_steps: explore_steps(config.epsilon, config.epsilon_decay),

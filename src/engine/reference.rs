@@ -6,7 +6,7 @@ use std::time::Instant;
 use super::episodes::Recording;
 use super::{Plan, Progress, Queue, Session, WorkerOutput};
 use crate::learner::contingency::NO_SIGNAL;
-use crate::learner::instruction::pu;
+use crate::learner::instruction::{self, pu};
 use crate::learner::shaping::{candidates, confidence, greedy_value, instruction_model_acts};
 use crate::learner::task_model::{actor_change, critic, td_error};
 use crate::learner::Learner;
@@ -34,7 +34,8 @@ pub(crate) fn step_observed<L: Learner, R: Recording>(
     let s = session.state as usize;
 
     let task = &session.p[s * n..(s + 1) * n];
-    let prefs = if shown == NO_SIGNAL {
+    let mixed = L::INSTRUCTED && session.mixed(plan, shown);
+    let prefs = if shown == NO_SIGNAL || mixed {
         task
     } else {
         let signal = &session.p_signal[shown as usize * n..][..n];
@@ -49,7 +50,11 @@ pub(crate) fn step_observed<L: Learner, R: Recording>(
             task
         }
     };
-    let ties = candidates(prefs, greedy_value(prefs)) as u32;
+    let ties = if mixed {
+        session.decide_mixed(plan)
+    } else {
+        candidates(prefs, greedy_value(prefs)) as u32
+    };
 
     let action = session.act(plan, ties);
     let out = session.outcome::<L>(plan, action);
@@ -71,7 +76,10 @@ pub(crate) fn step_observed<L: Learner, R: Recording>(
     let change = actor_change(delta, out.feedback, plan.params.beta);
     let sa = s * n + action as usize;
     session.p[sa] += change;
-    if L::PU && shown != NO_SIGNAL {
+    if L::PU && mixed {
+        session.fill_credit(shown);
+        instruction::pu_weighted(&mut session.p_signal, n, &session.credit, action, change);
+    } else if L::PU && shown != NO_SIGNAL {
         let ia = shown as usize * n + action as usize;
         session.p_signal[ia] = pu(session.p_signal[ia], change);
     }
@@ -120,9 +128,126 @@ pub(crate) fn work<L: Learner, R: Recording>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::{Config, Model};
+    use crate::config::{Config, Contingency, DomainKind, Model, Protocol};
     use crate::engine::episodes::Off;
+    use crate::engine::{batch, Queue, SessionRange};
+    use crate::learner::contingency::credit;
     use crate::learner::with_learner;
+    use crate::measure::SessionResult;
+
+    /// Every session of `plan`, by the engine `batch` or not, in session order.
+    fn sessions(plan: &Plan, sessions: u32, batch: bool) -> Vec<SessionResult> {
+        let queue = Queue::new(SessionRange::all(sessions));
+        let output = with_learner!(plan.model, L => if batch {
+            batch::work::<L, Off>(plan, &queue, None)
+        } else {
+            work::<L, Off>(plan, &queue, None)
+        });
+        let mut results = output.expect("sessions to run").sessions;
+        results.sort_unstable_by_key(|s| s.session);
+        results
+    }
+
+    /// With one signal per state — error-free instructions, one signal per action, the
+    /// preferred teacher — every weight is exactly 1 and the weighted rules are the counts'.
+    /// On the same random stream (the variant's own key differs), the sessions are the same
+    /// bits in both engines, even when the opaque teacher counts a signal many times.
+    #[test]
+    fn weighted_with_one_signal_per_state_is_counts_bit_for_bit() {
+        for domain in [DomainKind::Sorting, DomainKind::Maze] {
+            for model in ["FB+PU", "RL+PU", "FB+RU", "RL+FB+RU"] {
+                for protocol in [Protocol::Transparent, Protocol::Opaque] {
+                    let counts = Config {
+                        domain,
+                        model: model.parse().unwrap(),
+                        protocol,
+                        episodes: 60,
+                        max_steps: 80,
+                        stable_episodes: 5,
+                        instruction_rate: 0.7,
+                        feedback_error: 0.1,
+                        ..Config::default()
+                    };
+                    let weighted = Config {
+                        contingency: Contingency::Weighted,
+                        ..counts.clone()
+                    };
+                    let d = counts.build_domain(None).unwrap();
+                    let plan = Plan::new(&counts, &d);
+                    let mut same_stream = Plan::new(&weighted, &d);
+                    assert!(same_stream.weighted);
+                    assert_ne!(same_stream.stream_key, plan.stream_key);
+                    same_stream.stream_key = plan.stream_key;
+                    let want = sessions(&plan, 20, false);
+                    assert!(want.iter().any(|s| s.instructions_total > 0));
+                    for batch in [false, true] {
+                        assert_eq!(
+                            sessions(&same_stream, 20, batch),
+                            want,
+                            "{domain} {model} {protocol} batch={batch}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    /// Weighted PU by hand, step by step: in a state that has seen several signals, every
+    /// signal `i` it has seen moves by `w_i·Δ` on the action taken, `Δ` the task model's
+    /// change, and nothing else of `p_I` moves; elsewhere PU is the shown signal's.
+    #[test]
+    fn weighted_pu_credits_each_signal_in_proportion_to_its_counts() {
+        let config = Config {
+            model: "RL+FB+PU".parse::<Model>().unwrap(),
+            contingency: Contingency::Weighted,
+            protocol: Protocol::Opaque,
+            instruction_error: 0.4,
+            episodes: 100,
+            stable_episodes: 1,
+            ..Config::default()
+        };
+        let domain = config.build_domain(None).unwrap();
+        let plan = Plan::new(&config, &domain);
+        let mut curves = CurveAccumulator::new(plan.episodes, plan.max_steps);
+        let mut session = Session::new(&plan);
+        session.begin(&plan, 1);
+        let (n, k) = (domain.n_actions, session.teacher.n_signals());
+        let (mut weighted_steps, mut plain_steps) = (0, 0);
+        let mut weights = Vec::new();
+        for _ in 0..400 {
+            let shown = with_learner!(plan.model, L => session.observe::<L>(&plan));
+            let s = session.state as usize;
+            let (p, p_signal) = (session.p.clone(), session.p_signal.clone());
+            let row = &session.counts[s * k..(s + 1) * k];
+            credit(row, shown, session.totals[s], &mut weights);
+            with_learner!(plan.model, L => step_observed::<L, Off>(&plan, &mut session, shown, &mut curves));
+            let changed: Vec<usize> = (0..p.len()).filter(|&j| p[j] != session.p[j]).collect();
+            let &[sa] = changed.as_slice() else {
+                continue;
+            };
+            let (action, change) = (sa % n, session.p[sa] - p[sa]);
+            let mut expected = p_signal.clone();
+            for &(i, w) in &weights {
+                expected[i as usize * n + action] += w * change;
+            }
+            for (j, (&got, &want)) in session.p_signal.iter().zip(&expected).enumerate() {
+                let scale = 1.0f32.max(want.abs()).max(p_signal[j].abs());
+                assert!(
+                    (got - want).abs() <= 8.0 * f32::EPSILON * scale,
+                    "p_I[{j}]: {got} vs {want} ({weights:?})"
+                );
+            }
+            if weights.len() > 1 {
+                weighted_steps += 1;
+            } else {
+                plain_steps += 1;
+            }
+        }
+        assert!(
+            weighted_steps > 50 && plain_steps > 0,
+            "{weighted_steps} {plain_steps}"
+        );
+    }
 
     #[test]
     fn pu_mirrors_every_task_update_onto_the_shown_signal() {

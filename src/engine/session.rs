@@ -5,9 +5,13 @@
 use super::episodes::{Recording, SessionEpisodes};
 use super::plan::{at, Plan};
 use crate::domain::Outcome;
-use crate::learner::contingency::{perceive, NO_SIGNAL};
+use crate::domain::MAX_ACTIONS;
+use crate::learner::contingency::{self, perceive, NO_SIGNAL};
 use crate::learner::instruction::{self, Pending};
-use crate::learner::shaping::{choose_action, confidence, decision_confidence, epsilon_at};
+use crate::learner::shaping::{
+    candidates, choose_action, confidence, decision_confidence, epsilon_at, gap, greedy_value,
+    instruction_model_acts, mixture,
+};
 use crate::learner::Learner;
 use crate::measure::{CurveAccumulator, EpisodeRecord, SessionRecorder, SessionResult};
 use crate::rng::{below, Stream};
@@ -38,8 +42,9 @@ pub enum Progress {
 /// One session: its tables, its teacher, its stream and its place in the session.
 ///
 /// Tables are row-major: `v[s]`, `p[s·A + a]`, `counts[s·I + i]`, `shown[s]` (`i*(s)`),
-/// `v_signal[i]`, `p_signal[i·A + a]`, with `I = |I|` the teacher's signals. A `Session` is allocated once per lane and reset for
-/// each session it runs.
+/// `v_signal[i]`, `p_signal[i·A + a]`, with `I = |I|` the teacher's signals; under
+/// `contingency = weighted` also `totals[s] = Σ_i c(s,i)`. A `Session` is allocated once per
+/// lane and reset for each session it runs.
 #[derive(Clone, Debug)]
 pub struct Session {
     pub(crate) index: u32,
@@ -54,6 +59,11 @@ pub struct Session {
     pub(crate) v_signal: Vec<f32>,
     pub(crate) p_signal: Vec<f32>,
     pub(crate) pending: Option<Pending>,
+    /// Under `contingency = weighted`: each state's count of perceived signals.
+    pub(crate) totals: Vec<u32>,
+    /// Under `contingency = weighted`: the signals of `s_t` and their weights, for the
+    /// step's PU update or RU's pending one.
+    pub(crate) credit: Vec<(u8, f32)>,
     /// The current state `s_t`.
     pub(crate) state: u32,
     pub(crate) episode: u32,
@@ -91,6 +101,8 @@ impl Session {
             ),
             p_signal: table(n_signals * d.n_actions, signalled),
             pending: None,
+            totals: vec![0; if plan.weighted { d.n_states } else { 0 }],
+            credit: Vec::with_capacity(if plan.weighted { n_signals } else { 0 }),
             state: 0,
             episode: 0,
             episode_steps: 0,
@@ -114,6 +126,7 @@ impl Session {
         self.p.fill(0.0);
         self.counts.fill(0);
         self.shown.fill(NO_SIGNAL);
+        self.totals.fill(0);
         self.v_signal.fill(0.0);
         self.p_signal.fill(0.0);
         self.episode = 0;
@@ -148,7 +161,6 @@ impl Session {
         if !L::INSTRUCTED {
             return NO_SIGNAL;
         }
-        let a = plan.domain.n_actions;
         let k = self.teacher.n_signals();
         let s = self.state as usize;
         // SAFETY: `s` is a state of the plan's domain (see `at`).
@@ -179,6 +191,9 @@ impl Session {
                 &mut self.shown[s],
                 signal,
             );
+            if plan.weighted {
+                self.totals[s] += 1;
+            }
             self.episode_instructions += 1;
         }
         // SAFETY: as above.
@@ -186,18 +201,104 @@ impl Session {
         if L::RU {
             if let Some(step) = self.pending.take() {
                 if shown != NO_SIGNAL {
-                    instruction::ru(
-                        &mut self.v_signal,
-                        &mut self.p_signal,
-                        a,
-                        step,
-                        Some(shown),
-                        plan.params,
-                    );
+                    self.ru_pending(plan, step, self.state);
                 }
             }
         }
         shown
+    }
+
+    /// RU's held update for the step before, whose successor `next` shows a signal.
+    #[inline(always)]
+    fn ru_pending(&mut self, plan: &Plan, step: Pending, next: u32) {
+        let n = plan.domain.n_actions;
+        let shown = self.shown[next as usize];
+        if !plan.weighted {
+            instruction::ru(
+                &mut self.v_signal,
+                &mut self.p_signal,
+                n,
+                step,
+                Some(shown),
+                plan.params,
+            );
+            return;
+        }
+        let k = self.teacher.n_signals();
+        let t = next as usize;
+        let value = instruction::weighted_value(
+            &self.v_signal,
+            &self.counts[t * k..(t + 1) * k],
+            shown,
+            self.totals[t],
+        );
+        instruction::ru_weighted(
+            &mut self.v_signal,
+            &mut self.p_signal,
+            n,
+            &self.credit,
+            step,
+            Some(value),
+            plan.params,
+        );
+    }
+
+    /// Under `contingency = weighted`, whether `s_t`, which shows `shown`, has seen other
+    /// signals too, so that the Instruction Model reads it through the weighted mixture.
+    #[inline(always)]
+    pub(crate) fn mixed(&self, plan: &Plan, shown: u8) -> bool {
+        if !plan.weighted {
+            return false;
+        }
+        let k = self.teacher.n_signals();
+        let s = self.state as usize;
+        contingency::mixed(&self.counts[s * k..(s + 1) * k], shown, self.totals[s])
+    }
+
+    /// Sets [`Session::credit`] to the signals of `s_t` and their weights.
+    #[inline(always)]
+    pub(crate) fn fill_credit(&mut self, shown: u8) {
+        let k = self.teacher.n_signals();
+        let s = self.state as usize;
+        contingency::credit(
+            &self.counts[s * k..(s + 1) * k],
+            shown,
+            self.totals[s],
+            &mut self.credit,
+        );
+    }
+
+    /// The Instruction Model's policy at a [`Session::mixed`] `s_t`, the weighted mixture of
+    /// its signals' policies: its confidence `κ_IM` and its greedy candidates as action bits.
+    fn mixture_policy(&self, plan: &Plan) -> (f32, u32) {
+        let n = plan.domain.n_actions;
+        let k = self.teacher.n_signals();
+        let s = self.state as usize;
+        let total = self.totals[s] as f32;
+        let mut mix = [0.0f32; MAX_ACTIONS];
+        for (i, &count) in self.counts[s * k..(s + 1) * k].iter().enumerate() {
+            if count > 0 {
+                let prefs = &self.p_signal[i * n..(i + 1) * n];
+                mixture(&mut mix[..n], prefs, count as f32 / total);
+            }
+        }
+        let mix = &mix[..n];
+        (gap(mix), candidates(mix, greedy_value(mix)) as u32)
+    }
+
+    /// Phase 2 at a [`Session::mixed`] `s_t`: the greedy candidates of the model that acts,
+    /// the mixture standing for the Instruction Model (SPEC §4.4 with the mixture's `κ_IM`).
+    pub(crate) fn decide_mixed(&self, plan: &Plan) -> u32 {
+        let n = plan.domain.n_actions;
+        let s = self.state as usize;
+        let task = &self.p[s * n..(s + 1) * n];
+        let (kappa_im, im_ties) = self.mixture_policy(plan);
+        let kappa_task = if plan.im_only { 0.0 } else { confidence(task) };
+        if instruction_model_acts(plan.im_only, true, kappa_task, kappa_im) {
+            im_ties
+        } else {
+            candidates(task, greedy_value(task)) as u32
+        }
     }
 
     /// The decision confidence in `s_t` with `shown` as `i*(s_t)` (SPEC §4.4's `κ` of the
@@ -211,7 +312,11 @@ impl Session {
             return kappa_task;
         }
         let i = shown as usize;
-        let kappa_im = confidence(&self.p_signal[i * n..(i + 1) * n]);
+        let kappa_im = if self.mixed(plan, shown) {
+            self.mixture_policy(plan).0
+        } else {
+            confidence(&self.p_signal[i * n..(i + 1) * n])
+        };
         decision_confidence(plan.im_only, true, kappa_task, kappa_im)
     }
 
@@ -288,7 +393,20 @@ impl Session {
                 action: step.action,
                 reward: rl_reward + step.feedback,
             };
-            if terminal {
+            if plan.weighted {
+                self.fill_credit(shown);
+            }
+            if terminal && plan.weighted {
+                instruction::ru_weighted(
+                    &mut self.v_signal,
+                    &mut self.p_signal,
+                    plan.domain.n_actions,
+                    &self.credit,
+                    pending,
+                    None,
+                    plan.params,
+                );
+            } else if terminal {
                 instruction::ru(
                     &mut self.v_signal,
                     &mut self.p_signal,
@@ -315,16 +433,8 @@ impl Session {
         if L::RU {
             if let Some(pending) = self.pending.take() {
                 // A cut episode: the successor's signal is read as the model shows it.
-                let shown = self.shown[self.state as usize];
-                if shown != NO_SIGNAL {
-                    instruction::ru(
-                        &mut self.v_signal,
-                        &mut self.p_signal,
-                        plan.domain.n_actions,
-                        pending,
-                        Some(shown),
-                        plan.params,
-                    );
+                if self.shown[self.state as usize] != NO_SIGNAL {
+                    self.ru_pending(plan, pending, self.state);
                 }
             }
         }
@@ -366,5 +476,63 @@ impl Session {
     /// Steps taken in this session so far.
     pub(crate) fn steps(&self) -> u64 {
         self.session_steps
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{Config, Contingency, Decision, Model};
+
+    /// A state of sorting that has seen signal 0 three times and signal 1 twice: `i*` is 0,
+    /// which mildly prefers action 0; signal 1 strongly prefers action 1. The mixture
+    /// (weights 0.6 and 0.4) proposes action 1, where the shown signal alone would propose 0.
+    #[test]
+    fn a_state_with_several_signals_decides_by_the_weighted_mixture() {
+        let config = Config {
+            model: "FB+PU".parse::<Model>().unwrap(),
+            contingency: Contingency::Weighted,
+            decision: Decision::ImOnly,
+            ..Config::default()
+        };
+        let domain = config.build_domain(None).unwrap();
+        let plan = Plan::new(&config, &domain);
+        let mut session = Session::new(&plan);
+        session.begin(&plan, 0);
+        let (n, k) = (domain.n_actions, session.teacher.n_signals());
+        let s = session.state as usize;
+        session.counts[s * k] = 3;
+        session.counts[s * k + 1] = 2;
+        session.totals[s] = 5;
+        session.shown[s] = 0;
+        session.p_signal[0] = 0.1;
+        session.p_signal[n + 1] = 5.0;
+        assert!(session.mixed(&plan, 0));
+        // π_0 = softmax(0.1, 0, …), π_1 = softmax(0, 5, 0, …), by hand in f64.
+        let z0 = 0.1f64.exp() + 7.0;
+        let z1 = 5.0f64.exp() + 7.0;
+        let mix0 = 0.6 * 0.1f64.exp() / z0 + 0.4 / z1;
+        let mix1 = 0.6 / z0 + 0.4 * 5.0f64.exp() / z1;
+        assert!(mix1 > mix0);
+        assert_eq!(
+            session.decide_mixed(&plan),
+            1 << 1,
+            "im-only: the mixture's action"
+        );
+        let (kappa, ties) = session.mixture_policy(&plan);
+        assert_eq!(ties, 1 << 1);
+        assert!((f64::from(kappa) - (mix1 - mix0)).abs() < 1e-6, "{kappa}");
+        // Protocol `ask` reads the same κ_IM.
+        assert_eq!(session.decision_confidence(&plan, 0), kappa);
+        // Under arbitrate, a task model more confident than the mixture acts.
+        let arbitrate = Plan {
+            im_only: false,
+            ..plan.clone()
+        };
+        session.p[s * n + 4] = 3.0;
+        assert!(confidence(&session.p[s * n..(s + 1) * n]) > kappa);
+        assert_eq!(session.decide_mixed(&arbitrate), 1 << 4);
+        session.p[s * n + 4] = 0.0;
+        assert_eq!(session.decide_mixed(&arbitrate), 1 << 1);
     }
 }

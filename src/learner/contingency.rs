@@ -3,6 +3,10 @@
 //! Counts `c(s,i)`; the signal shown for `s`, `i*(s)`, is the one with the largest count,
 //! ties going to the signal that reached that count first. That rule needs no history:
 //! `i*` changes only when a perceived signal's count passes the shown signal's count.
+//!
+//! Under `contingency = weighted` (issue 12) the Instruction Model also reads the weights
+//! `w_i(s) = c(s,i) / Σ_j c(s,j)` of every signal seen in `s` ([`credit`]); `i*(s)` stays what
+//! the model shows the teacher.
 
 /// `i*(s)` of a state in which no signal has been perceived yet.
 pub const NO_SIGNAL: u8 = u8::MAX;
@@ -18,9 +22,49 @@ pub fn perceive(counts: &mut [u32], shown: &mut u8, signal: u8) {
     }
 }
 
+/// Whether signals other than the shown one were perceived in the state whose counts row is
+/// `counts`, `total` being the row's sum: only then do the weighted rules differ from the
+/// counts' — a state whose signals are all `i*(s)` gives it the weight 1, exactly.
+#[inline(always)]
+pub fn mixed(counts: &[u32], shown: u8, total: u32) -> bool {
+    shown != NO_SIGNAL && counts[shown as usize] < total
+}
+
+/// The signals perceived in a state and their weights `w_i = c(s,i) / Σ_j c(s,j)`, in signal
+/// order, into `out` (cleared first): `(i*(s), 1)` alone when no other signal was perceived
+/// ([`mixed`]), nothing when none was.
+pub fn credit(counts: &[u32], shown: u8, total: u32, out: &mut Vec<(u8, f32)>) {
+    out.clear();
+    if !mixed(counts, shown, total) {
+        if shown != NO_SIGNAL {
+            out.push((shown, 1.0));
+        }
+        return;
+    }
+    let total = total as f32;
+    for (i, &count) in counts.iter().enumerate() {
+        if count > 0 {
+            out.push((i as u8, count as f32 / total));
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn weights_are_shares_of_the_counts_and_one_signal_weighs_one() {
+        let mut out = Vec::new();
+        credit(&[0, 3, 0, 1], 1, 4, &mut out);
+        assert_eq!(out, [(1, 0.75), (3, 0.25)]);
+        assert!(mixed(&[0, 3, 0, 1], 1, 4));
+        credit(&[0, 0, 5, 0], 2, 5, &mut out);
+        assert_eq!(out, [(2, 1.0)]);
+        assert!(!mixed(&[0, 0, 5, 0], 2, 5));
+        credit(&[0; 4], NO_SIGNAL, 0, &mut out);
+        assert!(out.is_empty());
+    }
 
     #[test]
     fn the_first_to_reach_a_count_keeps_it() {

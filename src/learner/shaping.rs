@@ -4,6 +4,18 @@
 //! `π = softmax(p)`. It is computed as `(1 − e^(p₂−p₁)) / Σ e^(p_a−p₁)`, where `p₁ ≥ p₂` are
 //! the two largest preferences: every exponent is ≤ 0 and the sum is ≥ 1, so it cannot
 //! overflow or become NaN however large the preferences grow.
+//!
+//! # The weighted mixture (`contingency = weighted`, issue 12; extends SPEC §4.4)
+//!
+//! In a state where several signals were seen, the Instruction Model's policy at `s_t` is the
+//! mixture `π_mix(a) = Σ_i w_i·π_I(i,a)` of the signals' policies, `w_i` their weights
+//! ([`crate::learner::contingency::credit`]) and `π_I(i,·) = softmax(p_I(i,·))`
+//! ([`mixture`]). `κ_IM` is `top1(π_mix) − top2(π_mix)` (0 when tied, [`gap`]) and its greedy
+//! candidates are the actions holding `π_mix`'s largest entry; `arbitrate` and `im-only`
+//! then decide as SPEC §4.4 says, with that `κ_IM`, and so does protocol `ask`'s decision
+//! confidence ([`decision_confidence`]). A state whose counts are all `i*(s)`'s is read as
+//! SPEC §4.4 reads it — `κ_IM(i*(s))` and `p_I(i*(s),·)`'s candidates — not through the
+//! mixture, whose rounding could differ.
 
 use crate::lane::{exp, Lane};
 use crate::rng::{below, chance, Stream};
@@ -27,6 +39,32 @@ pub fn confidence<L: Lane>(prefs: &[L]) -> L {
         second = L::select(x.eq(top2), term, second);
     }
     (L::splat(1.0) - second) / sum
+}
+
+/// `top1 − top2` of `values` (0 when the largest is held twice).
+#[inline(always)]
+pub fn gap<L: Lane>(values: &[L]) -> L {
+    let mut top1 = values[0];
+    let mut top2 = L::splat(f32::NEG_INFINITY);
+    for &x in &values[1..] {
+        top2 = L::select(x.gt(top1), top1, top2.max(x));
+        top1 = top1.max(x);
+    }
+    top1 - top2
+}
+
+/// Adds `weight·softmax(prefs)` to `mix`, action by action: one signal's share of the
+/// weighted mixture. The exponents are ≤ 0, as in [`confidence`].
+#[inline(always)]
+pub fn mixture<L: Lane>(mix: &mut [L], prefs: &[L], weight: L) {
+    let top = greedy_value(prefs);
+    let mut sum = L::splat(0.0);
+    for &x in prefs {
+        sum = sum + exp(x - top);
+    }
+    for (m, &x) in mix.iter_mut().zip(prefs) {
+        *m = *m + weight * (exp(x - top) / sum);
+    }
 }
 
 /// Whether the Instruction Model acts: under `arbitrate` when a signal is shown and the task
@@ -133,6 +171,34 @@ mod tests {
         assert!(kappa.is_finite() && (kappa - 1.0).abs() < 1e-6, "{kappa}");
         let kappa = confidence(&[f32::MAX, f32::MAX * 0.5, -f32::MAX, 0.0]);
         assert!(kappa.is_finite(), "{kappa}");
+    }
+
+    #[test]
+    fn the_mixtures_confidence_by_hand() {
+        // Signal 0 (w 0.75) prefers action 0, signal 1 (w 0.25) action 2.
+        let (a, b) = ([1.0f32, 0.0, 0.0], [0.0f32, 0.0, 2.0]);
+        let mut mix = [0.0f32; 3];
+        mixture(&mut mix, &a, 0.75);
+        mixture(&mut mix, &b, 0.25);
+        let (za, zb) = (1.0f32.exp() + 2.0, 2.0 + 2.0f32.exp());
+        let want = [
+            0.75 * 1.0f32.exp() / za + 0.25 / zb,
+            0.75 / za + 0.25 / zb,
+            0.75 / za + 0.25 * 2.0f32.exp() / zb,
+        ];
+        for (got, want) in mix.iter().zip(want) {
+            assert!((got - want).abs() < 1e-6, "{mix:?} vs {want}");
+        }
+        assert!((mix.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+        // π_mix ≈ (0.459, 0.203, 0.338): κ = 0.459 − 0.338, action 0 the one candidate.
+        assert!((gap(&mix) - (want[0] - want[2])).abs() < 1e-6);
+        assert_eq!(candidates(&mix, greedy_value(&mix)), 1.0);
+        // Equal weights on opposite preferences tie: κ = 0, two candidates.
+        let mut tied = [0.0f32; 3];
+        mixture(&mut tied, &[1.0, 0.0, 0.0], 0.5);
+        mixture(&mut tied, &[0.0, 1.0, 0.0], 0.5);
+        assert_eq!(gap(&tied), 0.0);
+        assert_eq!(candidates(&tied, greedy_value(&tied)), 3.0);
     }
 
     #[test]
