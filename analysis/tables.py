@@ -26,7 +26,8 @@ PARAMETERS = [
     "instruction_rate", "instruction_error", "feedback_rate", "feedback_error",
     "gamma", "alpha", "beta", "epsilon", "epsilon_decay", "ask_below",
     "episodes", "max_steps", "stable_episodes", "horizon", "signals_per_action",
-    "convergence", "protocol", "signal_choice", "teacher_policy",
+    "convergence", "protocol", "signal_choice", "teacher_policy", "contingency",
+    "feedback_update",
 ]
 CRITERIA = ["sort4", "sort5", "horizon"]
 CSV_COLUMNS = [

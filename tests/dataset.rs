@@ -137,6 +137,8 @@ fn schemas_are_pinned() {
         ("protocol", Utf8, true),
         ("signal_choice", Utf8, true),
         ("teacher_policy", Utf8, true),
+        ("contingency", Utf8, true),
+        ("feedback_update", Utf8, true),
         ("instruction_rate", Float64, true),
         ("instruction_error", Float64, true),
         ("feedback_rate", Float64, true),

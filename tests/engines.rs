@@ -3,7 +3,8 @@
 //! thread count and with session counts that leave lanes empty.
 
 use tics::config::{
-    Config, Contingency, Decision, DomainKind, Model, Protocol, SignalChoice, TeacherPolicy,
+    Config, Contingency, Decision, DomainKind, FeedbackUpdate, Model, Protocol, SignalChoice,
+    TeacherPolicy,
 };
 use tics::domain::Outcome;
 use tics::engine::{self, EngineKind, Experiment, Job, RunOptions};
@@ -144,17 +145,30 @@ fn batch_equals_reference_on_every_variant() {
     }
 }
 
-/// The learner variants (issue 12) over the teacher variants' scenarios: the weighted
-/// contingency, where several signals per action, errors, an opaque or alternating teacher
-/// make states that have seen several signals.
+/// The learner variants (issue 12) over the teacher variants' scenarios and the models':
+/// the weighted contingency, where several signals per action, errors, an opaque or
+/// alternating teacher make states that have seen several signals; COACH's feedback update,
+/// alone and with it.
 #[test]
 fn batch_equals_reference_on_the_learner_variants() {
-    for (name, config) in variant_scenarios() {
+    let learner_variants = [
+        ("weighted", Contingency::Weighted, FeedbackUpdate::Direct),
+        ("coach", Contingency::Counts, FeedbackUpdate::Coach),
+        (
+            "weighted coach",
+            Contingency::Weighted,
+            FeedbackUpdate::Coach,
+        ),
+    ];
+    let all = variant_scenarios().into_iter().chain(scenarios());
+    for (k, (name, config)) in all.enumerate() {
+        let (variant, contingency, feedback_update) = learner_variants[k % 3];
         let config = Config {
-            contingency: Contingency::Weighted,
+            contingency,
+            feedback_update,
             ..config
         };
-        let name = format!("{name} weighted");
+        let name = format!("{name} {variant}");
         assert!(config.validate().is_ok(), "{name}");
         let reference = run(&config, EngineKind::Reference, 1);
         let batch = run(&config, EngineKind::Batch, 2);

@@ -17,7 +17,8 @@ use proptest::prelude::*;
 use proptest::test_runner::{RngSeed, TestCaseError, TestRunner};
 
 use tics::config::{
-    Config, ConvergenceRule, Decision, DomainKind, Model, Protocol, SignalChoice, TeacherPolicy,
+    Config, Contingency, ConvergenceRule, Decision, DomainKind, FeedbackUpdate, Model, Protocol,
+    SignalChoice, TeacherPolicy,
 };
 use tics::domain::{maze, Domain, Outcome};
 use tics::engine::{self, EngineKind, Experiment, Job, RunOptions};
@@ -93,6 +94,14 @@ fn variants() -> impl Strategy<Value = (Protocol, f64, u32, SignalChoice, Teache
     )
 }
 
+/// The learner variants (issue 12), each at its default half the time.
+fn learner_variants() -> impl Strategy<Value = (Contingency, FeedbackUpdate)> {
+    (
+        prop::sample::select(Contingency::ALL.to_vec()),
+        prop::sample::select(FeedbackUpdate::ALL.to_vec()),
+    )
+}
+
 /// Any small configuration that validation accepts.
 fn configs() -> impl Strategy<Value = Config> {
     (
@@ -102,6 +111,7 @@ fn configs() -> impl Strategy<Value = Config> {
         (unit(), unit(), unit(), unit(), 0.0..=0.05f64),
         any::<u64>(),
         variants(),
+        learner_variants(),
     )
         .prop_map(
             |(
@@ -111,6 +121,7 @@ fn configs() -> impl Strategy<Value = Config> {
                 (gamma, alpha, beta, epsilon, epsilon_decay),
                 seed,
                 (protocol, ask_below, signals_per_action, signal_choice, teacher_policy),
+                (contingency, feedback_update),
             )| Config {
                 domain,
                 map: None,
@@ -147,6 +158,8 @@ fn configs() -> impl Strategy<Value = Config> {
                 signals_per_action,
                 signal_choice,
                 teacher_policy,
+                contingency,
+                feedback_update,
                 seed,
             },
         )

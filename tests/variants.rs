@@ -176,3 +176,107 @@ fn a_teacher_alternating_between_optimal_actions_instructs_more_where_there_are_
     });
     assert!(fb.sessions.iter().all(|s| s.convergence[0].is_some()));
 }
+
+fn converged(experiment: &Experiment) -> usize {
+    experiment
+        .sessions
+        .iter()
+        .filter(|s| s.convergence[0].is_some())
+        .count()
+}
+
+#[test]
+fn the_learner_variants_are_inert_where_the_model_lacks_their_component() {
+    use tics::config::{Contingency, FeedbackUpdate};
+    let weighted = |model| Config {
+        contingency: Contingency::Weighted,
+        feedback_update: FeedbackUpdate::Coach,
+        ..small(DomainKind::Sorting, model)
+    };
+    // No interpretation: the contingency is not read; no feedback: nothing to update by.
+    assert_eq!(
+        weighted("FB").normalized(),
+        Config {
+            feedback_update: FeedbackUpdate::Coach,
+            ..small(DomainKind::Sorting, "FB")
+        }
+        .normalized()
+    );
+    assert_eq!(
+        weighted("RL+PU").normalized(),
+        Config {
+            contingency: Contingency::Weighted,
+            ..small(DomainKind::Sorting, "RL+PU")
+        }
+        .normalized()
+    );
+    assert_eq!(
+        weighted("RL").normalized(),
+        small(DomainKind::Sorting, "RL")
+    );
+    let rl = weighted("RL");
+    for name in ["contingency", "feedback-update"] {
+        let why = rl.ignored_because(name).expect("inert on RL");
+        assert!(why.contains("model RL"), "{name}: {why}");
+        assert_eq!(weighted("RL+FB+PU").ignored_because(name), None);
+    }
+}
+
+#[test]
+fn a_weighted_instruction_model_learns_where_states_collect_several_signals() {
+    use tics::config::Contingency;
+    // Several signals per action, erroneous instructions, a teacher alternating between
+    // optimal actions: each makes states whose counts hold several signals, which the
+    // weighted model interprets and follows by their weights.
+    let cases = [
+        (DomainKind::Sorting, 4, 0.0, TeacherPolicy::Preferred),
+        (DomainKind::Maze, 4, 0.0, TeacherPolicy::Preferred),
+        (DomainKind::Sorting, 1, 0.3, TeacherPolicy::Preferred),
+        (DomainKind::Maze, 1, 0.3, TeacherPolicy::Preferred),
+        (DomainKind::Maze, 1, 0.0, TeacherPolicy::AnyOptimal),
+    ];
+    for (domain, signals_per_action, instruction_error, teacher_policy) in cases {
+        let config = Config {
+            contingency: Contingency::Weighted,
+            signals_per_action,
+            instruction_error,
+            teacher_policy,
+            episodes: 300,
+            ..small(domain, "FB+PU")
+        };
+        let experiment = run(&config);
+        let what = format!("{domain} C={signals_per_action} e_i={instruction_error}");
+        assert!(instructions(&experiment) > 0, "{what}");
+        assert!(
+            converged(&experiment) * 10 >= experiment.sessions.len() * 9,
+            "{what}: {}",
+            converged(&experiment)
+        );
+        assert_eq!(experiment.diverged(), 0, "{what}");
+    }
+}
+
+#[test]
+fn coach_feedback_teaches_as_direct_feedback_does() {
+    use tics::config::FeedbackUpdate;
+    for domain in [DomainKind::Sorting, DomainKind::Maze] {
+        for model in ["FB", "FB+PU", "RL+FB"] {
+            let config = Config {
+                feedback_update: FeedbackUpdate::Coach,
+                episodes: if model == "FB+PU" { 100 } else { 600 },
+                stable_episodes: 20,
+                ..small(domain, model)
+            };
+            let experiment = run(&config);
+            assert_eq!(
+                converged(&experiment),
+                experiment.sessions.len(),
+                "{domain} {model}"
+            );
+            // Full feedback: one per step, as with the direct update.
+            for s in &experiment.sessions {
+                assert_eq!(s.feedback_total, s.steps_total, "{domain} {model}");
+            }
+        }
+    }
+}

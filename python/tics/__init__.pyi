@@ -59,6 +59,8 @@ def run(
     signals_per_action: int = 1,
     signal_choice: str = "uniform",
     teacher_policy: str = "preferred",
+    contingency: str = "counts",
+    feedback_update: str = "direct",
     seed: int = 0,
     engine: str = "batch",
     threads: int = 0,

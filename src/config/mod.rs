@@ -367,6 +367,17 @@ named_enum! {
     }
 }
 
+named_enum! {
+    /// How feedback changes the actor (SPEC §4.1, extended by issue 12; see
+    /// [`crate::learner::task_model`]).
+    FeedbackUpdate, "feedback-update" {
+        /// SPEC §4.1: `p(s_t,a_t) += β·f`.
+        Direct = "direct",
+        /// COACH: feedback × `∇ log π(a_t)` over the whole row of `s_t`.
+        Coach = "coach",
+    }
+}
+
 /// Which part of the learner a parameter needs in order to matter (SPEC §6).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Relevance {

@@ -37,8 +37,8 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 use super::{
-    Contingency, ConvergenceRule, Decision, DomainKind, Interpretation, Model, Protocol, Relevance,
-    SignalChoice, TeacherPolicy,
+    Contingency, ConvergenceRule, Decision, DomainKind, FeedbackUpdate, Interpretation, Model,
+    Protocol, Relevance, SignalChoice, TeacherPolicy,
 };
 use crate::Error;
 
@@ -187,6 +187,13 @@ parameters! {
     contingency: Contingency = Contingency::Counts => {
         name: "contingency", spec: "§4.2", check: None,
         stream: Variant, matters: Interpretation, column: Config, swept: true,
+    },
+    /// How feedback changes the actor: `direct`, `p(s_t,a_t) += β·f` (SPEC §4.1); `coach`,
+    /// feedback scaled by `∇ log π` as in COACH, `p(s_t,b) += β·f·(1[b=a_t] − π(s_t,b))` for
+    /// every action `b`, mirrored onto the signal's row under PU.
+    feedback_update: FeedbackUpdate = FeedbackUpdate::Direct => {
+        name: "feedback-update", spec: "§4.1", check: None,
+        stream: Variant, matters: Feedback, column: Config, swept: true,
     },
     /// The seed every session's random stream derives from.
     seed: u64 = 0 => {
@@ -615,7 +622,8 @@ named_field!(
     Protocol,
     SignalChoice,
     TeacherPolicy,
-    Contingency
+    Contingency,
+    FeedbackUpdate
 );
 
 impl Field for Option<u32> {

@@ -306,6 +306,22 @@ impl Lanes {
             let session = &mut self.sessions[l];
             let action = session.act(plan, ties[l] as u32);
             let out = session.outcome::<L>(plan, action);
+            if has(pu_mixed, l) {
+                // The weights of `s_t` before this lane observes its next state, which may
+                // be `s_t` again with one more count.
+                session.fill_credit(self.shown[l]);
+            }
+            // COACH changes the rest of the row here, from the row as it was, and leaves its
+            // term for `a_t` to the actor change below: phase 5 writes only `p(s_t, a_t)`.
+            let feedback_term = if L::FB && plan.coach && out.feedback_given {
+                let mut signal = [0.0f32; MAX_ACTIONS];
+                let term = session.coach_signal(plan, action, out.feedback, &mut signal);
+                let mirror = if L::PU { self.shown[l] } else { NO_SIGNAL };
+                session.coach_rest(plan, action, &signal, mirror, has(pu_mixed, l));
+                term
+            } else {
+                out.feedback
+            };
             let s = session.state as usize;
             let sa = s * n + action as usize;
             let ia = self.shown[l] as usize * n + action as usize;
@@ -319,7 +335,7 @@ impl Lanes {
                     signal_pair[l] = ia;
                     reward[l] = out.reward;
                     continues[l] = if out.outcome.is_terminal() { 0.0 } else { 1.0 };
-                    feedback[l] = out.feedback;
+                    feedback[l] = feedback_term;
                     v_here[l] = at(&session.v, s);
                     v_next[l] = at(&session.v, out.next as usize);
                     p_old[l] = at(&session.p, sa);
@@ -327,7 +343,7 @@ impl Lanes {
                         p_signal_old[l] = at(&session.p_signal, ia);
                     }
                 } else {
-                    let change = actor_change(0.0, out.feedback, plan.params.beta);
+                    let change = actor_change(0.0, feedback_term, plan.params.beta);
                     *at_mut(&mut session.p, sa) += change;
                     if has(pu_lanes, l) {
                         let p_signal = at_mut(&mut session.p_signal, ia);
@@ -335,14 +351,9 @@ impl Lanes {
                     }
                 }
             }
-            if has(pu_mixed, l) {
-                // The weights of `s_t` before this lane observes its next state, which may
-                // be `s_t` again with one more count.
-                session.fill_credit(self.shown[l]);
-                if !L::RL {
-                    let change = actor_change(0.0, out.feedback, plan.params.beta);
-                    pu_weighted(&mut session.p_signal, n, &session.credit, action, change);
-                }
+            if has(pu_mixed, l) && !L::RL {
+                let change = actor_change(0.0, feedback_term, plan.params.beta);
+                pu_weighted(&mut session.p_signal, n, &session.credit, action, change);
             }
             match session.finish_step::<L, R>(plan, self.shown[l], &out, curves) {
                 Progress::Finished(_) => finished |= 1 << l,

@@ -2,7 +2,9 @@
 //! make sound.
 
 use crate::config::MAX_SESSION_STEPS;
-use crate::config::{Config, Contingency, Decision, Model, Protocol, TeacherPolicy};
+use crate::config::{
+    Config, Contingency, Decision, FeedbackUpdate, Model, Protocol, TeacherPolicy,
+};
 use crate::domain::{Domain, MAX_ACTIONS};
 use crate::learner::shaping::epsilon_at;
 use crate::learner::task_model::Params;
@@ -27,6 +29,9 @@ pub struct Plan<'a> {
     /// The Instruction Model reads every signal of a state by its weight (`contingency =
     /// weighted`, see [`crate::learner`]).
     pub weighted: bool,
+    /// Feedback changes the actor as in COACH (`feedback-update = coach`, see
+    /// [`crate::learner::task_model`]).
+    pub coach: bool,
     pub epsilon: f64,
     pub epsilon_decay: f64,
     /// The first session step at which ε is 0 (it stays 0 from there on).
@@ -71,6 +76,7 @@ impl<'a> Plan<'a> {
             },
             asks: config.model.interprets() && config.protocol == Protocol::Ask,
             weighted: config.model.interprets() && config.contingency == Contingency::Weighted,
+            coach: config.model.fb && config.feedback_update == FeedbackUpdate::Coach,
             epsilon: config.epsilon,
             epsilon_decay: config.epsilon_decay,
             explore_steps: explore_steps(config.epsilon, config.epsilon_decay),

@@ -5,6 +5,7 @@ use std::time::Instant;
 
 use super::episodes::Recording;
 use super::{Plan, Progress, Queue, Session, WorkerOutput};
+use crate::domain::MAX_ACTIONS;
 use crate::learner::contingency::NO_SIGNAL;
 use crate::learner::instruction::{self, pu};
 use crate::learner::shaping::{candidates, confidence, greedy_value, instruction_model_acts};
@@ -73,7 +74,14 @@ pub(crate) fn step_observed<L: Learner, R: Recording>(
     } else {
         0.0
     };
-    let change = actor_change(delta, out.feedback, plan.params.beta);
+    let coached = L::FB && plan.coach && out.feedback_given;
+    let mut signal = [0.0f32; MAX_ACTIONS];
+    let feedback = if coached {
+        session.coach_signal(plan, action, out.feedback, &mut signal)
+    } else {
+        out.feedback
+    };
+    let change = actor_change(delta, feedback, plan.params.beta);
     let sa = s * n + action as usize;
     session.p[sa] += change;
     if L::PU && mixed {
@@ -82,6 +90,10 @@ pub(crate) fn step_observed<L: Learner, R: Recording>(
     } else if L::PU && shown != NO_SIGNAL {
         let ia = shown as usize * n + action as usize;
         session.p_signal[ia] = pu(session.p_signal[ia], change);
+    }
+    if coached {
+        let mirror = if L::PU { shown } else { NO_SIGNAL };
+        session.coach_rest(plan, action, &signal, mirror, L::PU && mixed);
     }
 
     session.finish_step::<L, R>(plan, shown, &out, curves)
@@ -190,6 +202,85 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// COACH by hand, step by step, on FB+PU with sparse feedback: a step without feedback
+    /// changes nothing; one with feedback `f` changes the whole row of `s_t` by
+    /// `β·f·(1[b=a_t] − π(s_t,b))`, `π` the row before — `β·f·(1 − π(a_t))` on `a_t`, a sum
+    /// of 0 — and the shown signal's row by the same amounts.
+    #[test]
+    fn coach_changes_the_row_by_the_policy_gradient_and_nothing_without_feedback() {
+        use crate::config::FeedbackUpdate;
+        let config = Config {
+            model: "FB+PU".parse::<Model>().unwrap(),
+            feedback_update: FeedbackUpdate::Coach,
+            feedback_rate: 0.5,
+            episodes: 100,
+            stable_episodes: 1,
+            ..Config::default()
+        };
+        let domain = config.build_domain(None).unwrap();
+        let plan = Plan::new(&config, &domain);
+        assert!(plan.coach);
+        let mut curves = CurveAccumulator::new(plan.episodes, plan.max_steps);
+        let mut session = Session::new(&plan);
+        session.begin(&plan, 2);
+        let n = domain.n_actions;
+        let (mut silent, mut coached) = (0, 0);
+        for _ in 0..400 {
+            let shown = session.observe::<crate::learner::FbPu>(&plan);
+            let s = session.state as usize;
+            let (p, p_signal) = (session.p.clone(), session.p_signal.clone());
+            let feedback_before = session.episode_feedback;
+            let progress =
+                step_observed::<crate::learner::FbPu, Off>(&plan, &mut session, shown, &mut curves);
+            let given = match progress {
+                Progress::Running => session.episode_feedback > feedback_before,
+                // The episode's counter restarted: read the feedback from the change.
+                _ => session.p != p,
+            };
+            if !given {
+                assert_eq!((&session.p, &session.p_signal), (&p, &p_signal));
+                silent += 1;
+                continue;
+            }
+            let row = &p[s * n..(s + 1) * n];
+            let z: f64 = row.iter().map(|&x| f64::from(x).exp()).sum();
+            let new = &session.p[s * n..(s + 1) * n];
+            let moved: Vec<f64> = new
+                .iter()
+                .zip(row)
+                .map(|(&a, &b)| f64::from(a - b))
+                .collect();
+            // `a_t` moves most, by β·Σ_{b≠a_t} π(b), in the direction of `f`.
+            let a = (0..n)
+                .max_by(|&x, &y| moved[x].abs().total_cmp(&moved[y].abs()))
+                .unwrap();
+            let f = moved[a].signum();
+            for b in 0..n {
+                let pi = f64::from(row[b]).exp() / z;
+                let want = 0.1 * f * (if b == a { 1.0 } else { 0.0 } - pi);
+                assert!(
+                    (moved[b] - want).abs() < 1e-5,
+                    "{b}: {} vs {want}",
+                    moved[b]
+                );
+            }
+            assert!(moved.iter().sum::<f64>().abs() < 1e-5, "{moved:?}");
+            assert!(p
+                .iter()
+                .enumerate()
+                .all(|(j, &x)| j / n == s || session.p[j] == x));
+            if shown != NO_SIGNAL {
+                let i = shown as usize;
+                for b in 0..n {
+                    let mirrored = f64::from(session.p_signal[i * n + b] - p_signal[i * n + b]);
+                    assert!((mirrored - moved[b]).abs() < 1e-5, "{b}");
+                }
+            }
+            coached += 1;
+        }
+        assert!(silent > 20 && coached > 20, "{silent} {coached}");
     }
 
     /// Weighted PU by hand, step by step: in a state that has seen several signals, every

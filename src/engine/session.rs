@@ -12,7 +12,7 @@ use crate::learner::shaping::{
     candidates, choose_action, confidence, decision_confidence, epsilon_at, gap, greedy_value,
     instruction_model_acts, mixture,
 };
-use crate::learner::Learner;
+use crate::learner::{task_model, Learner};
 use crate::measure::{CurveAccumulator, EpisodeRecord, SessionRecorder, SessionResult};
 use crate::rng::{below, Stream};
 use crate::teacher::Teacher;
@@ -318,6 +318,54 @@ impl Session {
             confidence(&self.p_signal[i * n..(i + 1) * n])
         };
         decision_confidence(plan.im_only, true, kappa_task, kappa_im)
+    }
+
+    /// Under `feedback-update = coach`, COACH's feedback term for every action of `s_t` into
+    /// `signal`, from the row before this step's update; returns `action`'s, which takes the
+    /// place of `f` in the actor change of `p(s_t, action)`.
+    #[inline(always)]
+    pub(crate) fn coach_signal(
+        &self,
+        plan: &Plan,
+        action: u8,
+        feedback: f32,
+        signal: &mut [f32; MAX_ACTIONS],
+    ) -> f32 {
+        let n = plan.domain.n_actions;
+        let s = self.state as usize;
+        task_model::coach(
+            &self.p[s * n..(s + 1) * n],
+            action as usize,
+            feedback,
+            &mut signal[..n],
+        );
+        signal[action as usize]
+    }
+
+    /// COACH's change to the other actions of `s_t`, `β·signal[b]` for `b ≠ action`, and
+    /// PU's mirror of it: onto `p_I(shown, b)`, or by [`Session::credit`]'s weights when
+    /// `mixed`; no mirror when `shown` is [`NO_SIGNAL`] (or the model has no PU).
+    #[inline(always)]
+    pub(crate) fn coach_rest(
+        &mut self,
+        plan: &Plan,
+        action: u8,
+        signal: &[f32; MAX_ACTIONS],
+        shown: u8,
+        mixed: bool,
+    ) {
+        let n = plan.domain.n_actions;
+        let s = self.state as usize;
+        for b in (0..n).filter(|&b| b != action as usize) {
+            let change = plan.params.beta * signal[b];
+            self.p[s * n + b] += change;
+            if mixed {
+                instruction::pu_weighted(&mut self.p_signal, n, &self.credit, b as u8, change);
+            } else if shown != NO_SIGNAL {
+                let ib = shown as usize * n + b;
+                self.p_signal[ib] = instruction::pu(self.p_signal[ib], change);
+            }
+        }
     }
 
     /// Phase 3: the ε-greedy action among the greedy candidates `ties`.

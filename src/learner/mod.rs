@@ -7,6 +7,17 @@
 //! * [`contingency`] — which signal was perceived in which state (SPEC §4.2);
 //! * [`instruction`] — what each signal means, by PU or RU (SPEC §4.3);
 //! * [`shaping`] — which model acts, and how the action is drawn (SPEC §4.4).
+//!
+//! Two learner variants of issue 12 (§2) extend these sections, each a parameter whose
+//! default is SPEC's rule, bit for bit:
+//!
+//! * **`contingency = weighted`** (extends §4.2–§4.4): every signal seen in a state counts by
+//!   its weight `w_i(s) = c(s,i) / Σ_j c(s,j)` — in PU's and RU's credit ([`instruction`]) and
+//!   in the Instruction Model's proposal and confidence, the weighted mixture of the signals'
+//!   policies ([`shaping`]); `i*(s)` stays what the teacher sees. Only models with PU or RU.
+//! * **`feedback-update = coach`** (extends §4.1): feedback scaled by `∇ log π` over the row
+//!   of `s_t`, as COACH does ([`task_model`]), mirrored onto the signal under PU. Only models
+//!   with FB.
 
 pub mod contingency;
 pub mod instruction;

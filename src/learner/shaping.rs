@@ -53,17 +53,30 @@ pub fn gap<L: Lane>(values: &[L]) -> L {
     top1 - top2
 }
 
-/// Adds `weight·softmax(prefs)` to `mix`, action by action: one signal's share of the
-/// weighted mixture. The exponents are ≤ 0, as in [`confidence`].
+/// `π = softmax(prefs)` into `out`, as `e^(p_a−p₁) / Σ e^(p_b−p₁)`: the exponents are ≤ 0,
+/// as in [`confidence`].
 #[inline(always)]
-pub fn mixture<L: Lane>(mix: &mut [L], prefs: &[L], weight: L) {
+pub fn policy<L: Lane>(prefs: &[L], out: &mut [L]) {
     let top = greedy_value(prefs);
     let mut sum = L::splat(0.0);
-    for &x in prefs {
-        sum = sum + exp(x - top);
+    for (o, &x) in out.iter_mut().zip(prefs) {
+        *o = exp(x - top);
+        sum = sum + *o;
     }
-    for (m, &x) in mix.iter_mut().zip(prefs) {
-        *m = *m + weight * (exp(x - top) / sum);
+    for o in out.iter_mut() {
+        *o = *o / sum;
+    }
+}
+
+/// Adds `weight·softmax(prefs)` to `mix`, action by action: one signal's share of the
+/// weighted mixture.
+#[inline(always)]
+pub fn mixture<L: Lane>(mix: &mut [L], prefs: &[L], weight: L) {
+    let mut pi = [L::splat(0.0); crate::domain::MAX_ACTIONS];
+    let pi = &mut pi[..prefs.len()];
+    policy(prefs, pi);
+    for (m, &p) in mix.iter_mut().zip(pi.iter()) {
+        *m = *m + weight * p;
     }
 }
 

@@ -22,6 +22,8 @@ CONFIG_FIELDS = [
     ("protocol", pa.string()),
     ("signal_choice", pa.string()),
     ("teacher_policy", pa.string()),
+    ("contingency", pa.string()),
+    ("feedback_update", pa.string()),
     *[(name, pa.float64()) for name in [
         "instruction_rate", "instruction_error", "feedback_rate", "feedback_error",
         "gamma", "alpha", "beta", "epsilon", "epsilon_decay", "ask_below",
@@ -66,7 +68,8 @@ DEFAULTS = dict(
     feedback_rate=1.0, feedback_error=0.0, gamma=0.9, alpha=0.3, beta=1.0, epsilon=0.1,
     epsilon_decay=1.0, episodes=40, max_steps=100, seed=7, stable_episodes=5,
     horizon=None, convergence="window", protocol="transparent", signal_choice="uniform",
-    teacher_policy="preferred", ask_below=0.5, signals_per_action=1,
+    teacher_policy="preferred", ask_below=0.5, signals_per_action=1, contingency="counts",
+    feedback_update="direct",
 )
 
 # Steps to convergence per session and criterion; None = did not converge. The lists are
@@ -103,7 +106,8 @@ INERT_UNLESS = {
     "decision": ("PU", "RU"), "instruction_rate": ("PU", "RU"), "instruction_error": ("PU", "RU"),
     "feedback_rate": ("FB",), "feedback_error": ("FB",), "gamma": ("RL", "RU"),
     "alpha": ("RL", "RU"), "protocol": ("PU", "RU"), "signals_per_action": ("PU", "RU"),
-    "teacher_policy": ("FB", "PU", "RU"),
+    "teacher_policy": ("FB", "PU", "RU"), "contingency": ("PU", "RU"),
+    "feedback_update": ("FB",),
 }
 
 
