@@ -967,7 +967,7 @@ fn the_episodes_schema_is_pinned() {
     let mut expected: Vec<(String, DataType, bool)> = config
         .map(|f| (f.name().clone(), f.data_type().clone(), f.is_nullable()))
         .collect();
-    assert_eq!(expected.len(), 23);
+    assert_eq!(expected.len(), 25);
     expected.push(("stable_episodes".to_string(), UInt32, false));
     expected.push(("horizon".to_string(), UInt32, true));
     expected.push(("convergence".to_string(), Utf8, false));

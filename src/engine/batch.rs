@@ -22,7 +22,7 @@ use super::{reference, Plan, Progress, Queue, Session, WorkerOutput};
 use crate::domain::MAX_ACTIONS;
 use crate::lane::{Wide, WIDTH};
 use crate::learner::contingency::NO_SIGNAL;
-use crate::learner::instruction::{pu, pu_weighted};
+use crate::learner::instruction::pu;
 use crate::learner::shaping::{candidates, confidence, greedy_value, instruction_model_acts};
 use crate::learner::task_model::{actor_change, critic, td_error};
 use crate::learner::Learner;
@@ -249,8 +249,13 @@ impl Lanes {
     }
 
     /// One step of every active lane. Finished sessions are handed to `done`, and their lanes
-    /// refilled from `queue`.
-    fn step<L: Learner, R: Recording>(
+    /// refilled from `queue`. `VARIANTS` is whether the plan has a learner variant
+    /// (`contingency = weighted`, `feedback-update = coach`): without, its tests fold away.
+    ///
+    /// PERF: the variants' tests and calls in the lane's pass cost the default's step some
+    /// 10 % of its instructions (`benches/instructions.sh`, sorting FB+PU), so it has a copy
+    /// of its own.
+    fn step<L: Learner, R: Recording, const VARIANTS: bool>(
         &mut self,
         plan: &Plan,
         queue: &Queue,
@@ -264,7 +269,7 @@ impl Lanes {
         // decide in their own pass, by the kernels over `f32`: the mixture's signals and
         // weights differ from lane to lane.
         let mut mixed: LaneSet = 0;
-        if L::INSTRUCTED && plan.weighted {
+        if L::INSTRUCTED && VARIANTS && plan.weighted {
             for l in lanes(signalled) {
                 let session = &self.sessions[l];
                 if session.mixed(plan, self.shown[l]) {
@@ -313,12 +318,9 @@ impl Lanes {
             }
             // COACH changes the rest of the row here, from the row as it was, and leaves its
             // term for `a_t` to the actor change below: phase 5 writes only `p(s_t, a_t)`.
-            let feedback_term = if L::FB && plan.coach && out.feedback_given {
-                let mut signal = [0.0f32; MAX_ACTIONS];
-                let term = session.coach_signal(plan, action, out.feedback, &mut signal);
+            let feedback_term = if L::FB && VARIANTS && plan.coach && out.feedback_given {
                 let mirror = if L::PU { self.shown[l] } else { NO_SIGNAL };
-                session.coach_rest(plan, action, &signal, mirror, has(pu_mixed, l));
-                term
+                session.coach(plan, action, out.feedback, mirror, has(pu_mixed, l))
             } else {
                 out.feedback
             };
@@ -353,7 +355,7 @@ impl Lanes {
             }
             if has(pu_mixed, l) && !L::RL {
                 let change = actor_change(0.0, feedback_term, plan.params.beta);
-                pu_weighted(&mut session.p_signal, n, &session.credit, action, change);
+                session.pu_credited(plan, action, change);
             }
             match session.finish_step::<L, R>(plan, self.shown[l], &out, curves) {
                 Progress::Finished(_) => finished |= 1 << l,
@@ -390,7 +392,7 @@ impl Lanes {
                 }
                 if has(pu_mixed, l) {
                     let action = (pair[l] - here[l] * n) as u8;
-                    pu_weighted(&mut session.p_signal, n, &session.credit, action, change[l]);
+                    session.pu_credited(plan, action, change[l]);
                 }
             }
         }
@@ -445,7 +447,11 @@ pub(crate) fn work<L: Learner, R: Recording>(
             lane_steps += lanes_.finish_alone::<L, R>(plan, &mut curves, &mut done);
             break;
         }
-        lanes_.step::<L, R>(plan, queue, &mut curves, &mut done);
+        if plan.weighted || plan.coach {
+            lanes_.step::<L, R, true>(plan, queue, &mut curves, &mut done);
+        } else {
+            lanes_.step::<L, R, false>(plan, queue, &mut curves, &mut done);
+        }
         lane_steps += WIDTH as u64;
     }
     Some(WorkerOutput {

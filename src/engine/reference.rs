@@ -5,9 +5,8 @@ use std::time::Instant;
 
 use super::episodes::Recording;
 use super::{Plan, Progress, Queue, Session, WorkerOutput};
-use crate::domain::MAX_ACTIONS;
 use crate::learner::contingency::NO_SIGNAL;
-use crate::learner::instruction::{self, pu};
+use crate::learner::instruction::pu;
 use crate::learner::shaping::{candidates, confidence, greedy_value, instruction_model_acts};
 use crate::learner::task_model::{actor_change, critic, td_error};
 use crate::learner::Learner;
@@ -74,10 +73,12 @@ pub(crate) fn step_observed<L: Learner, R: Recording>(
     } else {
         0.0
     };
-    let coached = L::FB && plan.coach && out.feedback_given;
-    let mut signal = [0.0f32; MAX_ACTIONS];
-    let feedback = if coached {
-        session.coach_signal(plan, action, out.feedback, &mut signal)
+    if L::PU && mixed {
+        session.fill_credit(shown);
+    }
+    let feedback = if L::FB && plan.coach && out.feedback_given {
+        let mirror = if L::PU { shown } else { NO_SIGNAL };
+        session.coach(plan, action, out.feedback, mirror, L::PU && mixed)
     } else {
         out.feedback
     };
@@ -85,15 +86,10 @@ pub(crate) fn step_observed<L: Learner, R: Recording>(
     let sa = s * n + action as usize;
     session.p[sa] += change;
     if L::PU && mixed {
-        session.fill_credit(shown);
-        instruction::pu_weighted(&mut session.p_signal, n, &session.credit, action, change);
+        session.pu_credited(plan, action, change);
     } else if L::PU && shown != NO_SIGNAL {
         let ia = shown as usize * n + action as usize;
         session.p_signal[ia] = pu(session.p_signal[ia], change);
-    }
-    if coached {
-        let mirror = if L::PU { shown } else { NO_SIGNAL };
-        session.coach_rest(plan, action, &signal, mirror, L::PU && mixed);
     }
 
     session.finish_step::<L, R>(plan, shown, &out, curves)

@@ -211,19 +211,26 @@ impl Session {
     /// RU's held update for the step before, whose successor `next` shows a signal.
     #[inline(always)]
     fn ru_pending(&mut self, plan: &Plan, step: Pending, next: u32) {
+        if plan.weighted {
+            return self.ru_pending_weighted(plan, step, next);
+        }
+        instruction::ru(
+            &mut self.v_signal,
+            &mut self.p_signal,
+            plan.domain.n_actions,
+            step,
+            Some(self.shown[next as usize]),
+            plan.params,
+        );
+    }
+
+    /// [`Session::ru_pending`] under `contingency = weighted`.
+    // PERF: out of line, so that the default's step stays as small as it was
+    // (`benches/instructions.sh`); the same for the other variants' helpers below.
+    #[inline(never)]
+    fn ru_pending_weighted(&mut self, plan: &Plan, step: Pending, next: u32) {
         let n = plan.domain.n_actions;
         let shown = self.shown[next as usize];
-        if !plan.weighted {
-            instruction::ru(
-                &mut self.v_signal,
-                &mut self.p_signal,
-                n,
-                step,
-                Some(shown),
-                plan.params,
-            );
-            return;
-        }
         let k = self.teacher.n_signals();
         let t = next as usize;
         let value = instruction::weighted_value(
@@ -256,7 +263,7 @@ impl Session {
     }
 
     /// Sets [`Session::credit`] to the signals of `s_t` and their weights.
-    #[inline(always)]
+    #[inline(never)]
     pub(crate) fn fill_credit(&mut self, shown: u8) {
         let k = self.teacher.n_signals();
         let s = self.state as usize;
@@ -270,6 +277,7 @@ impl Session {
 
     /// The Instruction Model's policy at a [`Session::mixed`] `s_t`, the weighted mixture of
     /// its signals' policies: its confidence `κ_IM` and its greedy candidates as action bits.
+    #[inline(never)]
     fn mixture_policy(&self, plan: &Plan) -> (f32, u32) {
         let n = plan.domain.n_actions;
         let k = self.teacher.n_signals();
@@ -288,6 +296,7 @@ impl Session {
 
     /// Phase 2 at a [`Session::mixed`] `s_t`: the greedy candidates of the model that acts,
     /// the mixture standing for the Instruction Model (SPEC §4.4 with the mixture's `κ_IM`).
+    #[inline(never)]
     pub(crate) fn decide_mixed(&self, plan: &Plan) -> u32 {
         let n = plan.domain.n_actions;
         let s = self.state as usize;
@@ -320,42 +329,30 @@ impl Session {
         decision_confidence(plan.im_only, true, kappa_task, kappa_im)
     }
 
-    /// Under `feedback-update = coach`, COACH's feedback term for every action of `s_t` into
-    /// `signal`, from the row before this step's update; returns `action`'s, which takes the
-    /// place of `f` in the actor change of `p(s_t, action)`.
-    #[inline(always)]
-    pub(crate) fn coach_signal(
-        &self,
+    /// Under `feedback-update = coach`, a step with feedback `feedback`: COACH's change to
+    /// the actions of `s_t` other than `action`, `β·(f·(−π(s_t,b)))` from the row before this
+    /// step's update, and PU's mirror of it — onto `p_I(shown, b)`, or by
+    /// [`Session::credit`]'s weights when `mixed`; none when `shown` is [`NO_SIGNAL`] (or the
+    /// model has no PU). Returns `action`'s term, which takes the place of `f` in the actor
+    /// change of `p(s_t, action)`; these writes leave that entry alone.
+    #[inline(never)]
+    pub(crate) fn coach(
+        &mut self,
         plan: &Plan,
         action: u8,
         feedback: f32,
-        signal: &mut [f32; MAX_ACTIONS],
+        shown: u8,
+        mixed: bool,
     ) -> f32 {
         let n = plan.domain.n_actions;
         let s = self.state as usize;
+        let mut signal = [0.0f32; MAX_ACTIONS];
         task_model::coach(
             &self.p[s * n..(s + 1) * n],
             action as usize,
             feedback,
             &mut signal[..n],
         );
-        signal[action as usize]
-    }
-
-    /// COACH's change to the other actions of `s_t`, `β·signal[b]` for `b ≠ action`, and
-    /// PU's mirror of it: onto `p_I(shown, b)`, or by [`Session::credit`]'s weights when
-    /// `mixed`; no mirror when `shown` is [`NO_SIGNAL`] (or the model has no PU).
-    #[inline(always)]
-    pub(crate) fn coach_rest(
-        &mut self,
-        plan: &Plan,
-        action: u8,
-        signal: &[f32; MAX_ACTIONS],
-        shown: u8,
-        mixed: bool,
-    ) {
-        let n = plan.domain.n_actions;
-        let s = self.state as usize;
         for b in (0..n).filter(|&b| b != action as usize) {
             let change = plan.params.beta * signal[b];
             self.p[s * n + b] += change;
@@ -366,6 +363,14 @@ impl Session {
                 self.p_signal[ib] = instruction::pu(self.p_signal[ib], change);
             }
         }
+        signal[action as usize]
+    }
+
+    /// Weighted PU of the step ([`instruction::pu_weighted`] with [`Session::credit`]).
+    #[inline(never)]
+    pub(crate) fn pu_credited(&mut self, plan: &Plan, action: u8, change: f32) {
+        let n = plan.domain.n_actions;
+        instruction::pu_weighted(&mut self.p_signal, n, &self.credit, action, change);
     }
 
     /// Phase 3: the ε-greedy action among the greedy candidates `ties`.
