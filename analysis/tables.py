@@ -27,8 +27,8 @@ PARAMETERS = [
     "gamma", "alpha", "beta", "epsilon", "epsilon_decay", "ask_below",
     "q_rate", "shaping_rate",
     "episodes", "max_steps", "stable_episodes", "horizon", "signals_per_action",
-    "convergence", "protocol", "signal_choice", "teacher_policy",
-    "representation", "learner", "ties",
+    "convergence", "protocol", "signal_choice", "teacher_policy", "contingency",
+    "feedback_update", "representation", "learner", "ties",
 ]
 CRITERIA = ["sort4", "sort5", "horizon"]
 CSV_COLUMNS = [

@@ -137,6 +137,8 @@ fn schemas_are_pinned() {
         ("protocol", Utf8, true),
         ("signal_choice", Utf8, true),
         ("teacher_policy", Utf8, true),
+        ("contingency", Utf8, true),
+        ("feedback_update", Utf8, true),
         ("representation", Utf8, true),
         ("learner", Utf8, false),
         ("ties", Utf8, true),
@@ -991,7 +993,7 @@ fn the_episodes_schema_is_pinned() {
     let mut expected: Vec<(String, DataType, bool)> = config
         .map(|f| (f.name().clone(), f.data_type().clone(), f.is_nullable()))
         .collect();
-    assert_eq!(expected.len(), 28);
+    assert_eq!(expected.len(), 30);
     expected.push(("stable_episodes".to_string(), UInt32, false));
     expected.push(("horizon".to_string(), UInt32, true));
     expected.push(("convergence".to_string(), Utf8, false));

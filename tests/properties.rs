@@ -17,8 +17,8 @@ use proptest::prelude::*;
 use proptest::test_runner::{RngSeed, TestCaseError, TestRunner};
 
 use tics::config::{
-    Config, ConvergenceRule, Decision, DomainKind, LearnerKind, Model, Protocol, Representation,
-    SignalChoice, Switch, TeacherPolicy, Ties,
+    Config, Contingency, ConvergenceRule, Decision, DomainKind, FeedbackUpdate, LearnerKind, Model,
+    Protocol, Representation, SignalChoice, Switch, TeacherPolicy, Ties,
 };
 use tics::domain::{maze, robot, Domain, Outcome};
 use tics::engine::{self, EngineKind, Experiment, Job, RunOptions};
@@ -95,6 +95,14 @@ fn variants() -> impl Strategy<Value = (Protocol, f64, u32, SignalChoice, Teache
     )
 }
 
+/// The learner variants (issue 12 §2), each at its default half the time.
+fn learner_variants() -> impl Strategy<Value = (Contingency, FeedbackUpdate)> {
+    (
+        prop::sample::select(Contingency::ALL.to_vec()),
+        prop::sample::select(FeedbackUpdate::ALL.to_vec()),
+    )
+}
+
 /// The robot experiment's parameters (issue 12 §1): the representation, and learner
 /// q-robot a third of the time, with its rates and tie rule.
 fn robot_parameters() -> impl Strategy<Value = (Representation, bool, f64, f64, Ties)> {
@@ -117,6 +125,7 @@ fn configs() -> impl Strategy<Value = Config> {
         any::<u64>(),
         variants(),
         robot_parameters(),
+        learner_variants(),
     )
         .prop_map(
             |(
@@ -127,6 +136,7 @@ fn configs() -> impl Strategy<Value = Config> {
                 seed,
                 (protocol, ask_below, signals_per_action, signal_choice, teacher_policy),
                 (representation, q_robot, q_rate, shaping_rate, ties),
+                (contingency, feedback_update),
             )| {
                 // q-robot has FB and FB+RU only, and does not ask.
                 let model = match (q_robot, model.interpretation) {
@@ -190,6 +200,8 @@ fn configs() -> impl Strategy<Value = Config> {
                     signals_per_action,
                     signal_choice,
                     teacher_policy,
+                    contingency,
+                    feedback_update,
                     representation,
                     learner: if q_robot {
                         LearnerKind::QRobot

@@ -128,7 +128,7 @@ impl Model {
         match parameter {
             Relevance::Always => true,
             Relevance::Interpretation => self.interprets(),
-            Relevance::Feedback => self.fb,
+            Relevance::Feedback | Relevance::TicsFeedback => self.fb,
             Relevance::Critic => self.has_critic(),
             // What the model needs; the configuration may rule them out (`Config::uses`).
             Relevance::Asking | Relevance::SeveralSignals => self.interprets(),
@@ -372,6 +372,17 @@ named_enum! {
 }
 
 named_enum! {
+    /// How the Instruction Model reads the Contingency Model (SPEC §4.2–§4.4, extended by
+    /// issue 12; see [`crate::learner`]).
+    Contingency, "contingency" {
+        /// SPEC §4.2: the shown signal `i*(s)` alone is interpreted and proposes.
+        Counts = "counts",
+        /// Every signal seen in the state, weighted by its share of the state's counts.
+        Weighted = "weighted",
+    }
+}
+
+named_enum! {
     /// What the learner sees of the robot's object (issue 12 §1, [`crate::domain::robot`]).
     Representation, "representation" {
         /// The object's type: 72 learner states, each object presented twice.
@@ -401,6 +412,17 @@ named_enum! {
     }
 }
 
+named_enum! {
+    /// How feedback changes the actor (SPEC §4.1, extended by issue 12; see
+    /// [`crate::learner::task_model`]).
+    FeedbackUpdate, "feedback-update" {
+        /// SPEC §4.1: `p(s_t,a_t) += β·f`.
+        Direct = "direct",
+        /// COACH: feedback × `∇ log π(a_t)` over the whole row of `s_t`.
+        Coach = "coach",
+    }
+}
+
 /// Which part of the learner a parameter needs in order to matter (SPEC §6).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Relevance {
@@ -420,8 +442,11 @@ pub enum Relevance {
     Teacher,
     /// The TICS learner's own (`β`, `ε`): not `q-robot`'s.
     Tics,
-    /// The shaping component's decision rule: TICS learners with PU or RU.
+    /// TICS learners with PU or RU: the shaping component's decision rule, and how the
+    /// Instruction Model reads the Contingency Model.
     Arbitration,
+    /// TICS learners with FB: how feedback changes the actor.
+    TicsFeedback,
     /// Only with domain `robot-sorting`.
     Robot,
     /// Only with learner `q-robot`.
@@ -549,9 +574,10 @@ impl Config {
             && match relevance {
                 Relevance::Asking => self.protocol == Protocol::Ask,
                 Relevance::SeveralSignals => self.signals_per_action > 1,
-                Relevance::Critic | Relevance::Tics | Relevance::Arbitration => {
-                    self.learner == LearnerKind::Tics
-                }
+                Relevance::Critic
+                | Relevance::Tics
+                | Relevance::Arbitration
+                | Relevance::TicsFeedback => self.learner == LearnerKind::Tics,
                 Relevance::Robot => self.domain == DomainKind::RobotSorting,
                 Relevance::QRobot | Relevance::QShaping => self.learner == LearnerKind::QRobot,
                 _ => true,
@@ -605,9 +631,10 @@ impl Config {
             r if !self.model.uses(r) => format!("on model {} (SPEC §6)", self.model),
             Relevance::Asking => format!("unless protocol = ask (it is {})", self.protocol),
             Relevance::SeveralSignals => "unless signals-per-action > 1".to_string(),
-            Relevance::Critic | Relevance::Tics | Relevance::Arbitration => {
-                format!("on learner {}", self.learner)
-            }
+            Relevance::Critic
+            | Relevance::Tics
+            | Relevance::Arbitration
+            | Relevance::TicsFeedback => format!("on learner {}", self.learner),
             Relevance::Robot => format!("unless domain = robot-sorting (it is {})", self.domain),
             Relevance::QRobot | Relevance::QShaping => {
                 format!("unless learner = q-robot (it is {})", self.learner)

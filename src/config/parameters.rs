@@ -37,9 +37,9 @@ use std::path::PathBuf;
 use serde::{Deserialize, Serialize};
 
 use super::{
-    ConvergenceRule, Decision, DomainKind, Interpretation, LearnerKind, Model, Protocol, Relevance,
-    Representation, SignalChoice, Switch, TeacherPolicy, Ties, DEFAULT_EPISODES,
-    DEFAULT_STABLE_EPISODES,
+    Contingency, ConvergenceRule, Decision, DomainKind, FeedbackUpdate, Interpretation,
+    LearnerKind, Model, Protocol, Relevance, Representation, SignalChoice, Switch, TeacherPolicy,
+    Ties, DEFAULT_EPISODES, DEFAULT_STABLE_EPISODES,
 };
 use crate::Error;
 
@@ -188,6 +188,21 @@ parameters! {
     teacher_policy: TeacherPolicy = TeacherPolicy::Preferred => {
         name: "teacher-policy", spec: "§2.3", check: None,
         stream: Variant, matters: Teacher, column: Config, swept: true,
+    },
+    /// How the Instruction Model reads the Contingency Model: `counts`, the shown signal
+    /// `i*(s)` alone (SPEC §4.2); `weighted`, every signal seen in the state weighted by its
+    /// share of the state's counts, both for interpretation and for the shaping component's
+    /// proposal and confidence.
+    contingency: Contingency = Contingency::Counts => {
+        name: "contingency", spec: "§4.2", check: None,
+        stream: Variant, matters: Arbitration, column: Config, swept: true,
+    },
+    /// How feedback changes the actor: `direct`, `p(s_t,a_t) += β·f` (SPEC §4.1); `coach`,
+    /// feedback scaled by `∇ log π` as in COACH, `p(s_t,b) += β·f·(1[b=a_t] − π(s_t,b))` for
+    /// every action `b`, mirrored onto the signal's row under PU.
+    feedback_update: FeedbackUpdate = FeedbackUpdate::Direct => {
+        name: "feedback-update", spec: "§4.1", check: None,
+        stream: Variant, matters: TicsFeedback, column: Config, swept: true,
     },
     /// What the learner sees of the robot's object: `small`, its type (72 states, each object
     /// presented twice), or `large`, type, colour and size (864 states, three times each);
@@ -649,7 +664,9 @@ named_field!(
     TeacherPolicy,
     Representation,
     LearnerKind,
-    Ties
+    Ties,
+    Contingency,
+    FeedbackUpdate
 );
 
 impl Field for Option<u32> {

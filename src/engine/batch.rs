@@ -261,8 +261,13 @@ impl Lanes {
     }
 
     /// One step of every active lane. Finished sessions are handed to `done`, and their lanes
-    /// refilled from `queue`.
-    fn step<L: Learner, R: Recording>(
+    /// refilled from `queue`. `VARIANTS` is whether the plan has a learner variant
+    /// (`contingency = weighted`, `feedback-update = coach`): without, its tests fold away.
+    ///
+    /// PERF: the variants' tests and calls in the lane's pass cost the default's step some
+    /// 10 % of its instructions (`benches/instructions.sh`, sorting FB+PU), so it has a copy
+    /// of its own.
+    fn step<L: Learner, R: Recording, const VARIANTS: bool>(
         &mut self,
         plan: &Plan,
         queue: &Queue,
@@ -271,7 +276,20 @@ impl Lanes {
     ) {
         let n = plan.domain.n_actions;
         let signalled = if L::INSTRUCTED { self.signalled() } else { 0 };
-        let ties = self.decide::<L>(plan, signalled);
+        let mut ties = self.decide::<L>(plan, signalled);
+        // Under `contingency = weighted`, the lanes whose state has seen several signals
+        // decide in their own pass, by the kernels over `f32`: the mixture's signals and
+        // weights differ from lane to lane.
+        let mut mixed: LaneSet = 0;
+        if L::INSTRUCTED && VARIANTS && plan.weighted {
+            for l in lanes(signalled) {
+                let session = &self.sessions[l];
+                if session.mixed(plan, self.shown[l]) {
+                    mixed |= 1 << l;
+                    ties[l] = session.decide_mixed(plan) as i32;
+                }
+            }
+        }
 
         // Phases 3, 4 and 6, per lane: the action, the domain's response, the feedback, what
         // phase 5 reads and where it writes; the step's bookkeeping; and phase 1 of the
@@ -293,7 +311,8 @@ impl Lanes {
         let mut here = [0usize; WIDTH];
         let mut pair = [0usize; WIDTH];
         let mut signal_pair = [0usize; WIDTH];
-        let pu_lanes = if L::PU { signalled } else { 0 };
+        let pu_lanes = if L::PU { signalled & !mixed } else { 0 };
+        let pu_mixed = if L::PU { mixed } else { 0 };
         let mut finished: LaneSet = 0;
         // A learner that asks reads in phase 1 the preferences phase 5 writes (its decision
         // confidence at `s_{t+1}`, which may be `s_t`), so with a critic its lanes observe
@@ -304,6 +323,19 @@ impl Lanes {
             let session = &mut self.sessions[l];
             let action = session.act::<L>(plan, ties[l] as u32);
             let out = session.outcome::<L>(plan, action);
+            if has(pu_mixed, l) {
+                // The weights of `s_t` before this lane observes its next state, which may
+                // be `s_t` again with one more count.
+                session.fill_credit(self.shown[l]);
+            }
+            // COACH changes the rest of the row here, from the row as it was, and leaves its
+            // term for `a_t` to the actor change below: phase 5 writes only `p(s_t, a_t)`.
+            let feedback_term = if L::FB && VARIANTS && plan.coach && out.feedback_given {
+                let mirror = if L::PU { self.shown[l] } else { NO_SIGNAL };
+                session.coach(plan, action, out.feedback, mirror, has(pu_mixed, l))
+            } else {
+                out.feedback
+            };
             let s = session.learner as usize;
             let sa = s * n + action as usize;
             let ia = self.shown[l] as usize * n + action as usize;
@@ -327,7 +359,7 @@ impl Lanes {
                     signal_pair[l] = ia;
                     reward[l] = out.reward;
                     continues[l] = if out.outcome.is_terminal() { 0.0 } else { 1.0 };
-                    feedback[l] = out.feedback;
+                    feedback[l] = feedback_term;
                     v_here[l] = at(&session.v, s);
                     v_next[l] = at(&session.v, out.next_learner as usize);
                     p_old[l] = at(&session.p, sa);
@@ -335,13 +367,17 @@ impl Lanes {
                         p_signal_old[l] = at(&session.p_signal, ia);
                     }
                 } else {
-                    let change = actor_change(0.0, out.feedback, plan.params.beta);
+                    let change = actor_change(0.0, feedback_term, plan.params.beta);
                     *at_mut(&mut session.p, sa) += change;
                     if has(pu_lanes, l) {
                         let p_signal = at_mut(&mut session.p_signal, ia);
                         *p_signal = pu(*p_signal, change);
                     }
                 }
+            }
+            if has(pu_mixed, l) && !L::RL {
+                let change = actor_change(0.0, feedback_term, plan.params.beta);
+                session.pu_credited(plan, action, change);
             }
             match session.finish_step::<L, R>(plan, self.shown[l], &out, curves) {
                 Progress::Finished(_) => finished |= 1 << l,
@@ -364,6 +400,7 @@ impl Lanes {
             let change = actor_change(delta, Wide::new(feedback), Wide::splat(plan.params.beta));
             let p_new = (Wide::new(p_old) + change).to_array();
             let p_signal_new = pu(Wide::new(p_signal_old), change).to_array();
+            let change = change.to_array();
             // Phase 5's scatter.
             for l in lanes(self.active) {
                 let session = &mut self.sessions[l];
@@ -374,6 +411,10 @@ impl Lanes {
                     if has(pu_lanes, l) {
                         *at_mut(&mut session.p_signal, signal_pair[l]) = p_signal_new[l];
                     }
+                }
+                if has(pu_mixed, l) {
+                    let action = (pair[l] - here[l] * n) as u8;
+                    session.pu_credited(plan, action, change[l]);
                 }
             }
         }
@@ -428,7 +469,11 @@ pub(crate) fn work<L: Learner, R: Recording>(
             lane_steps += lanes_.finish_alone::<L, R>(plan, &mut curves, &mut done);
             break;
         }
-        lanes_.step::<L, R>(plan, queue, &mut curves, &mut done);
+        if plan.weighted || plan.coach {
+            lanes_.step::<L, R, true>(plan, queue, &mut curves, &mut done);
+        } else {
+            lanes_.step::<L, R, false>(plan, queue, &mut curves, &mut done);
+        }
         lane_steps += WIDTH as u64;
     }
     Some(WorkerOutput {

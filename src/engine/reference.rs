@@ -35,7 +35,8 @@ pub(crate) fn step_observed<L: Learner, R: Recording>(
     let o = session.learner as usize;
 
     let task = &session.p[o * n..(o + 1) * n];
-    let prefs = if L::Q || shown == NO_SIGNAL {
+    let mixed = L::INSTRUCTED && session.mixed(plan, shown);
+    let prefs = if L::Q || shown == NO_SIGNAL || mixed {
         task
     } else {
         let signal = &session.p_signal[shown as usize * n..][..n];
@@ -50,7 +51,11 @@ pub(crate) fn step_observed<L: Learner, R: Recording>(
             task
         }
     };
-    let ties = candidates(prefs, greedy_value(prefs)) as u32;
+    let ties = if mixed {
+        session.decide_mixed(plan)
+    } else {
+        candidates(prefs, greedy_value(prefs)) as u32
+    };
 
     let action = session.act::<L>(plan, ties);
     let out = session.outcome::<L>(plan, action);
@@ -82,9 +87,20 @@ pub(crate) fn step_observed<L: Learner, R: Recording>(
     } else {
         0.0
     };
-    let change = actor_change(delta, out.feedback, plan.params.beta);
+    if L::PU && mixed {
+        session.fill_credit(shown);
+    }
+    let feedback = if L::FB && plan.coach && out.feedback_given {
+        let mirror = if L::PU { shown } else { NO_SIGNAL };
+        session.coach(plan, action, out.feedback, mirror, L::PU && mixed)
+    } else {
+        out.feedback
+    };
+    let change = actor_change(delta, feedback, plan.params.beta);
     session.p[sa] += change;
-    if L::PU && shown != NO_SIGNAL {
+    if L::PU && mixed {
+        session.pu_credited(plan, action, change);
+    } else if L::PU && shown != NO_SIGNAL {
         let ia = shown as usize * n + action as usize;
         session.p_signal[ia] = pu(session.p_signal[ia], change);
     }
@@ -133,9 +149,205 @@ pub(crate) fn work<L: Learner, R: Recording>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::{Config, Model};
+    use crate::config::{Config, Contingency, DomainKind, Model, Protocol};
     use crate::engine::episodes::Off;
+    use crate::engine::{batch, Queue, SessionRange};
+    use crate::learner::contingency::credit;
     use crate::learner::with_learner;
+    use crate::measure::SessionResult;
+
+    /// Every session of `plan`, by the engine `batch` or not, in session order.
+    fn sessions(plan: &Plan, sessions: u32, batch: bool) -> Vec<SessionResult> {
+        let queue = Queue::new(SessionRange::all(sessions));
+        let output = with_learner!(plan.model, L => if batch {
+            batch::work::<L, Off>(plan, &queue, None)
+        } else {
+            work::<L, Off>(plan, &queue, None)
+        });
+        let mut results = output.expect("sessions to run").sessions;
+        results.sort_unstable_by_key(|s| s.session);
+        results
+    }
+
+    /// With one signal per state — error-free instructions, one signal per action, the
+    /// preferred teacher — every weight is exactly 1 and the weighted rules are the counts'.
+    /// On the same random stream (the variant's own key differs), the sessions are the same
+    /// bits in both engines, even when the opaque teacher counts a signal many times.
+    #[test]
+    fn weighted_with_one_signal_per_state_is_counts_bit_for_bit() {
+        for domain in [DomainKind::Sorting, DomainKind::Maze] {
+            for model in ["FB+PU", "RL+PU", "FB+RU", "RL+FB+RU"] {
+                for protocol in [Protocol::Transparent, Protocol::Opaque] {
+                    let counts = Config {
+                        domain,
+                        model: model.parse().unwrap(),
+                        protocol,
+                        episodes: 60,
+                        max_steps: 80,
+                        stable_episodes: 5,
+                        instruction_rate: 0.7,
+                        feedback_error: 0.1,
+                        ..Config::default()
+                    };
+                    let weighted = Config {
+                        contingency: Contingency::Weighted,
+                        ..counts.clone()
+                    };
+                    let d = counts.build_domain(None).unwrap();
+                    let plan = Plan::new(&counts, &d);
+                    let mut same_stream = Plan::new(&weighted, &d);
+                    assert!(same_stream.weighted);
+                    assert_ne!(same_stream.stream_key, plan.stream_key);
+                    same_stream.stream_key = plan.stream_key;
+                    let want = sessions(&plan, 20, false);
+                    assert!(want.iter().any(|s| s.instructions_total > 0));
+                    for batch in [false, true] {
+                        assert_eq!(
+                            sessions(&same_stream, 20, batch),
+                            want,
+                            "{domain} {model} {protocol} batch={batch}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    /// COACH by hand, step by step, on FB+PU with sparse feedback: a step without feedback
+    /// changes nothing; one with feedback `f` changes the whole row of `s_t` by
+    /// `β·f·(1[b=a_t] − π(s_t,b))`, `π` the row before — `β·f·(1 − π(a_t))` on `a_t`, a sum
+    /// of 0 — and the shown signal's row by the same amounts.
+    #[test]
+    fn coach_changes_the_row_by_the_policy_gradient_and_nothing_without_feedback() {
+        use crate::config::FeedbackUpdate;
+        let config = Config {
+            model: "FB+PU".parse::<Model>().unwrap(),
+            feedback_update: FeedbackUpdate::Coach,
+            feedback_rate: 0.5,
+            episodes: 100,
+            stable_episodes: 1,
+            ..Config::default()
+        };
+        let domain = config.build_domain(None).unwrap();
+        let plan = Plan::new(&config, &domain);
+        assert!(plan.coach);
+        let mut curves = CurveAccumulator::new(plan.episodes, plan.max_steps);
+        let mut session = Session::new(&plan);
+        session.begin(&plan, 2);
+        let n = domain.n_actions;
+        let (mut silent, mut coached) = (0, 0);
+        for _ in 0..400 {
+            let shown = session.observe::<crate::learner::FbPu>(&plan);
+            let s = session.state as usize;
+            let (p, p_signal) = (session.p.clone(), session.p_signal.clone());
+            let feedback_before = session.episode_feedback;
+            let progress =
+                step_observed::<crate::learner::FbPu, Off>(&plan, &mut session, shown, &mut curves);
+            let given = match progress {
+                Progress::Running => session.episode_feedback > feedback_before,
+                // The episode's counter restarted: read the feedback from the change.
+                _ => session.p != p,
+            };
+            if !given {
+                assert_eq!((&session.p, &session.p_signal), (&p, &p_signal));
+                silent += 1;
+                continue;
+            }
+            let row = &p[s * n..(s + 1) * n];
+            let z: f64 = row.iter().map(|&x| f64::from(x).exp()).sum();
+            let new = &session.p[s * n..(s + 1) * n];
+            let moved: Vec<f64> = new
+                .iter()
+                .zip(row)
+                .map(|(&a, &b)| f64::from(a - b))
+                .collect();
+            // `a_t` moves most, by β·Σ_{b≠a_t} π(b), in the direction of `f`.
+            let a = (0..n)
+                .max_by(|&x, &y| moved[x].abs().total_cmp(&moved[y].abs()))
+                .unwrap();
+            let f = moved[a].signum();
+            for b in 0..n {
+                let pi = f64::from(row[b]).exp() / z;
+                let want = 0.1 * f * (if b == a { 1.0 } else { 0.0 } - pi);
+                assert!(
+                    (moved[b] - want).abs() < 1e-5,
+                    "{b}: {} vs {want}",
+                    moved[b]
+                );
+            }
+            assert!(moved.iter().sum::<f64>().abs() < 1e-5, "{moved:?}");
+            assert!(p
+                .iter()
+                .enumerate()
+                .all(|(j, &x)| j / n == s || session.p[j] == x));
+            if shown != NO_SIGNAL {
+                let i = shown as usize;
+                for b in 0..n {
+                    let mirrored = f64::from(session.p_signal[i * n + b] - p_signal[i * n + b]);
+                    assert!((mirrored - moved[b]).abs() < 1e-5, "{b}");
+                }
+            }
+            coached += 1;
+        }
+        assert!(silent > 20 && coached > 20, "{silent} {coached}");
+    }
+
+    /// Weighted PU by hand, step by step: in a state that has seen several signals, every
+    /// signal `i` it has seen moves by `w_i·Δ` on the action taken, `Δ` the task model's
+    /// change, and nothing else of `p_I` moves; elsewhere PU is the shown signal's.
+    #[test]
+    fn weighted_pu_credits_each_signal_in_proportion_to_its_counts() {
+        let config = Config {
+            model: "RL+FB+PU".parse::<Model>().unwrap(),
+            contingency: Contingency::Weighted,
+            protocol: Protocol::Opaque,
+            instruction_error: 0.4,
+            episodes: 100,
+            stable_episodes: 1,
+            ..Config::default()
+        };
+        let domain = config.build_domain(None).unwrap();
+        let plan = Plan::new(&config, &domain);
+        let mut curves = CurveAccumulator::new(plan.episodes, plan.max_steps);
+        let mut session = Session::new(&plan);
+        session.begin(&plan, 1);
+        let (n, k) = (domain.n_actions, session.teacher.n_signals());
+        let (mut weighted_steps, mut plain_steps) = (0, 0);
+        let mut weights = Vec::new();
+        for _ in 0..400 {
+            let shown = with_learner!(plan.model, L => session.observe::<L>(&plan));
+            let s = session.state as usize;
+            let (p, p_signal) = (session.p.clone(), session.p_signal.clone());
+            let row = &session.counts[s * k..(s + 1) * k];
+            credit(row, shown, session.totals[s], &mut weights);
+            with_learner!(plan.model, L => step_observed::<L, Off>(&plan, &mut session, shown, &mut curves));
+            let changed: Vec<usize> = (0..p.len()).filter(|&j| p[j] != session.p[j]).collect();
+            let &[sa] = changed.as_slice() else {
+                continue;
+            };
+            let (action, change) = (sa % n, session.p[sa] - p[sa]);
+            let mut expected = p_signal.clone();
+            for &(i, w) in &weights {
+                expected[i as usize * n + action] += w * change;
+            }
+            for (j, (&got, &want)) in session.p_signal.iter().zip(&expected).enumerate() {
+                let scale = 1.0f32.max(want.abs()).max(p_signal[j].abs());
+                assert!(
+                    (got - want).abs() <= 8.0 * f32::EPSILON * scale,
+                    "p_I[{j}]: {got} vs {want} ({weights:?})"
+                );
+            }
+            if weights.len() > 1 {
+                weighted_steps += 1;
+            } else {
+                plain_steps += 1;
+            }
+        }
+        assert!(
+            weighted_steps > 50 && plain_steps > 0,
+            "{weighted_steps} {plain_steps}"
+        );
+    }
 
     /// q-robot on one step, by hand: shaping in phase 1, the greedy action, and the update
     /// of both models towards the feedback.

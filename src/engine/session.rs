@@ -5,11 +5,15 @@
 use super::episodes::{Recording, SessionEpisodes};
 use super::plan::{at, at_mut, Plan};
 use crate::domain::Outcome;
-use crate::learner::contingency::{perceive, NO_SIGNAL};
+use crate::domain::MAX_ACTIONS;
+use crate::learner::contingency::{self, perceive, NO_SIGNAL};
 use crate::learner::instruction::{self, Pending};
 use crate::learner::q_robot;
-use crate::learner::shaping::{choose_action, confidence, decision_confidence, epsilon_at};
-use crate::learner::Learner;
+use crate::learner::shaping::{
+    candidates, choose_action, confidence, decision_confidence, epsilon_at, gap, greedy_value,
+    instruction_model_acts, mixture,
+};
+use crate::learner::{task_model, Learner};
 use crate::measure::{Behaviour, CurveAccumulator, EpisodeRecord, SessionRecorder, SessionResult};
 use crate::rng::{below, Stream};
 use crate::teacher::Teacher;
@@ -42,8 +46,9 @@ pub enum Progress {
 ///
 /// Tables are row-major over learner states `o` ([`crate::domain::Domain::learner_state`]):
 /// `v[o]`, `p[o·A + a]`, `counts[o·I + i]`, `shown[o]` (`i*(o)`), and `v_signal[i]`,
-/// `p_signal[i·A + a]`, with `I = |I|` the teacher's signals. A `Session` is allocated once
-/// per lane and reset for each session it runs.
+/// `p_signal[i·A + a]`, with `I = |I|` the teacher's signals; under `contingency = weighted`
+/// also `totals[o] = Σ_i c(o,i)`. A `Session` is allocated once per lane and reset for each
+/// session it runs.
 #[derive(Clone, Debug)]
 pub struct Session {
     pub(crate) index: u32,
@@ -58,6 +63,11 @@ pub struct Session {
     pub(crate) v_signal: Vec<f32>,
     pub(crate) p_signal: Vec<f32>,
     pub(crate) pending: Option<Pending>,
+    /// Under `contingency = weighted`: each state's count of perceived signals.
+    pub(crate) totals: Vec<u32>,
+    /// Under `contingency = weighted`: the signals of `s_t` and their weights, for the
+    /// step's PU update or RU's pending one.
+    pub(crate) credit: Vec<(u8, f32)>,
     /// The current state `s_t`.
     pub(crate) state: u32,
     /// The learner state `s_t` shows, kept beside it so that no read of the learner's tables
@@ -108,6 +118,8 @@ impl Session {
             ),
             p_signal: table(n_signals * d.n_actions, signalled),
             pending: None,
+            totals: vec![0; if plan.weighted { n } else { 0 }],
+            credit: Vec::with_capacity(if plan.weighted { n_signals } else { 0 }),
             state: 0,
             learner: 0,
             order: Vec::with_capacity(d.presentations as usize * d.starts.len()),
@@ -136,6 +148,7 @@ impl Session {
         self.p.fill(0.0);
         self.counts.fill(0);
         self.shown.fill(NO_SIGNAL);
+        self.totals.fill(0);
         self.v_signal.fill(0.0);
         self.p_signal.fill(0.0);
         self.episode = 0;
@@ -196,7 +209,6 @@ impl Session {
         if !L::INSTRUCTED {
             return NO_SIGNAL;
         }
-        let a = plan.domain.n_actions;
         let k = self.teacher.n_signals();
         let s = self.state as usize;
         let o = self.learner as usize;
@@ -228,12 +240,15 @@ impl Session {
                 &mut self.shown[o],
                 signal,
             );
+            if plan.weighted {
+                self.totals[o] += 1;
+            }
             self.episode_instructions += 1;
         }
         // SAFETY: as above.
         let shown = unsafe { at(&self.shown, o) };
         if L::Q && shown != NO_SIGNAL {
-            let i = shown as usize;
+            let (i, a) = (shown as usize, plan.domain.n_actions);
             q_robot::shape(
                 &mut self.p[o * a..(o + 1) * a],
                 &self.p_signal[i * a..(i + 1) * a],
@@ -243,18 +258,113 @@ impl Session {
         if L::RU_TD {
             if let Some(step) = self.pending.take() {
                 if shown != NO_SIGNAL {
-                    instruction::ru(
-                        &mut self.v_signal,
-                        &mut self.p_signal,
-                        a,
-                        step,
-                        Some(shown),
-                        plan.params,
-                    );
+                    self.ru_pending(plan, step, self.learner);
                 }
             }
         }
         shown
+    }
+
+    /// RU's held update for the step before, whose successor `next` shows a signal.
+    #[inline(always)]
+    fn ru_pending(&mut self, plan: &Plan, step: Pending, next: u32) {
+        if plan.weighted {
+            return self.ru_pending_weighted(plan, step, next);
+        }
+        instruction::ru(
+            &mut self.v_signal,
+            &mut self.p_signal,
+            plan.domain.n_actions,
+            step,
+            Some(self.shown[next as usize]),
+            plan.params,
+        );
+    }
+
+    /// [`Session::ru_pending`] under `contingency = weighted`.
+    // PERF: out of line, so that the default's step stays as small as it was
+    // (`benches/instructions.sh`); the same for the other variants' helpers below.
+    #[inline(never)]
+    fn ru_pending_weighted(&mut self, plan: &Plan, step: Pending, next: u32) {
+        let n = plan.domain.n_actions;
+        let shown = self.shown[next as usize];
+        let k = self.teacher.n_signals();
+        let t = next as usize;
+        let value = instruction::weighted_value(
+            &self.v_signal,
+            &self.counts[t * k..(t + 1) * k],
+            shown,
+            self.totals[t],
+        );
+        instruction::ru_weighted(
+            &mut self.v_signal,
+            &mut self.p_signal,
+            n,
+            &self.credit,
+            step,
+            Some(value),
+            plan.params,
+        );
+    }
+
+    /// Under `contingency = weighted`, whether `s_t`, which shows `shown`, has seen other
+    /// signals too, so that the Instruction Model reads it through the weighted mixture.
+    #[inline(always)]
+    pub(crate) fn mixed(&self, plan: &Plan, shown: u8) -> bool {
+        if !plan.weighted {
+            return false;
+        }
+        let k = self.teacher.n_signals();
+        let s = self.learner as usize;
+        contingency::mixed(&self.counts[s * k..(s + 1) * k], shown, self.totals[s])
+    }
+
+    /// Sets [`Session::credit`] to the signals of `s_t` and their weights.
+    #[inline(never)]
+    pub(crate) fn fill_credit(&mut self, shown: u8) {
+        let k = self.teacher.n_signals();
+        let s = self.learner as usize;
+        contingency::credit(
+            &self.counts[s * k..(s + 1) * k],
+            shown,
+            self.totals[s],
+            &mut self.credit,
+        );
+    }
+
+    /// The Instruction Model's policy at a [`Session::mixed`] `s_t`, the weighted mixture of
+    /// its signals' policies: its confidence `κ_IM` and its greedy candidates as action bits.
+    #[inline(never)]
+    fn mixture_policy(&self, plan: &Plan) -> (f32, u32) {
+        let n = plan.domain.n_actions;
+        let k = self.teacher.n_signals();
+        let s = self.learner as usize;
+        let total = self.totals[s] as f32;
+        let mut mix = [0.0f32; MAX_ACTIONS];
+        for (i, &count) in self.counts[s * k..(s + 1) * k].iter().enumerate() {
+            if count > 0 {
+                let prefs = &self.p_signal[i * n..(i + 1) * n];
+                mixture(&mut mix[..n], prefs, count as f32 / total);
+            }
+        }
+        let mix = &mix[..n];
+        (gap(mix), candidates(mix, greedy_value(mix)) as u32)
+    }
+
+    /// Phase 2 at a [`Session::mixed`] `s_t`: the greedy candidates of the model that acts,
+    /// the mixture standing for the Instruction Model (SPEC §4.4 with the mixture's `κ_IM`).
+    #[inline(never)]
+    pub(crate) fn decide_mixed(&self, plan: &Plan) -> u32 {
+        let n = plan.domain.n_actions;
+        let s = self.learner as usize;
+        let task = &self.p[s * n..(s + 1) * n];
+        let (kappa_im, im_ties) = self.mixture_policy(plan);
+        let kappa_task = if plan.im_only { 0.0 } else { confidence(task) };
+        if instruction_model_acts(plan.im_only, true, kappa_task, kappa_im) {
+            im_ties
+        } else {
+            candidates(task, greedy_value(task)) as u32
+        }
     }
 
     /// The decision confidence in `s_t` with `shown` as `i*(s_t)` (SPEC §4.4's `κ` of the
@@ -268,8 +378,56 @@ impl Session {
             return kappa_task;
         }
         let i = shown as usize;
-        let kappa_im = confidence(&self.p_signal[i * n..(i + 1) * n]);
+        let kappa_im = if self.mixed(plan, shown) {
+            self.mixture_policy(plan).0
+        } else {
+            confidence(&self.p_signal[i * n..(i + 1) * n])
+        };
         decision_confidence(plan.im_only, true, kappa_task, kappa_im)
+    }
+
+    /// Under `feedback-update = coach`, a step with feedback `feedback`: COACH's change to
+    /// the actions of `s_t` other than `action`, `β·(f·(−π(s_t,b)))` from the row before this
+    /// step's update, and PU's mirror of it — onto `p_I(shown, b)`, or by
+    /// [`Session::credit`]'s weights when `mixed`; none when `shown` is [`NO_SIGNAL`] (or the
+    /// model has no PU). Returns `action`'s term, which takes the place of `f` in the actor
+    /// change of `p(s_t, action)`; these writes leave that entry alone.
+    #[inline(never)]
+    pub(crate) fn coach(
+        &mut self,
+        plan: &Plan,
+        action: u8,
+        feedback: f32,
+        shown: u8,
+        mixed: bool,
+    ) -> f32 {
+        let n = plan.domain.n_actions;
+        let s = self.learner as usize;
+        let mut signal = [0.0f32; MAX_ACTIONS];
+        task_model::coach(
+            &self.p[s * n..(s + 1) * n],
+            action as usize,
+            feedback,
+            &mut signal[..n],
+        );
+        for b in (0..n).filter(|&b| b != action as usize) {
+            let change = plan.params.beta * signal[b];
+            self.p[s * n + b] += change;
+            if mixed {
+                instruction::pu_weighted(&mut self.p_signal, n, &self.credit, b as u8, change);
+            } else if shown != NO_SIGNAL {
+                let ib = shown as usize * n + b;
+                self.p_signal[ib] = instruction::pu(self.p_signal[ib], change);
+            }
+        }
+        signal[action as usize]
+    }
+
+    /// Weighted PU of the step ([`instruction::pu_weighted`] with [`Session::credit`]).
+    #[inline(never)]
+    pub(crate) fn pu_credited(&mut self, plan: &Plan, action: u8, change: f32) {
+        let n = plan.domain.n_actions;
+        instruction::pu_weighted(&mut self.p_signal, n, &self.credit, action, change);
     }
 
     /// Phase 3: the ε-greedy action among the greedy candidates `ties` (for q-robot, greedy:
@@ -351,7 +509,20 @@ impl Session {
                 action: step.action,
                 reward: rl_reward + step.feedback,
             };
-            if terminal {
+            if plan.weighted {
+                self.fill_credit(shown);
+            }
+            if terminal && plan.weighted {
+                instruction::ru_weighted(
+                    &mut self.v_signal,
+                    &mut self.p_signal,
+                    plan.domain.n_actions,
+                    &self.credit,
+                    pending,
+                    None,
+                    plan.params,
+                );
+            } else if terminal {
                 instruction::ru(
                     &mut self.v_signal,
                     &mut self.p_signal,
@@ -391,16 +562,8 @@ impl Session {
         if L::RU_TD {
             if let Some(pending) = self.pending.take() {
                 // A cut episode: the successor's signal is read as the model shows it.
-                let shown = self.shown[self.learner as usize];
-                if shown != NO_SIGNAL {
-                    instruction::ru(
-                        &mut self.v_signal,
-                        &mut self.p_signal,
-                        plan.domain.n_actions,
-                        pending,
-                        Some(shown),
-                        plan.params,
-                    );
+                if self.shown[self.learner as usize] != NO_SIGNAL {
+                    self.ru_pending(plan, pending, self.learner);
                 }
             }
         }
@@ -466,5 +629,63 @@ impl Session {
     /// Steps taken in this session so far.
     pub(crate) fn steps(&self) -> u64 {
         self.session_steps
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{Config, Contingency, Decision, Model};
+
+    /// A state of sorting that has seen signal 0 three times and signal 1 twice: `i*` is 0,
+    /// which mildly prefers action 0; signal 1 strongly prefers action 1. The mixture
+    /// (weights 0.6 and 0.4) proposes action 1, where the shown signal alone would propose 0.
+    #[test]
+    fn a_state_with_several_signals_decides_by_the_weighted_mixture() {
+        let config = Config {
+            model: "FB+PU".parse::<Model>().unwrap(),
+            contingency: Contingency::Weighted,
+            decision: Decision::ImOnly,
+            ..Config::default()
+        };
+        let domain = config.build_domain(None).unwrap();
+        let plan = Plan::new(&config, &domain);
+        let mut session = Session::new(&plan);
+        session.begin(&plan, 0);
+        let (n, k) = (domain.n_actions, session.teacher.n_signals());
+        let s = session.state as usize;
+        session.counts[s * k] = 3;
+        session.counts[s * k + 1] = 2;
+        session.totals[s] = 5;
+        session.shown[s] = 0;
+        session.p_signal[0] = 0.1;
+        session.p_signal[n + 1] = 5.0;
+        assert!(session.mixed(&plan, 0));
+        // π_0 = softmax(0.1, 0, …), π_1 = softmax(0, 5, 0, …), by hand in f64.
+        let z0 = 0.1f64.exp() + 7.0;
+        let z1 = 5.0f64.exp() + 7.0;
+        let mix0 = 0.6 * 0.1f64.exp() / z0 + 0.4 / z1;
+        let mix1 = 0.6 / z0 + 0.4 * 5.0f64.exp() / z1;
+        assert!(mix1 > mix0);
+        assert_eq!(
+            session.decide_mixed(&plan),
+            1 << 1,
+            "im-only: the mixture's action"
+        );
+        let (kappa, ties) = session.mixture_policy(&plan);
+        assert_eq!(ties, 1 << 1);
+        assert!((f64::from(kappa) - (mix1 - mix0)).abs() < 1e-6, "{kappa}");
+        // Protocol `ask` reads the same κ_IM.
+        assert_eq!(session.decision_confidence(&plan, 0), kappa);
+        // Under arbitrate, a task model more confident than the mixture acts.
+        let arbitrate = Plan {
+            im_only: false,
+            ..plan.clone()
+        };
+        session.p[s * n + 4] = 3.0;
+        assert!(confidence(&session.p[s * n..(s + 1) * n]) > kappa);
+        assert_eq!(session.decide_mixed(&arbitrate), 1 << 4);
+        session.p[s * n + 4] = 0.0;
+        assert_eq!(session.decide_mixed(&arbitrate), 1 << 1);
     }
 }

@@ -8,6 +8,18 @@
 //! * [`instruction`] — what each signal means, by PU or RU (SPEC §4.3);
 //! * [`shaping`] — which model acts, and how the action is drawn (SPEC §4.4);
 //! * [`q_robot`] — the study's robot learner, `learner = q-robot` (issue 12 §1).
+//!
+//! Two learner variants of issue 12 (§2) extend these sections, each a parameter whose
+//! default is SPEC's rule, bit for bit:
+//!
+//! * **`contingency = weighted`** (extends §4.2–§4.4): every signal seen in a state counts by
+//!   its weight `w_i(s) = c(s,i) / Σ_j c(s,j)` — in PU's and RU's credit ([`instruction`]) and
+//!   in the Instruction Model's proposal and confidence, the weighted mixture of the signals'
+//!   policies ([`shaping`]); `i*(s)` stays what the teacher sees. Only TICS learners with PU
+//!   or RU.
+//! * **`feedback-update = coach`** (extends §4.1): feedback scaled by `∇ log π` over the row
+//!   of `s_t`, as COACH does ([`task_model`]), mirrored onto the signal under PU. Only TICS
+//!   learners with FB.
 
 pub mod contingency;
 pub mod instruction;

@@ -22,6 +22,8 @@ CONFIG_FIELDS = [
     ("protocol", pa.string()),
     ("signal_choice", pa.string()),
     ("teacher_policy", pa.string()),
+    ("contingency", pa.string()),
+    ("feedback_update", pa.string()),
     ("representation", pa.string()),
     ("learner", pa.string()),
     ("ties", pa.string()),
@@ -79,6 +81,7 @@ DEFAULTS = dict(
     horizon=None, convergence="window", protocol="transparent", signal_choice="uniform",
     teacher_policy="preferred", ask_below=0.5, signals_per_action=1, representation="small",
     learner="tics", q_rate=0.3, shaping_rate=0.3, ties="random", behaviour="on",
+    contingency="counts", feedback_update="direct",
 )
 
 # Steps to convergence per session and criterion; None = did not converge. The lists are
@@ -115,7 +118,8 @@ INERT_UNLESS = {
     "decision": ("PU", "RU"), "instruction_rate": ("PU", "RU"), "instruction_error": ("PU", "RU"),
     "feedback_rate": ("FB",), "feedback_error": ("FB",), "gamma": ("RL", "RU"),
     "alpha": ("RL", "RU"), "protocol": ("PU", "RU"), "signals_per_action": ("PU", "RU"),
-    "teacher_policy": ("FB", "PU", "RU"),
+    "teacher_policy": ("FB", "PU", "RU"), "contingency": ("PU", "RU"),
+    "feedback_update": ("FB",),
 }
 
 
