@@ -137,16 +137,22 @@ fn schemas_are_pinned() {
         ("protocol", Utf8, true),
         ("signal_choice", Utf8, true),
         ("teacher_policy", Utf8, true),
+        ("representation", Utf8, true),
+        ("learner", Utf8, false),
+        ("ties", Utf8, true),
         ("instruction_rate", Float64, true),
         ("instruction_error", Float64, true),
         ("feedback_rate", Float64, true),
         ("feedback_error", Float64, true),
         ("gamma", Float64, true),
         ("alpha", Float64, true),
-        ("beta", Float64, false),
-        ("epsilon", Float64, false),
-        ("epsilon_decay", Float64, false),
+        // Null for learner q-robot, which has no use for them.
+        ("beta", Float64, true),
+        ("epsilon", Float64, true),
+        ("epsilon_decay", Float64, true),
         ("ask_below", Float64, true),
+        ("q_rate", Float64, true),
+        ("shaping_rate", Float64, true),
         ("sessions", UInt32, false),
         ("episodes", UInt32, false),
         ("max_steps", UInt32, false),
@@ -965,7 +971,7 @@ fn the_episodes_schema_is_pinned() {
     let mut expected: Vec<(String, DataType, bool)> = config
         .map(|f| (f.name().clone(), f.data_type().clone(), f.is_nullable()))
         .collect();
-    assert_eq!(expected.len(), 23);
+    assert_eq!(expected.len(), 28);
     expected.push(("stable_episodes".to_string(), UInt32, false));
     expected.push(("horizon".to_string(), UInt32, true));
     expected.push(("convergence".to_string(), Utf8, false));
