@@ -59,10 +59,11 @@ fn label(config: &ConfigRecord, parameters: &[usize]) -> String {
 
 /// A figure as the table shows it: whole numbers as such, others to one decimal.
 fn figure(value: f64) -> String {
-    if value.fract() == 0.0 {
-        format!("{value:.0}")
+    let tenths = (value * 10.0).round() / 10.0;
+    if tenths.fract() == 0.0 {
+        format!("{tenths:.0}")
     } else {
-        format!("{value:.1}")
+        format!("{tenths:.1}")
     }
 }
 
@@ -149,6 +150,7 @@ mod tests {
     fn figures_and_fields() {
         assert_eq!(figure(135.0), "135");
         assert_eq!(figure(135.25), "135.2");
+        assert_eq!(figure(175.99), "176", "a whole number once rounded to tenths");
         assert_eq!(quoted("model=FB+RU"), "model=FB+RU");
         assert_eq!(quoted("a,b"), "\"a,b\"");
         assert_eq!(
