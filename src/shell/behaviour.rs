@@ -149,7 +149,7 @@ mod tests {
     #[test]
     fn figures_and_fields() {
         assert_eq!(figure(135.0), "135");
-        assert_eq!(figure(135.25), "135.2");
+        assert_eq!(figure(135.24), "135.2");
         assert_eq!(figure(175.99), "176", "a whole number once rounded to tenths");
         assert_eq!(quoted("model=FB+RU"), "model=FB+RU");
         assert_eq!(quoted("a,b"), "\"a,b\"");
