@@ -150,7 +150,11 @@ mod tests {
     fn figures_and_fields() {
         assert_eq!(figure(135.0), "135");
         assert_eq!(figure(135.24), "135.2");
-        assert_eq!(figure(175.99), "176", "a whole number once rounded to tenths");
+        assert_eq!(
+            figure(175.99),
+            "176",
+            "a whole number once rounded to tenths"
+        );
         assert_eq!(quoted("model=FB+RU"), "model=FB+RU");
         assert_eq!(quoted("a,b"), "\"a,b\"");
         assert_eq!(
