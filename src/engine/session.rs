@@ -600,18 +600,18 @@ impl Session {
 
     /// The session's [`Behaviour`] counts so far.
     fn behaviour(&self, plan: &Plan) -> Behaviour {
-        let visited = |s: &u32| u32::from(*s > 0);
-        let undesired = (plan.behaviour && !plan.undesired.is_empty()).then(|| {
-            let undesired = self.visits.iter().zip(&plan.undesired);
-            undesired
+        if !plan.behaviour {
+            return Behaviour::default();
+        }
+        let visited = |n: &u32| u32::from(*n > 0);
+        let undesired = (!plan.undesired.is_empty()).then(|| {
+            let counts = self.visits.iter().zip(&plan.undesired);
+            counts
                 .filter(|&(_, &bad)| bad)
                 .fold((0, 0), |(states, steps), (&n, _)| {
                     (states + visited(&n), steps + u64::from(n))
                 })
         });
-        if !plan.behaviour {
-            return Behaviour::default();
-        }
         Behaviour {
             negative_feedback_total: Some(self.negative_feedback),
             states_visited: Some(self.visits.iter().map(visited).sum()),
