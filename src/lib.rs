@@ -1,11 +1,11 @@
 //! `tics`: a batch simulator for the TICS interactive-learning framework
-//! (Task model, Instruction model, Contingency model, Shaping), specified in `SPEC.md`.
+//! (Task model, Instruction model, Contingency model, Shaping), specified in `docs/SPEC.md`.
 //!
 //! The crate is a core without I/O under a thin shell, and the folders say which is which:
 //!
 //! * core — [`domain`] compiles a task to dense tables; [`teacher`] simulates the teacher,
 //!   with the study's open questions as its variants (protocol, signals per action, teacher
-//!   policy: issue 12, documented there as extensions of SPEC §2.3, §3 and §4.4);
+//!   policy: SPEC §9, extending SPEC §2.3, §3 and §4.4);
 //!   [`domain::robot`] is the study's robot experiment as a domain, whose learner sees a
 //!   projection of the environment's state, and [`learner::q_robot`] its learner (issue
 //!   12 §1, documented there in SPEC's style);

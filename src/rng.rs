@@ -23,7 +23,7 @@ impl Stream {
         )))
     }
 
-    /// The session's second stream, for the draws of issue 12's variants: this stream
+    /// The session's second stream, for the draws of the variants of SPEC §9: this stream
     /// advanced by 2^128 draws (Xoshiro's jump), so it never overlaps the first, and the first
     /// draws exactly as it did before the variants existed.
     pub fn variants(&self) -> Stream {

@@ -1,4 +1,4 @@
-//! The simulated teacher (SPEC §3), and its variants (issue 12, §2).
+//! The simulated teacher (SPEC §3), and its variants (SPEC §9).
 //!
 //! At a session's start the teacher draws, in this order: the signal for each action (a
 //! random permutation, so no code can rely on signal id = action id), the instructable

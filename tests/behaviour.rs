@@ -1,4 +1,4 @@
-//! What a session did on its way (the robot experiment's measures, issue 12 §1), on the
+//! What a session did on its way (the robot experiment's measures, SPEC §8), on the
 //! shipped domains: the counts agree with what the teacher's rules imply, they are kept only
 //! when asked for, and `tics run` and `tics report --behaviour` print them.
 

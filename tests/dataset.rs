@@ -1,4 +1,4 @@
-//! The Parquet dataset of `tics sweep` and the report read from it (issue 3).
+//! The Parquet dataset of `tics sweep` and the report read from it.
 
 use std::collections::BTreeMap;
 use std::fs::File;

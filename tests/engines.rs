@@ -67,7 +67,7 @@ fn scenarios() -> Vec<(String, Config)> {
     out
 }
 
-/// The teacher and learner variants (issue 12) on every domain and interpreting model, each
+/// The teacher and learner variants (SPEC §9) on every domain and interpreting model, each
 /// variant off its default, noisy and not: asking at a threshold that asks at some steps and
 /// not at others, several signals chosen both ways, an alternating teacher.
 fn variant_scenarios() -> Vec<(String, Config)> {
@@ -135,7 +135,7 @@ fn variant_scenarios() -> Vec<(String, Config)> {
     out
 }
 
-/// The robot experiment (issue 12 §1): both representations, TICS learners and q-robot's two
+/// The robot experiment (SPEC §8): both representations, TICS learners and q-robot's two
 /// models under both tie rules, noisy and not, some with a variant teacher; the domain's
 /// own episodes (12 or 18 presentations), and steps short enough that some are cut.
 fn robot_scenarios() -> Vec<(String, Config)> {
@@ -216,7 +216,7 @@ fn batch_equals_reference_on_every_variant() {
     }
 }
 
-/// The learner variants (issue 12) over the teacher variants' scenarios and the models':
+/// The learner variants (SPEC §9) over the teacher variants' scenarios and the models':
 /// the weighted contingency, where several signals per action, errors, an opaque or
 /// alternating teacher make states that have seen several signals; COACH's feedback update,
 /// alone and with it.

@@ -1,4 +1,4 @@
-//! Faults (issue 9, item 8): a sweep killed with SIGKILL at several moments, stopped with
+//! Faults: a sweep killed with SIGKILL at several moments, stopped with
 //! Ctrl-C, or failing to write, keeps every result it published valid, and a rerun finishes
 //! with the rows of an uninterrupted run and no temporary file left.
 

@@ -1,4 +1,4 @@
-//! Coverage of the bootstrap intervals (issue 10, `tics::measure::interval`): over many
+//! Coverage of the bootstrap intervals (`tics::measure::interval`): over many
 //! independent seeds of a small configuration, the 95 % interval for p50 must contain the
 //! large-sample p50 about 95 % of the time.
 

@@ -1,4 +1,4 @@
-//! Units below a configuration (issue 11): `--session-range` parts run as separate
+//! Units below a configuration: `--session-range` parts run as separate
 //! processes into one directory hold exactly the whole run's sessions, the report merges
 //! them into the whole run's figures, and `--adopt` publishes a worker's files verified.
 

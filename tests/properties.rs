@@ -1,4 +1,4 @@
-//! Property tests (issue 9, item 10): what must hold for every configuration that validation
+//! Property tests: what must hold for every configuration that validation
 //! accepts, checked over random configurations, seeds and thread counts, and the parsers'
 //! promise never to panic, whatever text they are given (SPEC §2.2, §3, §5, §6).
 //!
@@ -80,7 +80,7 @@ fn models() -> impl Strategy<Value = Model> {
     prop::sample::select(Model::ALL.to_vec()).prop_map(|name| name.parse().unwrap())
 }
 
-/// The teacher and learner variants (issue 12): each at its default half the time.
+/// The teacher and learner variants (SPEC §9): each at its default half the time.
 fn variants() -> impl Strategy<Value = (Protocol, f64, u32, SignalChoice, TeacherPolicy)> {
     (
         prop_oneof![
@@ -95,7 +95,7 @@ fn variants() -> impl Strategy<Value = (Protocol, f64, u32, SignalChoice, Teache
     )
 }
 
-/// The learner variants (issue 12 §2), each at its default half the time.
+/// The learner variants (SPEC §9), each at its default half the time.
 fn learner_variants() -> impl Strategy<Value = (Contingency, FeedbackUpdate)> {
     (
         prop::sample::select(Contingency::ALL.to_vec()),
@@ -103,7 +103,7 @@ fn learner_variants() -> impl Strategy<Value = (Contingency, FeedbackUpdate)> {
     )
 }
 
-/// The robot experiment's parameters (issue 12 §1): the representation, and learner
+/// The robot experiment's parameters (SPEC §8): the representation, and learner
 /// q-robot a third of the time, with its rates and tie rule.
 fn robot_parameters() -> impl Strategy<Value = (Representation, bool, f64, f64, Ties)> {
     (

@@ -1,4 +1,4 @@
-//! The robot experiment (issue 12 §1): the domain `robot-sorting` and the learner `q-robot`.
+//! The robot experiment (SPEC §8): the domain `robot-sorting` and the learner `q-robot`.
 //! The by-hand check of q-robot's update and shaping on one step is a unit test of the
 //! reference engine (`src/engine/reference.rs`), which sees the session's tables.
 

@@ -1,4 +1,4 @@
-//! Concurrent shards (issue 9, item 7): `tics sweep --shard K/N` processes started at the same
+//! Concurrent shards: `tics sweep --shard K/N` processes started at the same
 //! moment into one directory, as a job array does, all succeed and publish a dataset equal,
 //! row for row, to one process's.
 

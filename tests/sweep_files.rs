@@ -1,4 +1,4 @@
-//! Sweep files (issue 3): grid expansion, validation messages, shards, the paper sweep.
+//! Sweep files: grid expansion, validation messages, shards, the paper sweep.
 
 use std::path::Path;
 
@@ -235,7 +235,7 @@ fn the_built_in_paper_sweep_is_the_file_and_has_every_experiment() {
     let built_in = Sweep::paper().unwrap();
     let file = sweep::parse("paper.toml", &on_disk, Path::new("")).unwrap();
     assert_eq!(built_in.points, file.points);
-    // Issue 3's list: (experiment, values of the swept parameter, domains, models).
+    // The paper sweep's list: (experiment, values of the swept parameter, domains, models).
     let expected: [(&str, usize, usize, usize); 7] = [
         ("im-only-ideal", 1, 2, 6),
         ("full-ideal", 1, 2, 6),

@@ -1,4 +1,4 @@
-//! The teacher and learner variants of issue 12 (§2), checked on whole experiments against
+//! The teacher and learner variants of SPEC §9, checked on whole experiments against
 //! what each one means (the crate's docs, `tics::teacher`): where the variant must change
 //! the counts of teaching signals, and where it must leave them alone.
 

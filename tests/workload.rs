@@ -1,4 +1,4 @@
-//! Balanced plans (issue 11): `tics sweep --plan` is deterministic, covers every session of
+//! Balanced plans: `tics sweep --plan` is deterministic, covers every session of
 //! every configuration once, balances better than `config_index % N`, and its shards run
 //! the sweep exactly once.
 

@@ -1,4 +1,4 @@
-//! `tics._tics`, the compiled half of the Python module `tics` (issue 13; the experiments are
+//! `tics._tics`, the compiled half of the Python module `tics` (the experiments are
 //! SPEC §1–§7's): `tics run`, `tics sweep` and `tics report` as Python functions. Each calls
 //! the library functions the command line calls (`src/shell/cli`), so it checks the same
 //! things with the same messages; the Python half (`python/tics/__init__.py`) gives them

@@ -329,7 +329,7 @@ macro_rules! named_enum {
 }
 
 named_enum! {
-    /// When the teacher instructs (SPEC §3, extended by issue 12; see [`crate::teacher`]).
+    /// When the teacher instructs (SPEC §3, extended by SPEC §9; see [`crate::teacher`]).
     Protocol, "protocol" {
         /// SPEC §3: only when the Contingency Model shows no signal, or one that does not
         /// mean the teacher's action.
@@ -353,7 +353,7 @@ named_enum! {
 }
 
 named_enum! {
-    /// Which optimal action the teacher teaches (SPEC §2.3, extended by issue 12).
+    /// Which optimal action the teacher teaches (SPEC §2.3, extended by SPEC §9).
     TeacherPolicy, "teacher-policy" {
         /// `π_T*`: the first optimal action in the domain's order (SPEC §2.3).
         Preferred = "preferred",
@@ -373,7 +373,7 @@ named_enum! {
 
 named_enum! {
     /// How the Instruction Model reads the Contingency Model (SPEC §4.2–§4.4, extended by
-    /// issue 12; see [`crate::learner`]).
+    /// SPEC §9.2; see [`crate::learner`]).
     Contingency, "contingency" {
         /// SPEC §4.2: the shown signal `i*(s)` alone is interpreted and proposes.
         Counts = "counts",
@@ -383,7 +383,7 @@ named_enum! {
 }
 
 named_enum! {
-    /// What the learner sees of the robot's object (issue 12 §1, [`crate::domain::robot`]).
+    /// What the learner sees of the robot's object (SPEC §8, [`crate::domain::robot`]).
     Representation, "representation" {
         /// The object's type: 72 learner states, each object presented twice.
         Small = "small",
@@ -397,7 +397,7 @@ named_enum! {
     LearnerKind, "learner" {
         /// TICS (SPEC §4): actor-critic, contingency, interpretation, shaping.
         Tics = "tics",
-        /// The study's robot variant (issue 12 §1): Q-values with γ = 0, greedy.
+        /// The study's robot variant (SPEC §8): Q-values with γ = 0, greedy.
         QRobot = "q-robot",
     }
 }
@@ -413,7 +413,7 @@ named_enum! {
 }
 
 named_enum! {
-    /// How feedback changes the actor (SPEC §4.1, extended by issue 12; see
+    /// How feedback changes the actor (SPEC §4.1, extended by SPEC §9; see
     /// [`crate::learner::task_model`]).
     FeedbackUpdate, "feedback-update" {
         /// SPEC §4.1: `p(s_t,a_t) += β·f`.

@@ -553,7 +553,7 @@ pub enum Stream {
     /// By its value, in table order.
     Value,
     /// Like [`Stream::Value`], but only when off its default: a variant added after results
-    /// were published (issue 12), whose default must leave every earlier stream as it was.
+    /// were published (SPEC §9), whose default must leave every earlier stream as it was.
     Variant,
 }
 

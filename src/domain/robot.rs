@@ -1,4 +1,4 @@
-//! The study's robot experiment (issue 12 §1) compiled to tables: object sorting with the
+//! The study's robot experiment (SPEC §8) compiled to tables: object sorting with the
 //! robot's camera.
 //!
 //! # The task

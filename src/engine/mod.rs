@@ -338,7 +338,7 @@ mod tests {
         assert_eq!(ran_before.load(Ordering::Relaxed), 0);
     }
 
-    /// Issue 9's property: under erroneous teaching (e_f = e_i = 0.5, where nothing learns
+    /// A property: under erroneous teaching (e_f = e_i = 0.5, where nothing learns
     /// from feedback) and the largest step sizes validation accepts, no model's tables leave
     /// the finite numbers over at least 10^6 session-steps.
     #[test]

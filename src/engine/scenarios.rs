@@ -475,7 +475,7 @@ fn the_teacher_instructs_only_where_the_contingency_model_is_wrong() {
 }
 
 // ---------------------------------------------------------------------------------------
-// The teacher and learner variants (issue 12, `crate::teacher`)
+// The teacher and learner variants (SPEC §9, `crate::teacher`)
 // ---------------------------------------------------------------------------------------
 
 /// What the teacher gave at each step of one session, stepped through the engine's phases:

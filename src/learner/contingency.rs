@@ -4,7 +4,7 @@
 //! ties going to the signal that reached that count first. That rule needs no history:
 //! `i*` changes only when a perceived signal's count passes the shown signal's count.
 //!
-//! Under `contingency = weighted` (issue 12) the Instruction Model also reads the weights
+//! Under `contingency = weighted` (SPEC §9) the Instruction Model also reads the weights
 //! `w_i(s) = c(s,i) / Σ_j c(s,j)` of every signal seen in `s` ([`credit`]); `i*(s)` stays what
 //! the model shows the teacher.
 

@@ -10,7 +10,7 @@
 //!   `max_steps`, the last step's successor is the state it stopped in, read as it is (the
 //!   teacher does not act there). The TD arithmetic is the task model's.
 //!
-//! # Weighted interpretation (`contingency = weighted`, issue 12; extends SPEC §4.3)
+//! # Weighted interpretation (`contingency = weighted`, SPEC §9.2; extends §4.3)
 //!
 //! Every signal `i` seen in `s_t` is credited with its weight `w_i = c(s_t,i) / Σ_j c(s_t,j)`
 //! ([`crate::learner::contingency::credit`], the counts as they stand after step `t`'s

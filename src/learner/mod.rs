@@ -7,9 +7,9 @@
 //! * [`contingency`] — which signal was perceived in which state (SPEC §4.2);
 //! * [`instruction`] — what each signal means, by PU or RU (SPEC §4.3);
 //! * [`shaping`] — which model acts, and how the action is drawn (SPEC §4.4);
-//! * [`q_robot`] — the study's robot learner, `learner = q-robot` (issue 12 §1).
+//! * [`q_robot`] — the study's robot learner, `learner = q-robot` (SPEC §8).
 //!
-//! Two learner variants of issue 12 (§2) extend these sections, each a parameter whose
+//! Two learner variants of SPEC §9 extend these sections, each a parameter whose
 //! default is SPEC's rule, bit for bit:
 //!
 //! * **`contingency = weighted`** (extends §4.2–§4.4): every signal seen in a state counts by

@@ -1,4 +1,4 @@
-//! `learner = q-robot`: the learner of the study's robot experiment (issue 12 §1), as
+//! `learner = q-robot`: the learner of the study's robot experiment (SPEC §8), as
 //! kernels over the session's tables.
 //!
 //! # The learner

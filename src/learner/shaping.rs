@@ -5,7 +5,7 @@
 //! the two largest preferences: every exponent is ≤ 0 and the sum is ≥ 1, so it cannot
 //! overflow or become NaN however large the preferences grow.
 //!
-//! # The weighted mixture (`contingency = weighted`, issue 12; extends SPEC §4.4)
+//! # The weighted mixture (`contingency = weighted`, SPEC §9.2; extends §4.4)
 //!
 //! In a state where several signals were seen, the Instruction Model's policy at `s_t` is the
 //! mixture `π_mix(a) = Σ_i w_i·π_I(i,a)` of the signals' policies, `w_i` their weights

@@ -5,7 +5,7 @@
 //! actor change is `Δ = β·δ` (RL) `+ β·f` (FB, when feedback `f` was given), and
 //! `p(s,a) += Δ`. An absent source contributes `0`, which keeps the sum exact.
 //!
-//! # COACH-style feedback (`feedback-update = coach`, issue 12; extends SPEC §4.1)
+//! # COACH-style feedback (`feedback-update = coach`, SPEC §9.2; extends §4.1)
 //!
 //! The feedback's actor change is scaled as in COACH, by `∇_p log π(s_t,a_t)`: with
 //! `π = softmax(p(s_t,·))` before the step's update, every action `b` of `s_t` gets

@@ -1,5 +1,5 @@
 //! What a session did on its way, beyond when it converged: the measures of the study's robot
-//! experiment (issue 12 §1, extending SPEC §5), kept per session for every domain.
+//! experiment (SPEC §8, extending SPEC §5), kept per session for every domain.
 //!
 //! | measure | column | what is counted over the session |
 //! |---|---|---|

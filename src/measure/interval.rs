@@ -1,4 +1,4 @@
-//! Confidence intervals for the summaries of an experiment (SPEC §5, §7; issue 10): how far
+//! Confidence intervals for the summaries of an experiment (SPEC §5, §7): how far
 //! a percentile of steps to convergence, the interquartile mean of them and the share of
 //! sessions that did not converge could move under another draw of the sessions.
 //!

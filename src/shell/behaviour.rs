@@ -1,5 +1,5 @@
 //! The behaviour table of `tics report`: what the sessions did on their way, in the layout of
-//! the study's robot experiment table (issue 12 §1; the measures are
+//! the study's robot experiment table (SPEC §8; the measures are
 //! [`crate::measure::behaviour`]'s).
 //!
 //! Per experiment, a row per measure in the study's order and a column per configuration.

@@ -61,7 +61,7 @@ pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 /// sessions of such configurations, and are written as null.
 /// Version 3: the measures' columns gain `horizon` and `convergence` (SPEC §5's alternative
 /// readings), so a file of version 2 lacks columns its configuration now has.
-/// Version 4: the configuration columns gain the teacher and learner variants of issue 12
+/// Version 4: the configuration columns gain the teacher and learner variants of SPEC §9
 /// (`protocol`, `ask-below`, `signals-per-action`, `signal-choice`, `teacher-policy`); at
 /// their defaults every session is as in version 3.
 ///

@@ -1,4 +1,4 @@
-//! Balanced plans for a sweep spread over workers (`tics sweep --plan`, issue 11): a cost
+//! Balanced plans for a sweep spread over workers (`tics sweep --plan`): a cost
 //! estimate from a pilot run, units of work below a configuration, and their assignment.
 //!
 //! Configurations differ in cost by three orders of magnitude, so `config_index % N` leaves

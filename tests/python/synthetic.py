@@ -135,7 +135,7 @@ def config_columns(spec):
         config["ask_below"] = None
     if not config["signals_per_action"] or config["signals_per_action"] == 1:
         config["signal_choice"] = None
-    # The robot experiment's: its domain's, and learner q-robot's (issue 12 §1).
+    # The robot experiment's: its domain's, and learner q-robot's (SPEC §8).
     if config["domain"] != "robot-sorting":
         config["representation"] = None
     if config["learner"] != "q-robot":

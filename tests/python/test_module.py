@@ -1,4 +1,4 @@
-"""The Python module `tics` (python/, issue 13) against the `tics` binary it wraps.
+"""The Python module `tics` (python/) against the `tics` binary it wraps.
 
 `tics.run` must give what `tics run --json` prints and the rows `tics sweep` writes, refuse
 what the CLI refuses with the CLI's words, survive any keyword arguments, and stop on Ctrl-C.
