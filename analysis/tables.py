@@ -16,6 +16,10 @@ The computation lives in importable functions (`scan_sessions`, `summary`, `to_c
 import argparse
 import csv
 import io
+import os
+import shutil
+import subprocess
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -55,9 +59,29 @@ def scan_sessions(directory):
     return scan(directory, "sessions")
 
 
-def scan_curves(directory):
-    """The curves dataset: one row per (configuration, episode)."""
-    return scan(directory, "curves")
+def scan_curves(directory, tics=None):
+    """The curves dataset: one row per (configuration, episode).
+
+    A configuration split into parts (`tics sweep --session-range`) has a curves file per
+    part, each the curves of its own sessions only; drawn side by side they would show one
+    configuration as several. Its curves are its parts' histograms merged, which only `tics`
+    can compute: when the directory holds parts, the curves come from
+    `tics report DIR --curves FILE` (the binary `tics`, `$TICS_BIN` or on the PATH), which
+    gives every configuration's curves, the split ones merged.
+    """
+    directory = Path(directory)
+    if not any((directory / "curves").glob("experiment=*/*.part-*.parquet")):
+        return scan(directory, "curves")
+    binary = tics or os.environ.get("TICS_BIN") or shutil.which("tics")
+    if binary is None:
+        raise RuntimeError(
+            f"{directory} holds configurations split into parts, whose curves must be merged "
+            "by `tics report DIR --curves FILE`; put `tics` on the PATH or set TICS_BIN")
+    out = Path(tempfile.mkdtemp(prefix="tics-curves-")) / "curves.parquet"
+    subprocess.run([str(binary), "report", str(directory), "--curves", str(out)],
+                   check=True, stdout=subprocess.DEVNULL)
+    return (pl.scan_parquet(out)
+            .with_columns(pl.col("domain").cast(pl.String)))
 
 
 def format_value(x):

@@ -131,21 +131,16 @@ fn parts_run_apart_hold_the_whole_run_and_report_as_it() {
             all_rows(&whole, &of(&whole, "sessions", true)),
             "{stem}"
         );
-        // Curves from the parts' merged histograms are the whole run's curves.
-        let sweep = tics::shell::sweep::Sweep::load(&dir.join("sweep.toml")).unwrap();
-        let point = &sweep.points[index];
-        let curve_parts: Vec<PathBuf> = of(&parts, "curves", false)
-            .iter()
-            .map(|f| parts.join(f))
-            .collect();
-        assert_eq!(curve_parts.len(), count);
-        let merged = tics::shell::dataset::merged_curves(point, &curve_parts).unwrap();
-        let expected = all_rows(&whole, &of(&whole, "curves", true));
-        assert_eq!(
-            merged.columns(),
-            expected.columns(),
-            "{stem}: merged curves"
-        );
+        assert_eq!(of(&parts, "curves", false).len(), count);
+    }
+    // Curves from the parts' merged histograms are the whole run's curves, configuration
+    // for configuration (`tics report --curves`).
+    let (merged, warnings) = tics::shell::curves::merged(&dir.join("parts")).unwrap();
+    let (expected, _) = tics::shell::curves::merged(&dir.join("whole")).unwrap();
+    assert!(warnings.is_empty(), "{warnings:?}");
+    assert_eq!(merged.len(), expected.len());
+    for (merged, expected) in merged.iter().zip(&expected) {
+        assert_eq!(merged.columns(), expected.columns(), "merged curves");
     }
     assert_eq!(report(dir, "parts", &[]), report(dir, "whole", &[]));
     let csv = ["--format", "csv", "--ci", "95"];

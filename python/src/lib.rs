@@ -538,6 +538,20 @@ fn check(py: Python<'_>, dir: PathBuf, allow_mixed: bool) -> PyResult<Vec<String
     Ok(warnings)
 }
 
+/// Writes every configuration's learning curves in `dir` to the Parquet file `out`, as
+/// `tics report DIR --curves OUT` does (a configuration split into parts merged); returns
+/// the warnings.
+#[pyfunction]
+#[pyo3(signature = (dir, out))]
+fn write_curves(py: Python<'_>, dir: PathBuf, out: PathBuf) -> PyResult<Vec<String>> {
+    py.detach(|| {
+        let (batches, warnings) = tics::shell::curves::merged(&dir)?;
+        tics::shell::curves::write(&out, &batches)?;
+        Ok(warnings)
+    })
+    .map_err(|e: tics::Error| py_error(&e))
+}
+
 /// A parameter's value as a Python value.
 fn py_value<'py>(py: Python<'py>, value: Option<Value>) -> PyResult<Bound<'py, PyAny>> {
     Ok(match value {
@@ -582,6 +596,7 @@ fn _tics(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
     m.add_function(wrap_pyfunction!(render_report, m)?)?;
     m.add_function(wrap_pyfunction!(check, m)?)?;
+    m.add_function(wrap_pyfunction!(write_curves, m)?)?;
     m.add_function(wrap_pyfunction!(parameters, m)?)?;
     m.add_class::<ArrowStream>()?;
     m.add("__version__", store::VERSION)?;

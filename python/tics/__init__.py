@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import inspect
 import os
+import tempfile
 import time
 import warnings
 from pathlib import Path
@@ -264,7 +265,9 @@ def read(dir: Union[str, os.PathLike], *, allow_mixed: bool = False) -> Results:
 
     The directory is checked first as ``tics report`` checks it (every sessions file against
     the directory's sweep): files that cannot be trusted raise ``ValueError``, naming them;
-    files of several results versions too, unless ``allow_mixed``.
+    files of several results versions too, unless ``allow_mixed``. A configuration split
+    into parts (``--session-range``) has one set of curves, its parts' merged, as
+    ``tics report DIR --curves FILE`` writes them.
     """
     import polars as pl
 
@@ -274,4 +277,12 @@ def read(dir: Union[str, os.PathLike], *, allow_mixed: bool = False) -> Results:
     def scan(kind: str):
         return pl.scan_parquet(root / kind / "**" / "*.parquet", hive_partitioning=True)
 
-    return Results(scan("sessions"), scan("curves"))
+    # A configuration split into parts has a curves file per part, each of its own sessions:
+    # its curves are the parts' histograms merged, which `_tics.write_curves` computes.
+    if any((root / "curves").glob("experiment=*/*.part-*.parquet")):
+        merged = Path(tempfile.mkdtemp(prefix="tics-curves-")) / "curves.parquet"
+        _warn(_tics.write_curves(os.fspath(root), os.fspath(merged)))
+        curves = pl.scan_parquet(merged)
+    else:
+        curves = scan("curves")
+    return Results(scan("sessions"), curves)

@@ -261,34 +261,6 @@ pub fn histogram_metadata(curves: &CurveAccumulator) -> KeyValue {
     KeyValue::new(CURVE_HISTOGRAM.to_string(), curves.encode())
 }
 
-/// The learning curves of a configuration from the curves files of its parts: their
-/// histograms merged, so the quantiles are those of all the sessions — the whole run's
-/// curves, bit for bit, never an average of the parts' figures.
-pub fn merged_curves(point: &Point, parts: &[std::path::PathBuf]) -> Result<RecordBatch, Error> {
-    let mut merged: Option<CurveAccumulator> = None;
-    for path in parts {
-        let info = super::store::inspect(path).map_err(|why| Error::dataset(path, why))?;
-        let part = CurveAccumulator::decode(info.get(CURVE_HISTOGRAM)).ok_or_else(|| {
-            Error::dataset(
-                path,
-                format!("has no readable `{CURVE_HISTOGRAM}` footer key, so its curves cannot be merged; rerun its part with `tics sweep --session-range`"),
-            )
-        })?;
-        match &mut merged {
-            Some(m) if m.same_shape(&part) => m.merge(&part),
-            Some(_) => {
-                return Err(Error::dataset(
-                    path,
-                    "holds curves of other episodes or max-steps than the other parts",
-                ))
-            }
-            None => merged = Some(part),
-        }
-    }
-    let merged = merged.ok_or_else(|| Error::dataset(point.id(), "has no parts to merge"))?;
-    curves_batch_of(point, &merged)
-}
-
 /// The learning curves of one configuration, one row per episode.
 pub fn curves_batch(point: &Point, experiment: &Experiment) -> Result<RecordBatch, Error> {
     curves_batch_of(point, &experiment.curves)

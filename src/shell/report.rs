@@ -39,8 +39,7 @@ use crate::measure::{
     SampleBuilder, MEASURES,
 };
 use crate::shell::dataset::Kind;
-use crate::shell::store::{self, FileName, ResultsDir, MANIFEST, RESULTS_VERSION};
-use crate::shell::sweep::Sweep;
+use crate::shell::store::{tiles, Entry, FileName, Store, MANIFEST, RESULTS_VERSION};
 use crate::Error;
 
 /// The parameters that may be an experiment's swept one, in order of precedence: the table's
@@ -186,28 +185,32 @@ pub fn read_sessions(
     dir: &Path,
     options: Options,
 ) -> Result<(Vec<ConfigRecord>, Vec<String>), Error> {
-    let results = ResultsDir::new(dir);
     if !dir.join("sessions").is_dir() {
         return Err(Error::dataset(
             dir,
             "has no `sessions` dataset; run `tics sweep` into it first",
         ));
     }
-    // The directory's sweep, when it has its manifest: to check each file's provenance and
-    // to say what is missing.
-    let grid = std::fs::read_to_string(dir.join(MANIFEST))
-        .ok()
-        .and_then(|text| Sweep::grid(MANIFEST, &text).ok());
+    let store = Store::open(dir)?;
+    // The directory's sweep, when it has its manifest: each file must be of it, and it
+    // says what is missing. Without one, the files must at least be of one sweep.
+    let grid = store.manifest_sweep();
+    if grid.is_none() {
+        refuse_several_sweeps(&store, dir)?;
+    }
     let mut bad: Vec<(PathBuf, String)> = Vec::new();
     let mut versions: Vec<(u32, PathBuf)> = Vec::new();
     let mut pieces = Vec::new();
-    for path in results.files(Kind::Sessions)? {
-        match read_checked(&path, grid.as_ref()) {
+    for entry in store.entries().iter().filter(|e| e.kind == Kind::Sessions) {
+        let checked = store
+            .check_published(entry, grid.as_ref())
+            .and_then(|version| Ok((read_checked(entry)?, version)));
+        match checked {
             Ok((record, version)) => {
-                versions.push((version, path.clone()));
-                pieces.push((path, record));
+                versions.push((version, entry.path.clone()));
+                pieces.push((entry.path.clone(), record));
             }
-            Err(why) => bad.push((path, why)),
+            Err(why) => bad.push((entry.path.clone(), why)),
         }
     }
     let (mut records, incomplete) = merge_parts(pieces)?;
@@ -215,26 +218,26 @@ pub fn read_sessions(
         .iter()
         .map(|r| ((r.experiment.clone(), r.config_index), r.episodes()))
         .collect();
-    for path in results.files(Kind::Curves)? {
-        let key = (experiment_of(&path), index_of(&path).unwrap_or(u32::MAX));
-        let verdict = match store::inspect(&path) {
+    for entry in store.entries().iter().filter(|e| e.kind == Kind::Curves) {
+        let key = (
+            entry.place.clone(),
+            entry.name.map_or(u32::MAX, |n| n.config_index),
+        );
+        let verdict = match store.check_published(entry, grid.as_ref()) {
             Err(why) => Some(why),
-            Ok(info) => match (info.results_version(), episodes.get(&key)) {
-                (None, _) => {
-                    Some("was not written by `tics sweep` (no tics.* provenance)".to_string())
-                }
-                (Some(_), Some(&n)) if info.rows != u64::from(n) => Some(format!(
+            Ok(v) => match (&entry.info, episodes.get(&key)) {
+                (Ok(info), Some(&n)) if info.rows != u64::from(n) => Some(format!(
                     "has {} rows where the configuration has {n} episodes",
                     info.rows
                 )),
-                (Some(v), _) => {
-                    versions.push((v, path.clone()));
+                _ => {
+                    versions.push((v, entry.path.clone()));
                     None
                 }
             },
         };
         if let Some(why) = verdict {
-            bad.push((path, why));
+            bad.push((entry.path.clone(), why));
         }
     }
     let mut warnings = incomplete;
@@ -295,9 +298,18 @@ pub fn read_sessions(
         ));
     }
     if records.is_empty() {
+        let skipped = if bad.is_empty() {
+            String::new()
+        } else {
+            let list: Vec<String> = bad
+                .iter()
+                .map(|(p, why)| format!("{} {why}", p.display()))
+                .collect();
+            format!(" (--skip-bad skipped every file: {})", list.join("; "))
+        };
         return Err(Error::dataset(
             dir,
-            "holds no finished configuration yet; run `tics sweep` into it first",
+            format!("holds no finished configuration yet{skipped}; run `tics sweep` into it to compute them"),
         ));
     }
     if let Some(sweep) = &grid {
@@ -386,7 +398,7 @@ fn merge_parts(
         }
         let sessions = list[0].2.sessions();
         let ranges: Vec<SessionRange> = list.iter().map(|(r, _, _)| *r).collect();
-        if !store::tiles(&ranges, sessions) {
+        if !tiles(&ranges, sessions) {
             let held: Vec<String> = ranges.iter().map(ToString::to_string).collect();
             warnings.push(format!(
                 "incomplete: {experiment}/config-{index:04} has parts for sessions {} of its {sessions}; it is left out until the missing sessions are run",
@@ -434,45 +446,19 @@ fn merge_parts(
     Ok((records, warnings))
 }
 
-/// Reads a sessions file and checks it: footer, provenance (a `tics` file, of the
-/// directory's sweep, of the configuration its name says), rows (every criterion has
-/// `sessions` rows). Gives the record and its results version, or why it is bad.
-fn read_checked(path: &Path, grid: Option<&Sweep>) -> Result<(ConfigRecord, u32), String> {
-    let info = store::inspect(path)?;
-    let version = info
-        .results_version()
-        .ok_or("was not written by `tics sweep` (no tics.* provenance)")?;
-    if let Some(sweep) = grid {
-        let name = info.get("tics.sweep_name");
-        if name != sweep.name {
-            return Err(format!(
-                "belongs to sweep `{name}`, not to this directory's `{}`",
-                sweep.name
-            ));
-        }
-    }
-    let experiment = experiment_of(path);
-    let record = read_file(&experiment, path).map_err(|e| match e {
+/// Reads a sessions file the store has judged ([`Store::check_published`]) and checks its
+/// rows: every criterion has a row per session it holds.
+fn read_checked(entry: &Entry) -> Result<ConfigRecord, String> {
+    let path = &entry.path;
+    let record = read_file(&entry.place, path).map_err(|e| match e {
         Error::Dataset { message, .. } => message,
         other => other.to_string(),
     })?;
-    if index_of(path) != Some(record.config_index) {
-        return Err(format!(
-            "holds config_index {} but is named otherwise",
-            record.config_index
-        ));
-    }
-    let part = FileName::of(path).and_then(|n| n.part);
-    let range = part.map_or_else(String::new, |r| r.to_string());
-    if info.get(store::SESSIONS_RANGE) != range {
-        return Err(format!(
-            "records sessions `{}` in its footer where its name says `{range}`",
-            info.get(store::SESSIONS_RANGE)
-        ));
-    }
+    let part = entry.name.and_then(|n| n.part);
     if part.is_some_and(|r| r.end > record.sessions()) {
         return Err(format!(
-            "is named for sessions {range}, beyond the configuration's {}",
+            "is named for sessions {}, beyond the configuration's {}",
+            part.map_or_else(String::new, |r| r.to_string()),
             record.sessions()
         ));
     }
@@ -484,7 +470,49 @@ fn read_checked(path: &Path, grid: Option<&Sweep>) -> Result<(ConfigRecord, u32)
             c.criterion(),
         ));
     }
-    Ok((record, version))
+    Ok(record)
+}
+
+/// Without a manifest nothing says whose files these are: they are read only when they are
+/// all of one sweep (name and seed), never merged across sweeps.
+fn refuse_several_sweeps(store: &Store, dir: &Path) -> Result<(), Error> {
+    let mut sweeps: Vec<(String, Vec<&Path>)> = Vec::new();
+    for entry in store.entries() {
+        let Ok(info) = &entry.info else { continue };
+        if info.results_version().is_none() {
+            continue;
+        }
+        let key = format!(
+            "`{}` (seed {})",
+            info.get("tics.sweep_name"),
+            info.get("tics.seed")
+        );
+        match sweeps.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, paths)) => paths.push(&entry.path),
+            None => sweeps.push((key, vec![&entry.path])),
+        }
+    }
+    if sweeps.len() < 2 {
+        return Ok(());
+    }
+    let list: Vec<String> = sweeps
+        .iter()
+        .map(|(k, paths)| {
+            format!(
+                "sweep {k}: {} files, e.g. {}",
+                paths.len(),
+                paths[0].display()
+            )
+        })
+        .collect();
+    Err(Error::dataset(
+        dir,
+        format!(
+            "has no {MANIFEST} and holds the files of {} sweeps ({}), which must not be merged; give each sweep its own directory, or put back the {MANIFEST} of the one it belongs to",
+            sweeps.len(),
+            list.join("; ")
+        ),
+    ))
 }
 
 fn column<'a, T: 'static>(batch: &'a RecordBatch, name: &str, path: &Path) -> Result<&'a T, Error> {

@@ -129,7 +129,7 @@ impl Sweep {
     /// Reads and validates a sweep file; relative map paths are taken from the file's
     /// directory.
     pub fn load(path: &Path) -> Result<Sweep, Error> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::read(path, e))?;
+        let text = super::input::read_text(path, "sweep")?;
         let base = path.parent().unwrap_or_else(|| Path::new(""));
         parse(&path.display().to_string(), &text, base)
     }
@@ -157,7 +157,7 @@ impl Sweep {
             Selection::Shard(shard) => Ok(self.shard(*shard).map(whole).collect()),
             Selection::Configs { configs, range } => {
                 let n = self.points.len() as u32;
-                if let Some(beyond) = configs.indices().find(|&i| i >= n) {
+                if let Some(beyond) = configs.largest().filter(|&i| i >= n) {
                     return Err(Error::param(
                         "configs",
                         format!(
@@ -295,9 +295,9 @@ impl ConfigList {
             .any(|&(a, b)| (a..=b).contains(&config_index))
     }
 
-    /// Every index listed, in the order written (repeats included).
-    pub fn indices(&self) -> impl Iterator<Item = u32> + '_ {
-        self.ranges.iter().flat_map(|&(a, b)| a..=b)
+    /// The largest index listed, found without walking the ranges.
+    pub fn largest(&self) -> Option<u32> {
+        self.ranges.iter().map(|&(_, b)| b).max()
     }
 }
 
@@ -424,10 +424,20 @@ pub struct Unit {
     pub part: Option<SessionRange>,
 }
 
-/// Whether `name` can be a directory name everywhere: `[A-Za-z0-9_.-]+`, and not `.` or
-/// `..`, which would point elsewhere.
+/// The longest sweep or experiment name, in characters: a name becomes a directory name
+/// (`experiment=NAME`, `results/NAME`, `DIR.old-<time>`), and file systems take 255 bytes.
+pub const MAX_NAME_LEN: usize = 200;
+
+/// The most configurations a sweep may expand to. Each one is a point held in memory and a
+/// unit of the survey, plan and report; a million is far beyond any study, and keeps a sweep's
+/// own bookkeeping within a few hundred megabytes and seconds.
+pub const MAX_POINTS: u64 = 1_000_000;
+
+/// Whether `name` can be a directory name everywhere: `[A-Za-z0-9_.-]+`, at most
+/// [`MAX_NAME_LEN`] characters, and not `.` or `..`, which would point elsewhere.
 pub fn is_valid_name(name: &str) -> bool {
     !name.is_empty()
+        && name.len() <= MAX_NAME_LEN
         && name != "."
         && name != ".."
         && name
@@ -468,7 +478,7 @@ fn parse_with(source: &str, text: &str, base: &Path, load_maps: bool) -> Result<
                 DeValue::String(s) if is_valid_name(s) => name = Some(s.to_string()),
                 DeValue::String(s) => {
                     return Err(p.error(at, format!(
-                        "sweep name `{s}` cannot be a directory name; use letters, digits, `_`, `.` and `-` only"
+                        "sweep name `{s}` cannot be a directory name; use letters, digits, `_`, `.` and `-` only, at most {MAX_NAME_LEN} of them"
                     )))
                 }
                 _ => return Err(p.error(at, "`name` must be a string, e.g. `name = \"paper\"`")),
@@ -522,10 +532,11 @@ fn parse_with(source: &str, text: &str, base: &Path, load_maps: bool) -> Result<
         ));
     }
 
-    let mut experiments = Vec::new();
-    let mut points = Vec::new();
+    // First every experiment's axes, so that the grid's size is known, and refused when too
+    // large, before a single point is made.
+    let mut parsed = Vec::new();
     let mut seen: HashMap<String, usize> = HashMap::new();
-    let mut domains = DomainCheck::default();
+    let mut total: u64 = 0;
     for block in blocks {
         let start = block.span().start;
         let DeValue::Table(table) = block.get_ref() else {
@@ -557,25 +568,49 @@ fn parse_with(source: &str, text: &str, base: &Path, load_maps: bool) -> Result<
         }
         seen.insert(exp_name.clone(), name_at);
         let keys: HashSet<&str> = own.iter().map(|a| a.parameter.name).collect();
+        let size = defaults
+            .iter()
+            .filter(|a| !keys.contains(a.parameter.name))
+            .chain(own.iter())
+            .try_fold(1u64, |n, a| n.checked_mul(a.values.len() as u64));
+        total = size.and_then(|n| total.checked_add(n)).unwrap_or(u64::MAX);
+        parsed.push((exp_name, name_at, own, record_episodes));
+    }
+    if total > MAX_POINTS {
+        let count = if total == u64::MAX {
+            "more than 2^64".to_string()
+        } else {
+            total.to_string()
+        };
+        return Err(p.error(
+            None,
+            format!("the sweep expands to {count} configurations, more than the {MAX_POINTS} a sweep may have; split it into several sweeps, or list fewer values"),
+        ));
+    }
+    let mut experiments = Vec::new();
+    let mut points = Vec::with_capacity(total as usize);
+    let mut domains = DomainCheck::default();
+    for (exp_name, name_at, own, record_episodes) in &parsed {
+        let keys: HashSet<&str> = own.iter().map(|a| a.parameter.name).collect();
         let axes: Vec<&Axis> = defaults
             .iter()
             .filter(|a| !keys.contains(a.parameter.name))
             .chain(own.iter())
             .collect();
         let ctx = ExperimentContext {
-            name: &exp_name,
-            at: name_at,
+            name: exp_name,
+            at: *name_at,
             base,
             seed,
-            record_episodes,
+            record_episodes: *record_episodes,
         };
         for choice in Odometer::new(axes.iter().map(|a| a.values.len()).collect()) {
-            let config_index = u32::try_from(points.len())
-                .map_err(|_| p.error(None, "the sweep expands to more than 2^32 configurations"))?;
+            // MAX_POINTS is far below 2^32.
+            let config_index = points.len() as u32;
             let point = p.point(&ctx, &axes, &choice, config_index, &mut domains)?;
             points.push(point);
         }
-        experiments.push(exp_name);
+        experiments.push(exp_name.clone());
     }
     Ok(Sweep {
         name,
@@ -708,7 +743,7 @@ impl Parser<'_> {
                     _ => {
                         return Err(self.error(
                             at,
-                            "an experiment's `name` must be a string of letters, digits, `_`, `.` and `-` (it names a directory)",
+                            format!("an experiment's `name` must be a string of at most {MAX_NAME_LEN} letters, digits, `_`, `.` and `-` (it names a directory)"),
                         ))
                     }
                 }
@@ -975,9 +1010,13 @@ mod tests {
     #[test]
     fn config_lists_take_indices_and_inclusive_ranges() {
         let list: ConfigList = "3,7-9, 12".parse().unwrap();
-        assert_eq!(list.indices().collect::<Vec<_>>(), vec![3, 7, 8, 9, 12]);
-        assert!(list.contains(8) && !list.contains(10) && !list.contains(4));
-        assert_eq!("5-5".parse::<ConfigList>().unwrap().indices().count(), 1);
+        let listed: Vec<u32> = (0..20).filter(|&i| list.contains(i)).collect();
+        assert_eq!(listed, vec![3, 7, 8, 9, 12]);
+        assert_eq!(list.largest(), Some(12));
+        assert_eq!(
+            "0-4294967295".parse::<ConfigList>().unwrap().largest(),
+            Some(u32::MAX)
+        );
         for bad in ["", "a", "3,", "9-7", "-2", "1-", "1..3", "4294967296"] {
             assert!(bad.parse::<ConfigList>().is_err(), "{bad}");
         }

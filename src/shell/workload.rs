@@ -327,22 +327,17 @@ impl Plan {
         out
     }
 
-    /// Writes the plan's JSON to `path` atomically (a temporary file beside it, then a
-    /// rename).
+    /// Writes the plan's JSON to `path` as every output file is written
+    /// ([`crate::shell::store::write_output`]): atomically, and only over a regular file.
     pub fn save(&self, path: &Path) -> Result<(), Error> {
         let text = serde_json::to_string_pretty(self)
             .map_err(|e| Error::dataset(path, format!("cannot write the plan: {e}")))?;
-        let tmp = crate::shell::store::temporary_path(path);
-        std::fs::write(&tmp, text + "\n").map_err(|e| Error::io(path, e))?;
-        std::fs::rename(&tmp, path).map_err(|e| {
-            let _ = std::fs::remove_file(&tmp);
-            Error::io(path, e)
-        })
+        crate::shell::store::write_output(path, (text + "\n").as_bytes(), "--plan-out")
     }
 
     /// Reads a plan written by [`Plan::save`].
     pub fn load(path: &Path) -> Result<Plan, Error> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::read(path, e))?;
+        let text = super::input::read_text(path, "plan")?;
         serde_json::from_str(&text).map_err(|e| {
             Error::dataset(
                 path,

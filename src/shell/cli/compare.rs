@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Args;
 
+use super::progress::say;
 use super::report::parse_ci;
 use crate::measure::compare::Figure;
 use crate::shell::compare::{self, ignored_parameter, Options, Side};
@@ -83,7 +84,7 @@ pub fn run(args: CompareArgs) -> anyhow::Result<()> {
     let compared = compare::compare_dirs(&a, &b, &options)
         .with_context(|| format!("comparing {} with {}", a.dir.display(), b.dir.display()))?;
     for warning in &compared.warnings {
-        eprintln!("warning: {warning}");
+        say!("warning: {warning}");
     }
     super::write_stdout(&compare::render(&compared, args.format, &a, &b, args.ci))
 }

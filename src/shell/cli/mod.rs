@@ -17,6 +17,8 @@ mod sweep;
 
 use std::process::ExitCode;
 
+use progress::say;
+
 pub use memory::ensure_fits;
 pub use report::{parse_ci, parse_percentile};
 #[cfg(test)]
@@ -74,7 +76,7 @@ pub fn main() -> ExitCode {
     match dispatch(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
-            eprintln!("error: {error:#}");
+            say!("error: {error:#}");
             ExitCode::from(exit_code(&error))
         }
     }

@@ -43,3 +43,19 @@ pub fn configurations(total: u64) -> ProgressBar {
     );
     bar
 }
+
+/// Writes a line on stderr, like `eprintln!`, but never panics: a closed or full stderr (`tics
+/// sweep … |& head -1`, `2>/dev/full`) must not stop the work or change the exit status, so
+/// a line that cannot be written is dropped.
+macro_rules! say {
+    ($($arg:tt)*) => {
+        $crate::shell::cli::progress::say_line(format_args!($($arg)*))
+    };
+}
+pub(crate) use say;
+
+/// [`say!`]'s writer.
+pub fn say_line(line: std::fmt::Arguments) {
+    use std::io::Write as _;
+    let _ = writeln!(std::io::stderr().lock(), "{line}");
+}

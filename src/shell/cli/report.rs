@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Args;
 
+use super::progress::say;
 use crate::shell::report::{self, Format, Options};
 
 #[derive(Debug, Args)]
@@ -35,6 +36,11 @@ pub struct ReportArgs {
     /// experiment's domain gets the table without it.
     #[arg(long)]
     behaviour: bool,
+    /// Instead of the tables, write every configuration's learning curves to this Parquet
+    /// file (the curves dataset's columns): a configuration split into parts as their
+    /// histograms merged, the curves of all its sessions. This is what to plot.
+    #[arg(long, value_name = "FILE.parquet")]
+    curves: Option<PathBuf>,
 }
 
 /// A confidence level in percent for `--ci`, strictly between 0 and 100.
@@ -58,6 +64,21 @@ pub fn parse_percentile(text: &str) -> Result<f64, String> {
 }
 
 pub fn run(args: ReportArgs) -> anyhow::Result<()> {
+    if let Some(out) = &args.curves {
+        crate::shell::store::check_output_path(out, "--curves")?;
+        let (batches, warnings) = crate::shell::curves::merged(&args.dir)
+            .with_context(|| format!("reading the curves of {}", args.dir.display()))?;
+        for warning in &warnings {
+            say!("warning: {warning}");
+        }
+        crate::shell::curves::write(out, &batches)?;
+        say!(
+            "wrote the curves of {} configurations to {}",
+            batches.len(),
+            out.display()
+        );
+        return Ok(());
+    }
     let options = Options {
         skip_bad: args.skip_bad,
         allow_mixed: args.allow_mixed,
@@ -77,7 +98,7 @@ pub fn print(
     let rendered = report::render(dir, format, q, options)
         .with_context(|| format!("reporting on {}", dir.display()))?;
     for warning in &rendered.warnings {
-        eprintln!("warning: {warning}");
+        say!("warning: {warning}");
     }
     super::write_stdout(&rendered.text)
 }

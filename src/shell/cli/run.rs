@@ -27,6 +27,7 @@ use crate::shell::store::{self, Identity, ResultsDir};
 use crate::shell::sweep::Sweep;
 
 use super::progress;
+use super::progress::say;
 
 #[derive(Debug, Args)]
 pub struct RunArgs {
@@ -257,7 +258,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let domain = crate::shell::maps::load_domain(&config).context("building the domain")?;
     for name in &given {
         if let Some(why) = config.ignored_because(name) {
-            eprintln!("warning: --{name} has no effect {why}; it is ignored");
+            say!("warning: --{name} has no effect {why}; it is ignored");
         }
     }
     let threads = if args.threads == 0 {
@@ -265,22 +266,24 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     } else {
         args.threads
     };
-    // The directory is checked before anything runs, as `tics sweep` checks its own.
+    let job = Job {
+        record_episodes: args.episodes_out.is_some(),
+        ..Job::new(&config, &domain)
+    };
+    super::memory::ensure_fits(&[job], args.engine, threads)?;
+    // The directory is claimed once every check has passed, before anything runs, as `tics
+    // sweep` claims its own; the claim is held until the episodes are written.
     let episodes_out = match &args.episodes_out {
         Some(out) => {
             let sweep = Sweep::of_run(&config).context("recording the configuration")?;
             let dir = ResultsDir::new(out);
-            dir.claim_exact(&sweep)
+            let writer = dir
+                .claim_exact(&sweep)
                 .context("preparing the --episodes-out directory")?;
-            Some((sweep, dir))
+            Some((sweep, dir, writer))
         }
         None => None,
     };
-    let job = Job {
-        record_episodes: episodes_out.is_some(),
-        ..Job::new(&config, &domain)
-    };
-    super::memory::ensure_fits(&[job], args.engine, threads)?;
     // The bar's length is a guess (sessions × episodes × the horizon); it only paces the bar.
     let estimate = u64::from(config.sessions)
         * u64::from(config.episodes)
@@ -299,7 +302,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let experiment = engine::run_job(job, &options).context("running the sessions")?;
     let wall = started.elapsed().as_secs_f64();
     bar.finish_and_clear();
-    if let Some((sweep, dir)) = &episodes_out {
+    if let Some((sweep, dir, _writer)) = &episodes_out {
         let point = &sweep.points[0];
         let identity = Identity::of(sweep, point, &domain);
         let metadata = store::provenance(sweep, point, &identity, &domain, wall);

@@ -10,17 +10,17 @@ use std::time::Instant;
 use anyhow::Context;
 use clap::Args;
 
-use crate::config::DomainKey;
+use crate::config::{Config, DomainKey};
 use crate::domain::Domain;
 use crate::engine::{self, EngineKind, Job, RunOptions, SessionRange};
 use crate::measure::paper_cell;
-use crate::shell::dataset::{self, Kind};
 use crate::shell::report::{Format, Options};
-use crate::shell::store::{self, Claim, FileInfo, FileName, Identity, ResultsDir, Verdict};
+use crate::shell::store::{self, Claim, Identity, ResultsDir, Store, Work};
 use crate::shell::sweep::{parse_session_range, ConfigList, Point, Selection, Shard, Sweep};
 use crate::shell::workload;
 
-use super::{progress, report};
+use super::progress::{self, say};
+use super::report;
 
 #[derive(Debug, Args)]
 pub struct SweepArgs {
@@ -151,21 +151,27 @@ pub fn run(args: SweepArgs) -> anyhow::Result<()> {
 /// written with `--plan-out`).
 fn make_plan(args: &SweepArgs, sweep: &Sweep, out: &Path) -> anyhow::Result<()> {
     let workers = match args.workers {
-        Some(0) => {
-            return Err(
-                crate::Error::param("workers", "must be at least 1, e.g. --workers 8").into(),
+        Some(n) if !(1..=MAX_WORKERS).contains(&n) => {
+            return Err(crate::Error::param(
+                "workers",
+                format!("must be between 1 and {MAX_WORKERS}, e.g. --workers 8 (one per process the plan runs in)"),
             )
+            .into())
         }
         Some(n) => n,
         None => std::thread::available_parallelism().map_or(1, |n| n.get() as u32),
     };
+    // Refused before the pilot runs, not after.
+    if let Some(file) = &args.plan_out {
+        store::check_output_path(file, "--plan-out")?;
+    }
     let domains = domains(sweep.points.iter())?;
     let domain_of = |point: &Point| &domains[&point.config.domain_key()];
     let estimates =
         workload::pilot(sweep, &domain_of, args.threads).context("running the pilot")?;
-    let dir = ResultsDir::new(out);
+    let store = Store::open(out).context("reading the results directory")?;
     let done = |point: &Point, part: Option<SessionRange>| {
-        out.is_dir() && store::unit_done(&dir, sweep, point, part, domain_of(point))
+        store.unit_done(sweep, point, part, domain_of(point))
     };
     let plan = workload::Plan::new(sweep, &estimates, workers, &done);
     if let Some(file) = &args.plan_out {
@@ -173,7 +179,7 @@ fn make_plan(args: &SweepArgs, sweep: &Sweep, out: &Path) -> anyhow::Result<()> 
     }
     super::write_stdout(&plan.describe())?;
     if let Some(file) = &args.plan_out {
-        eprintln!(
+        say!(
             "plan written to {}; run worker K of {workers} with `tics sweep FILE --shard K/{workers} --plan {}`",
             file.display(),
             file.display()
@@ -181,6 +187,10 @@ fn make_plan(args: &SweepArgs, sweep: &Sweep, out: &Path) -> anyhow::Result<()> 
     }
     Ok(())
 }
+
+/// The most workers a plan balances over: far more processes than any cluster runs one sweep
+/// on, and a bound on the plan's memory.
+const MAX_WORKERS: u32 = 1 << 16;
 
 /// The domain of every point of `points`, built once per (domain, map).
 fn domains<'p>(
@@ -203,12 +213,12 @@ fn domains<'p>(
 fn adopt(sweep: &Sweep, out: &Path, src: &Path) -> anyhow::Result<()> {
     let domains = domains(sweep.points.iter())?;
     let domain_of = |point: &Point| &domains[&point.config.domain_key()];
-    let adopted = store::adopt(&ResultsDir::new(out), src, sweep, &domain_of)
+    let adopted = store::adopt(out, src, sweep, &domain_of)
         .with_context(|| format!("adopting {}", src.display()))?;
     for line in &adopted.notes {
-        eprintln!("{line}");
+        say!("{line}");
     }
-    eprintln!(
+    say!(
         "adopted {} files of {} into {} ({} already there and valid, kept)",
         adopted.written + adopted.kept,
         src.display(),
@@ -237,31 +247,10 @@ pub fn execute(plan: &Plan) -> anyhow::Result<()> {
     report::print(&plan.out, Format::Table, 99.0, Options::default())
 }
 
-/// One unit of work as the sweep runs it: a point, and the part of its sessions (`None`:
-/// all of them, in whole files).
-#[derive(Clone, Copy, Debug)]
-struct Work<'p> {
-    point: &'p Point,
-    part: Option<SessionRange>,
-}
-
-impl Work<'_> {
-    /// `config-0007` or `config-0007 sessions 0..250`, for messages.
-    fn label(&self) -> String {
-        match self.part {
-            None => self.point.id(),
-            Some(r) => format!("{} sessions {r}", self.point.id()),
-        }
-    }
-
-    fn sessions(&self) -> SessionRange {
-        self.part
-            .unwrap_or_else(|| SessionRange::all(self.point.config.sessions))
-    }
-}
-
 /// Runs the sweep of `plan` into its results directory, saying on stderr what it finds and
-/// does; the report is left to the caller.
+/// does; the report is left to the caller. Every check that can refuse comes before the
+/// directory is touched; the store ([`Store::survey`]) decides what is done, and the claim
+/// keeps other versions of the sweep out until the last file is published.
 pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
     let sweep = plan.sweep;
     let units: Vec<Work> = sweep
@@ -275,23 +264,57 @@ pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
     // The sweep was validated when parsed; the domains are built again here, once each.
     let domains = domains(units.iter().map(|u| u.point))?;
     let domain_of = |point: &Point| &domains[&point.config.domain_key()];
+    // Each distinct recorded configuration (and part) runs once, and is written under
+    // every point that names it. Grouped over all the selected units first, so that the
+    // memory check refuses before anything is written.
+    let group = |units: &[Work<'_>]| -> Vec<Vec<usize>> {
+        let mut groups: Vec<Vec<usize>> = Vec::new();
+        let mut group_of: HashMap<(String, Option<SessionRange>), usize> = HashMap::new();
+        for (i, unit) in units.iter().enumerate() {
+            let key = (
+                Identity::of(sweep, unit.point, domain_of(unit.point)).key(),
+                unit.part,
+            );
+            let n = *group_of.entry(key).or_insert_with(|| {
+                groups.push(Vec::new());
+                groups.len() - 1
+            });
+            groups[n].push(i);
+        }
+        groups
+    };
+    let normalized = |units: &[Work<'_>], groups: &[Vec<usize>]| -> Vec<Config> {
+        groups
+            .iter()
+            .map(|g| units[g[0]].point.config.normalized())
+            .collect()
+    };
+    {
+        let groups = group(&units);
+        let configs = normalized(&units, &groups);
+        let jobs = jobs_of(&units, &groups, &configs, &domains);
+        super::memory::ensure_fits(&jobs, EngineKind::Batch, plan.threads)?;
+    }
     let dir = ResultsDir::new(&plan.out);
-    let claim = dir
+    let writer = dir
         .claim(sweep, plan.force)
         .context("preparing the results directory")?;
     let stale = dir.remove_stale_temporaries();
     if plan.cancel.is_none() {
         interrupt::install(&plan.out);
     }
-    let state = survey(&dir, sweep, &plan.selection, &units, &domain_of)
+    let store = Store::open(&plan.out).context("reading the results directory")?;
+    let state = store
+        .survey(sweep, &plan.selection, &units, &domain_of)
         .context("checking the results already in the directory")?;
+    drop(store);
     let what = if plan.selection == Selection::ALL {
         "configurations".to_string()
     } else {
         format!("units ({})", plan.selection)
     };
-    match &claim {
-        Claim::Fresh => eprintln!(
+    match &writer.claim {
+        Claim::Fresh => say!(
             "sweep `{}` (seed {}): {} {what} into {}",
             sweep.name,
             sweep.seed,
@@ -300,14 +323,14 @@ pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
         ),
         Claim::Resume { edited } => {
             if *edited {
-                eprintln!(
+                say!(
                     "sweep `{}` (seed {}): the sweep file differs from the one recorded in {}; each configuration is matched by its parameters, not by the text",
                     sweep.name,
                     sweep.seed,
                     plan.out.display()
                 );
             }
-            eprintln!(
+            say!(
                 "sweep `{}` (seed {}): resuming in {}: {} of {} {what} already done, {} to run",
                 sweep.name,
                 sweep.seed,
@@ -317,7 +340,7 @@ pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
                 state.compute.len()
             );
         }
-        Claim::MovedAside { moved_to } => eprintln!(
+        Claim::MovedAside { moved_to } => say!(
             "--force: moved the previous contents of {} to {} (delete it yourself once you no longer need it); sweep `{}` (seed {}): {} {what}",
             plan.out.display(),
             moved_to.display(),
@@ -327,63 +350,31 @@ pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
         ),
     }
     if !stale.is_empty() {
-        eprintln!(
+        say!(
             "removed {} temporary files left by a stopped run",
             stale.len()
         );
     }
     for note in &state.notes {
-        eprintln!("{note}");
+        say!("{note}");
     }
-    let computing = |u: &Work| {
-        state
-            .compute
-            .iter()
-            .any(|c| c.point.config_index == u.point.config_index && c.part == u.part)
-    };
+    let computing: HashSet<_> = state.compute.iter().map(Work::key).collect();
     for unit in &units {
-        if !computing(unit) {
+        if !computing.contains(&unit.key()) {
             interrupt::kept(&unit.point.experiment, &unit.label());
         }
     }
 
-    // Each distinct recorded configuration (and part) runs once, and is written under
-    // every point that names it.
-    let mut groups: Vec<Vec<Work>> = Vec::new();
-    let mut group_of: HashMap<String, usize> = HashMap::new();
-    for unit in &state.compute {
-        let key = format!(
-            "{}\n{:?}",
-            Identity::of(sweep, unit.point, domain_of(unit.point)).key(),
-            unit.part
-        );
-        let n = *group_of.entry(key).or_insert_with(|| {
-            groups.push(Vec::new());
-            groups.len() - 1
-        });
-        groups[n].push(*unit);
-    }
+    let groups = group(&state.compute);
     if groups.len() < state.compute.len() {
-        eprintln!(
+        say!(
             "{} units to run are {} distinct ones: each is simulated once and written under every configuration that names it",
             state.compute.len(),
             groups.len()
         );
     }
-    let normalized: Vec<_> = groups
-        .iter()
-        .map(|g| g[0].point.config.normalized())
-        .collect();
-    let jobs: Vec<_> = groups
-        .iter()
-        .zip(&normalized)
-        // A configuration records its episodes when any point that names it asks for them.
-        .map(|(g, config)| Job {
-            record_episodes: g.iter().any(|u| u.point.record_episodes),
-            ..Job::new(config, domain_of(g[0].point)).sessions(g[0].sessions())
-        })
-        .collect();
-    super::memory::ensure_fits(&jobs, EngineKind::Batch, plan.threads)?;
+    let configs = normalized(&state.compute, &groups);
+    let jobs = jobs_of(&state.compute, &groups, &configs, &domains);
 
     let bar = progress::configurations(state.compute.len() as u64);
     let started = Instant::now();
@@ -404,35 +395,10 @@ pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
     // last session ends, while the workers go on with the next ones.
     let outcome = engine::run_each(&jobs, &options, |n, experiment| {
         let domain = jobs[n].domain;
-        for unit in &groups[n] {
+        for &i in &groups[n] {
+            let unit = state.compute[i];
             let point = unit.point;
-            let identity = Identity::of(sweep, point, domain).part(unit.part);
-            let mut metadata =
-                store::provenance(sweep, point, &identity, domain, experiment.wall_seconds);
-            let path = |kind| dir.part_path(kind, point, unit.part);
-            // Episodes and curves first: the sessions file is what the report reads, so it
-            // appears last.
-            if point.record_episodes {
-                let batches = dataset::episodes_batches(point, &experiment, store::ROW_GROUP_ROWS);
-                store::write_parquet_batches(
-                    &path(Kind::Episodes),
-                    dataset::episodes_schema(),
-                    batches,
-                    metadata.clone(),
-                )?;
-            }
-            let curves = dataset::curves_batch(point, &experiment)?;
-            let mut curves_metadata = metadata.clone();
-            if unit.part.is_some() {
-                curves_metadata.push(dataset::histogram_metadata(&experiment.curves));
-            }
-            store::write_parquet(&path(Kind::Curves), &[curves], curves_metadata)?;
-            let sessions = dataset::sessions_batch(point, domain, &experiment)?;
-            store::write_parquet(
-                &path(Kind::Sessions),
-                &[sessions],
-                std::mem::take(&mut metadata),
-            )?;
+            dir.publish(sweep, unit, domain, &experiment, &state.keep)?;
             let done = written.fetch_add(1, Ordering::Relaxed) + 1;
             interrupt::kept(&point.experiment, &unit.label());
             let figures: Vec<String> = experiment
@@ -457,7 +423,7 @@ pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
                 figures.join(", "),
                 experiment.wall_seconds
             );
-            bar.suspend(|| eprintln!("{line}"));
+            bar.suspend(|| say!("{line}"));
             bar.inc(1);
         }
         Ok::<(), anyhow::Error>(())
@@ -465,7 +431,7 @@ pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
     bar.finish_and_clear();
     if let Err(e) = outcome {
         let kept = units.len() - state.compute.len() + written.load(Ordering::Relaxed) as usize;
-        eprintln!(
+        say!(
             "stopped: {kept} of {} {what} are complete in {} and stay valid; run the same command again to finish",
             units.len(),
             plan.out.display()
@@ -474,337 +440,44 @@ pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
     }
     let total = steps_done.load(Ordering::Relaxed);
     let wall = started.elapsed().as_secs_f64();
-    eprintln!(
+    say!(
         "ran {} units in {:.1} s ({:.1} M session-steps/s); results in {}",
         state.compute.len(),
         wall,
         total as f64 / wall.max(1e-9) / 1e6,
         plan.out.display()
     );
-    let missing = sweep.points.iter().filter(|p| !published(&dir, p)).count();
+    let store = Store::open(&plan.out).context("reading the results directory")?;
+    let missing = sweep.points.iter().filter(|p| !store.published(p)).count();
     if missing > 0 {
-        eprintln!("{missing} configurations of the sweep are not complete in {} yet (other shards or parts); the report covers those that are", plan.out.display());
+        say!("{missing} configurations of the sweep are not complete in {} yet (other shards or parts); the report covers those that are", plan.out.display());
     }
+    drop(writer);
     Ok(())
 }
 
-/// Whether every file of `point` is in `dir`, whole or as parts that cover its sessions
-/// (by name; [`survey`] is what checks their contents).
-fn published(dir: &ResultsDir, point: &Point) -> bool {
-    Kind::of(point).iter().all(|&kind| {
-        dir.path(kind, point).is_file() || {
-            let ranges = dir
-                .parts_of(kind, point)
-                .unwrap_or_default()
-                .into_iter()
-                .map(|(r, _)| r)
-                .collect::<Vec<_>>();
-            store::tiles(&ranges, point.config.sessions)
-        }
-    })
-}
-
-/// What a sweep still has to do in its directory.
-struct Survey<'p> {
-    /// The units to simulate, in grid order.
-    compute: Vec<Work<'p>>,
-    /// What was found and done about it, one line each.
-    notes: Vec<String>,
-}
-
-/// Judges the files of every unit of this process by what they hold ([`store::judge`]):
-/// valid files are kept, and a unit is done when every file it has ([`Kind::of`]) is valid.
-/// A part (`--session-range`) is done when its own files are, or when the configuration's
-/// whole files are; a whole configuration is done when its whole files are, or when valid
-/// parts cover its sessions exactly, no gap and no overlap (parts that do not are moved
-/// aside when the configuration is computed whole, never merged; so are parts beside a
-/// valid whole file, which would count sessions twice). One whose experiment asks for
-/// episodes after its sessions and curves were written is simulated again, to write them;
-/// a point whose whole files are missing but whose results lie elsewhere in the directory
-/// (its configuration moved in the grid, or appears twice) gets a copy with its own
-/// `config_index`; files that are bad, of another configuration or of another results
-/// version, and files at places no point of the sweep writes to any more, are moved to
-/// `DIR/superseded/<time>/`, never deleted. A file belongs to the process whose selection
-/// holds the index in its name ([`Selection::covers`]), so processes sharing a directory
-/// never move each other's files.
-fn survey<'p>(
-    dir: &ResultsDir,
-    sweep: &Sweep,
-    selection: &Selection,
-    units: &[Work<'p>],
-    domain_of: &dyn Fn(&Point) -> &'p Domain,
-) -> Result<Survey<'p>, crate::Error> {
-    let stamp = store::superseded_stamp();
-    let aside_dir = dir.root.join("superseded").join(&stamp);
-    let mut inventory: HashMap<PathBuf, (Kind, Result<FileInfo, String>)> = HashMap::new();
-    let mut by_key: HashMap<(Kind, String), Vec<PathBuf>> = HashMap::new();
-    for kind in Kind::ALL {
-        for path in dir.files(kind)? {
-            let info = store::inspect(&path);
-            let whole = FileName::of(&path).is_some_and(|n| n.part.is_none());
-            if let (Ok(info), true) = (&info, whole) {
-                let key = format!(
-                    "{}\n{}\n{}",
-                    info.results_version().unwrap_or(0),
-                    info.get("tics.config"),
-                    info.get("tics.stream_key")
-                );
-                by_key.entry((kind, key)).or_default().push(path.clone());
+/// The jobs of `groups` of `units`, one per group: its first unit's sessions on its
+/// normalised configuration (`configs`, in group order).
+fn jobs_of<'a>(
+    units: &[Work],
+    groups: &[Vec<usize>],
+    configs: &'a [Config],
+    domains: &'a HashMap<DomainKey, Domain>,
+) -> Vec<Job<'a>> {
+    groups
+        .iter()
+        .zip(configs)
+        .map(|(g, config)| {
+            let first = units[g[0]];
+            Job {
+                // A configuration records its episodes when any point that names it asks
+                // for them.
+                record_episodes: g.iter().any(|&i| units[i].point.record_episodes),
+                ..Job::new(config, &domains[&first.point.config.domain_key()])
+                    .sessions(first.sessions())
             }
-            inventory.insert(path, (kind, info));
-        }
-    }
-    let mut notes = Vec::new();
-    let mut compute = Vec::new();
-    let mut aside: Vec<(PathBuf, String)> = Vec::new();
-    let mut copies: Vec<(&Point, Kind, PathBuf)> = Vec::new();
-    let mut owned: HashSet<PathBuf> = HashSet::new();
-    for &unit in units {
-        let point = unit.point;
-        let identity = Identity::of(sweep, point, domain_of(point));
-        let kinds = Kind::of(point);
-        let verdict = |path: &Path, part: Option<SessionRange>, kind: Kind| {
-            inventory
-                .get(path)
-                .map(|(_, info)| store::judge(info, &identity.part(part), kind))
-        };
-        // Every file named for the point, of a kind it writes, is the point's: this unit's,
-        // or another part. Files of kinds it no longer writes (episodes, once an experiment
-        // stops recording them) are at places no point writes to, and go aside below.
-        let mut parts: Vec<(Kind, SessionRange, PathBuf)> = Vec::new();
-        for &kind in kinds {
-            owned.insert(dir.path(kind, point));
-            for (range, path) in dir.parts_of(kind, point)? {
-                owned.insert(path.clone());
-                parts.push((kind, range, path));
-            }
-        }
-        let whole_valid = kinds
-            .iter()
-            .all(|&k| verdict(&dir.path(k, point), None, k) == Some(Verdict::Valid));
-        let why = |what: &str| format!("{} ({}): {what}", unit.label(), point.experiment);
-        // Bad whole files beside parts would refuse the report; they are never merged.
-        let bad_whole = |aside: &mut Vec<(PathBuf, String)>| {
-            for &kind in kinds {
-                let path = dir.path(kind, point);
-                if let Some(Verdict::Bad(w)) | Some(Verdict::Superseded(w)) =
-                    verdict(&path, None, kind)
-                {
-                    aside.push((path, why(&w)));
-                }
-            }
-        };
-        if let Some(range) = unit.part {
-            bad_whole(&mut aside);
-            if whole_valid {
-                notes.push(why(
-                    "its configuration's whole files are valid here, so it is done",
-                ));
-                continue;
-            }
-            let mut valid = 0;
-            for &kind in kinds {
-                let path = dir.part_path(kind, point, Some(range));
-                match verdict(&path, Some(range), kind) {
-                    Some(Verdict::Valid) => valid += 1,
-                    Some(Verdict::Bad(w)) | Some(Verdict::Superseded(w)) => {
-                        aside.push((path, why(&w)))
-                    }
-                    None => {}
-                }
-            }
-            if valid < kinds.len() {
-                compute.push(unit);
-            }
-            continue;
-        }
-        // A whole configuration: its valid parts, by kind.
-        let mut valid_parts: HashMap<Kind, Vec<SessionRange>> = HashMap::new();
-        let mut part_files = Vec::new();
-        for (kind, range, path) in &parts {
-            match verdict(path, Some(*range), *kind) {
-                Some(Verdict::Valid) => {
-                    valid_parts.entry(*kind).or_default().push(*range);
-                    part_files.push(path.clone());
-                }
-                Some(Verdict::Bad(w)) | Some(Verdict::Superseded(w)) => {
-                    aside.push((path.clone(), why(&w)))
-                }
-                None => {}
-            }
-        }
-        let sessions_ranges = valid_parts
-            .get(&Kind::Sessions)
-            .cloned()
-            .unwrap_or_default();
-        let by_parts = store::tiles(&sessions_ranges, point.config.sessions)
-            && kinds.iter().all(|k| {
-                let mut mine = valid_parts.get(k).cloned().unwrap_or_default();
-                let mut theirs = sessions_ranges.clone();
-                mine.sort_unstable();
-                theirs.sort_unstable();
-                mine == theirs
-            });
-        if by_parts && !whole_valid {
-            bad_whole(&mut aside);
-            continue;
-        }
-        let set_aside = |aside: &mut Vec<(PathBuf, String)>, what: &str| {
-            for path in &part_files {
-                aside.push((path.clone(), why(what)));
-            }
-        };
-        if whole_valid {
-            set_aside(
-                &mut aside,
-                "a part beside the configuration's valid whole files, which hold its sessions already",
-            );
-            continue;
-        }
-        if !part_files.is_empty() {
-            set_aside(
-                &mut aside,
-                "a part of parts that do not cover the sessions exactly (a gap, or an overlap), so the configuration is computed whole",
-            );
-        }
-        let mut sources = Vec::new();
-        for &kind in kinds {
-            let path = dir.path(kind, point);
-            match verdict(&path, None, kind) {
-                Some(Verdict::Valid) => {
-                    sources.push(None);
-                    continue;
-                }
-                Some(Verdict::Bad(w)) | Some(Verdict::Superseded(w)) => {
-                    aside.push((path, why(&w)));
-                }
-                None => {}
-            }
-            let elsewhere = by_key
-                .get(&(kind, identity.key()))
-                .into_iter()
-                .flatten()
-                .find(|p| {
-                    inventory.get(*p).is_some_and(|(_, info)| {
-                        store::judge(info, &identity, kind) == Verdict::Valid
-                    })
-                });
-            match elsewhere {
-                Some(from) => sources.push(Some(from.clone())),
-                None => break,
-            }
-        }
-        if sources.len() < kinds.len() {
-            compute.push(unit);
-            continue;
-        }
-        for (&kind, source) in kinds.iter().zip(sources) {
-            if let Some(from) = source {
-                copies.push((point, kind, from));
-            }
-        }
-    }
-    // Every source is first hard-linked to a temporary name of this process: moving files
-    // aside and writing copies below then never changes what a later copy reads (a source
-    // may be the target of an earlier copy, when points moved in the grid).
-    let mut failed: Vec<u32> = Vec::new();
-    let mut staged = Vec::new();
-    let not_reused = |point: &Point, from: &Path, e: &dyn std::fmt::Display| {
-        format!(
-            "{} ({}): could not reuse {} ({e}); it is simulated",
-            point.id(),
-            point.experiment,
-            from.display()
-        )
-    };
-    for (point, _, from) in &copies {
-        let link = store::temporary_path(from);
-        match std::fs::hard_link(from, &link) {
-            Ok(()) => staged.push(Some(link)),
-            Err(e) => {
-                notes.push(not_reused(point, from, &e));
-                failed.push(point.config_index);
-                staged.push(None);
-            }
-        }
-    }
-    for ((point, kind, from), link) in copies.iter().zip(&staged) {
-        let Some(link) = link else { continue };
-        if failed.contains(&point.config_index) {
-            continue;
-        }
-        let target = dir.path(*kind, point);
-        if let Some(i) = aside.iter().position(|(p, _)| *p == target) {
-            let (path, why) = aside.remove(i);
-            if let Some(to) = dir.move_aside(&path, &stamp)? {
-                notes.push(format!("{why}; moved to {}", to.display()));
-            }
-        }
-        match dir.copy_as(link, *kind, sweep, point) {
-            Ok(()) => notes.push(format!(
-                "{} ({}): the same configuration as {}, whose {} file is reused",
-                point.id(),
-                point.experiment,
-                from.display(),
-                kind.dir()
-            )),
-            Err(e) => {
-                notes.push(not_reused(point, from, &e));
-                failed.push(point.config_index);
-            }
-        }
-    }
-    for link in staged.into_iter().flatten() {
-        let _ = std::fs::remove_file(link);
-    }
-    failed.sort_unstable();
-    failed.dedup();
-    for index in failed {
-        if let Some(unit) = units
-            .iter()
-            .find(|u| u.point.config_index == index && u.part.is_none())
-        {
-            compute.push(*unit);
-        }
-    }
-    compute.sort_by_key(|u| (u.point.config_index, u.part));
-    for path in inventory.keys() {
-        if owned.contains(path) || !selection.covers(index_in_name(path)) {
-            continue;
-        }
-        aside.push((
-            path.clone(),
-            format!(
-                "{}: no configuration of the sweep is written here any more",
-                path.display()
-            ),
-        ));
-    }
-    aside.sort();
-    aside.dedup_by(|a, b| a.0 == b.0);
-    for (path, why) in aside {
-        if let Some(to) = dir.move_aside(&path, &stamp)? {
-            let redo = if owned.contains(&path) {
-                "; recomputed"
-            } else {
-                ""
-            };
-            notes.push(format!("{why}; moved to {}{redo}", to.display()));
-        }
-    }
-    if aside_dir.is_dir() {
-        notes.push(format!(
-            "files moved aside are in {} (nothing was deleted)",
-            aside_dir.display()
-        ));
-    }
-    Ok(Survey { compute, notes })
-}
-
-/// The `config_index` in a file name `config-0007.parquet` (or a part's); 0 for a name of
-/// another form, so that exactly one shard (the first) looks after it.
-fn index_in_name(path: &Path) -> u32 {
-    FileName::of(path).map_or(0, |n| n.config_index)
+        })
+        .collect()
 }
 
 /// Ctrl-C during a sweep: the first stops the process within a poll interval, after saying
@@ -817,6 +490,7 @@ mod interrupt {
     use std::sync::Mutex;
     use std::time::Duration;
 
+    use crate::shell::cli::progress::say;
     use crate::shell::store;
 
     /// Ctrl-C presses so far; the signal handler only counts, which is all it may safely do.
@@ -862,7 +536,7 @@ mod interrupt {
             } else {
                 kept.join(", ")
             };
-            eprintln!(
+            say!(
                 "\ninterrupted: {} configurations are complete in {} and kept ({list}); the others were in flight and are dropped. Run the same command again to finish.",
                 kept.len(),
                 out.display()

@@ -1,0 +1,196 @@
+//! A results directory's learning curves (SPEC §5), one set per configuration, as
+//! `tics report DIR --curves FILE` writes them: a configuration's whole curves file as it is,
+//! and a configuration split into parts (`--session-range`) as its parts' histograms merged,
+//! so that its curves are those of all its sessions, bit for bit as one run would have
+//! written them — never the parts' rows side by side, which would draw one configuration as
+//! several. The files are judged by the [`Store`] as the report judges them.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::path::Path;
+use std::sync::Arc;
+
+use arrow::array::{ArrayRef, Float64Array, RecordBatch, StringArray};
+use arrow::datatypes::{DataType, Field, Schema, SchemaRef};
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use parquet::file::metadata::KeyValue;
+
+use crate::engine::SessionRange;
+use crate::measure::CurveAccumulator;
+use crate::shell::dataset::{curves_schema, Kind, CURVE_HISTOGRAM};
+use crate::shell::store::{self, tiles, Entry, Store};
+use crate::Error;
+
+/// The statistics columns of a curves file: the last eight of [`curves_schema`].
+const STATS: usize = 8;
+
+/// The schema of the merged curves: the curves dataset's columns after `experiment`, which
+/// the dataset keeps in its partitions' names.
+pub fn schema() -> SchemaRef {
+    let mut fields = vec![Field::new("experiment", DataType::Utf8, false)];
+    fields.extend(curves_schema().fields().iter().map(|f| f.as_ref().clone()));
+    Arc::new(Schema::new(fields))
+}
+
+/// `batch` (of [`curves_schema`]) with its experiment's column in front.
+fn with_experiment(batch: &RecordBatch, experiment: &str) -> Result<RecordBatch, Error> {
+    let mut columns: Vec<ArrayRef> = vec![Arc::new(StringArray::from(vec![
+        experiment;
+        batch.num_rows()
+    ]))];
+    columns.extend(batch.columns().iter().cloned());
+    RecordBatch::try_new(schema(), columns)
+        .map_err(|e| Error::dataset(experiment, format!("cannot merge curves: {e}")))
+}
+
+/// Every configuration's curves in `dir` ([`schema`]), one batch each, sorted by experiment
+/// and `config_index`; the
+/// warnings name configurations whose parts do not cover their sessions yet (left out).
+pub fn merged(dir: &Path) -> Result<(Vec<RecordBatch>, Vec<String>), Error> {
+    let store = Store::open(dir)?;
+    let grid = store.manifest_sweep();
+    let mut configs: BTreeMap<(String, u32), Vec<&Entry>> = BTreeMap::new();
+    for entry in store.entries().iter().filter(|e| e.kind == Kind::Curves) {
+        store.check_published(entry, grid.as_ref()).map_err(|why| {
+            Error::dataset(
+                &entry.path,
+                format!("{why}; rerun `tics sweep` on the directory to redo it"),
+            )
+        })?;
+        let index = entry.name.map_or(0, |n| n.config_index);
+        configs
+            .entry((entry.place.clone(), index))
+            .or_default()
+            .push(entry);
+    }
+    let mut batches = Vec::new();
+    let mut warnings = Vec::new();
+    for ((experiment, index), entries) in configs {
+        if let Some(whole) = entries
+            .iter()
+            .find(|e| e.name.is_some_and(|n| n.part.is_none()))
+        {
+            let rows = arrow::compute::concat_batches(&curves_schema(), &read(&whole.path)?)
+                .map_err(|e| Error::dataset(&whole.path, format!("cannot read: {e}")))?;
+            batches.push(with_experiment(&rows, &experiment)?);
+            continue;
+        }
+        let ranges: Vec<SessionRange> = entries
+            .iter()
+            .filter_map(|e| e.name.and_then(|n| n.part))
+            .collect();
+        let sessions = entries[0]
+            .info
+            .as_ref()
+            .ok()
+            .and_then(|info| {
+                serde_json::from_str::<serde_json::Value>(info.get("tics.config")).ok()
+            })
+            .and_then(|config| config.get("sessions")?.as_u64())
+            .unwrap_or(0);
+        if !tiles(&ranges, u32::try_from(sessions).unwrap_or(0)) {
+            warnings.push(format!(
+                "{experiment}/config-{index:04}: its parts cover {} of its {sessions} sessions; its curves are left out until the missing sessions are run",
+                ranges.iter().map(|r| r.len() as u64).sum::<u64>()
+            ));
+            continue;
+        }
+        batches.push(with_experiment(&merge_parts(&entries)?, &experiment)?);
+    }
+    Ok((batches, warnings))
+}
+
+/// The rows of a curves file.
+fn read(path: &Path) -> Result<Vec<RecordBatch>, Error> {
+    let bad = |e: &dyn std::fmt::Display| Error::dataset(path, format!("cannot read: {e}"));
+    let file = File::open(path).map_err(|e| Error::io(path, e))?;
+    let reader = ParquetRecordBatchReaderBuilder::try_new(file)
+        .and_then(|b| b.build())
+        .map_err(|e| bad(&e))?;
+    reader
+        .map(|batch| {
+            batch
+                .map_err(|e| bad(&e))?
+                .with_schema(curves_schema())
+                .map_err(|e| bad(&e))
+        })
+        .collect()
+}
+
+/// One configuration's curves from its parts: the first part's rows (the configuration
+/// columns and episodes, the same in every part) with the statistics of the merged
+/// histograms.
+fn merge_parts(parts: &[&Entry]) -> Result<RecordBatch, Error> {
+    let mut merged: Option<CurveAccumulator> = None;
+    for part in parts {
+        let path = &part.path;
+        let info = part
+            .info
+            .as_ref()
+            .map_err(|why| Error::dataset(path, why.clone()))?;
+        let histogram = CurveAccumulator::decode(info.get(CURVE_HISTOGRAM)).ok_or_else(|| {
+            Error::dataset(
+                path,
+                format!("has no readable `{CURVE_HISTOGRAM}` footer key, so its curves cannot be merged; rerun its part with `tics sweep --session-range`"),
+            )
+        })?;
+        match &mut merged {
+            Some(m) if m.same_shape(&histogram) => m.merge(&histogram),
+            Some(_) => {
+                return Err(Error::dataset(
+                    path,
+                    "holds curves of other episodes or max-steps than the other parts of its configuration",
+                ))
+            }
+            None => merged = Some(histogram),
+        }
+    }
+    let first = &parts[0].path;
+    let merged = merged.ok_or_else(|| Error::dataset(first, "has no parts to merge"))?;
+    let rows = arrow::compute::concat_batches(&curves_schema(), &read(first)?)
+        .map_err(|e| Error::dataset(first, format!("cannot read: {e}")))?;
+    let curves = merged.curves();
+    if curves.len() != rows.num_rows() {
+        return Err(Error::dataset(
+            first,
+            format!(
+                "has {} rows where its histogram has {} episodes",
+                rows.num_rows(),
+                curves.len()
+            ),
+        ));
+    }
+    let stats: [fn(&crate::measure::CurvePoint) -> f64; STATS] = [
+        |c| c.median,
+        |c| c.min,
+        |c| c.max,
+        |c| c.p10,
+        |c| c.p90,
+        |c| c.mean,
+        |c| c.mean_feedback,
+        |c| c.mean_instructions,
+    ];
+    let mut columns: Vec<ArrayRef> = rows.columns()[..rows.num_columns() - STATS].to_vec();
+    for stat in stats {
+        columns.push(Arc::new(Float64Array::from_iter_values(
+            curves.iter().map(stat),
+        )));
+    }
+    RecordBatch::try_new(curves_schema(), columns)
+        .map_err(|e| Error::dataset(first, format!("cannot merge: {e}")))
+}
+
+/// Writes `batches` to the output file `path` ([`store::write_parquet_output`]), with the
+/// version of `tics` that merged them.
+pub fn write(path: &Path, batches: &[RecordBatch]) -> Result<(), Error> {
+    let batch = arrow::compute::concat_batches(&schema(), batches)
+        .map_err(|e| Error::dataset(path, format!("cannot write: {e}")))?;
+    let metadata = vec![
+        KeyValue::new("tics.version".into(), store::VERSION.to_string()),
+        KeyValue::new(
+            "tics.results_version".into(),
+            store::RESULTS_VERSION.to_string(),
+        ),
+    ];
+    store::write_parquet_output(path, batch, metadata, "--curves")
+}
