@@ -49,26 +49,21 @@ impl Interval {
     pub const NONE: Interval = Interval { lo: None, hi: None };
 }
 
-/// The interquartile mean of sorted `values`: the mean of their middle 50 %, each value
-/// weighing the share of its unit of rank that lies between ranks `n / 4` and `3n / 4`, so a
-/// value straddling a quartile counts in part. When `n` is a multiple of 4 this is the mean of
-/// the middle `n / 2` values, as rliable's `aggregate_iqm` (scipy's `trim_mean(x, 0.25)`)
-/// computes it; otherwise that trims `⌊n / 4⌋` whole values at each end. `None` for no values.
+/// The interquartile mean of sorted `values`, as rliable's `aggregate_iqm` computes it —
+/// scipy's `trim_mean(x, 0.25)`: `⌊n / 4⌋` whole values cut from each end, the plain mean
+/// of the rest. Users check the figures with those tools, so the figure is theirs, though
+/// for `n` not a multiple of 4 it keeps more than the middle half (all of 1 to 3 values, 3
+/// of 5, 4 of 6, 5 of 7). `None` for no values.
 pub fn iqm(sorted: &[u64]) -> Option<f64> {
     let n = sorted.len();
     if n == 0 {
         return None;
     }
-    let (from, to) = (n as f64 / 4.0, 3.0 * n as f64 / 4.0);
-    let first = from.floor() as usize;
-    let last = (to.ceil() as usize).min(n);
-    let sum: f64 = (first..last)
-        .map(|i| {
-            let weight = (to.min(i as f64 + 1.0) - from.max(i as f64)).max(0.0);
-            weight * sorted[i] as f64
-        })
-        .sum();
-    Some(sum / (to - from))
+    let cut = n / 4;
+    let kept = &sorted[cut..n - cut];
+    // Summed exactly, then one rounding: numpy's mean of these integers, below 2^53.
+    let sum: u128 = kept.iter().map(|&v| u128::from(v)).sum();
+    Some(sum as f64 / kept.len() as f64)
 }
 
 /// Percentile-bootstrap intervals at confidence `confidence` (in (0, 1)) for each of
@@ -345,18 +340,67 @@ mod tests {
         assert!(a < 0.236 && b > 0.764);
     }
 
+    /// scipy's `trim_mean(x, 0.25)` worked by hand for n = 1..9: `⌊n / 4⌋` cut from each end.
     #[test]
-    fn the_iqm_weighs_the_quartiles_edges_in_part() {
+    fn the_iqm_is_scipys_trim_mean_at_a_quarter() {
         assert_eq!(iqm(&[]), None);
-        assert_eq!(iqm(&[7]), Some(7.0));
-        // n = 4: the middle two, as rliable.
-        assert_eq!(iqm(&[1, 2, 3, 100]), Some(2.5));
-        assert_eq!(iqm(&[1, 2, 3, 4, 5, 6, 7, 1000]), Some(4.5));
-        // n = 5: ranks 1.25..3.75, weights 0.75, 1, 0.75 on 2, 3, 4: (1.5 + 3 + 3) / 2.5.
-        assert!((iqm(&[1, 2, 3, 4, 500]).unwrap() - 3.0).abs() < 1e-12);
-        // n = 6: ranks 1.5..4.5: 0.5 · 20 + 30 + 40 + 0.5 · 50 over 3.
-        assert!((iqm(&[10, 20, 30, 40, 50, 60]).unwrap() - 35.0).abs() < 1e-12);
-        assert!((iqm(&[1, 1, 2, 9, 9, 9]).unwrap() - 16.0 / 3.0).abs() < 1e-12);
+        let cases: [(&[u64], f64); 10] = [
+            // n = 1 to 3: nothing cut.
+            (&[7], 7.0),
+            (&[1, 100], 50.5),
+            (&[1, 2, 100], 103.0 / 3.0),
+            // n = 4: one cut each end, the middle two.
+            (&[1, 2, 3, 100], 2.5),
+            // n = 5: one cut, the middle three (an IQM interpolated at ranks n/4 and 3n/4
+            // gives 3.0 on the first too, by symmetry, but 4.8 on the second).
+            (&[1, 2, 3, 4, 500], 3.0),
+            (&[1, 2, 3, 10, 500], 5.0),
+            // n = 6: one cut, four kept (the interpolated IQM weighed 20 and 90 by half: 41.7).
+            (&[10, 20, 30, 40, 90, 100], 45.0),
+            // n = 7: one cut, five kept.
+            (&[1, 1, 2, 9, 9, 9, 1000], 30.0 / 5.0),
+            // n = 8: two cut, the middle four.
+            (&[1, 2, 3, 4, 5, 6, 7, 1000], 4.5),
+            // n = 9: two cut, five kept.
+            (&[0, 0, 5, 6, 7, 8, 20, 100, 100], 9.2),
+        ];
+        for (values, mean) in cases {
+            let got = iqm(values).unwrap();
+            assert!((got - mean).abs() < 1e-12, "{values:?}: {got}, not {mean}");
+        }
+        // Summed without overflow where a u64 sum would wrap.
+        assert_eq!(iqm(&[u64::MAX / 2; 3]), Some((u64::MAX / 2) as f64));
+    }
+
+    /// The IQM's bootstrap interval resamples the same definition as its point estimate: a
+    /// trim mean written out here, run over the same resamples, gives the same interval.
+    #[test]
+    fn the_iqm_interval_resamples_the_trim_mean() {
+        let trim_mean = |sorted: &[u64]| -> Option<f64> {
+            let cut = sorted.len() / 4;
+            let kept = sorted.get(cut..sorted.len() - cut)?;
+            (!kept.is_empty()).then(|| kept.iter().sum::<u64>() as f64 / kept.len() as f64)
+        };
+        // 7 sessions, 5 converged: resamples have every count of converged sessions, most
+        // not a multiple of 4, where the definitions differ.
+        let s = sample(
+            "c",
+            &[
+                Some(3),
+                Some(40),
+                None,
+                Some(41),
+                Some(300),
+                None,
+                Some(1000),
+            ],
+        );
+        let intervals = CriterionIntervals::new(&s, &[50.0], 95.0);
+        assert_eq!(intervals.iqm, Some(127.0));
+        assert_eq!(
+            intervals.iqm_interval,
+            bootstrap(&s, 0.95, &[&trim_mean])[0]
+        );
     }
 
     #[test]
