@@ -47,6 +47,14 @@ pub enum Error {
         path: PathBuf,
         cause: std::io::Error,
     },
+    /// A file the user named (a map file, a sweep file, a plan) that is not UTF-8 text: a
+    /// binary file, or text in another encoding; `offset` is the first byte that is not.
+    #[error("{path} is not text: a {what} must be UTF-8 text, and byte {offset} of it is not; check that the path names the {what}, or save it as UTF-8")]
+    NotText {
+        path: PathBuf,
+        what: &'static str,
+        offset: usize,
+    },
     /// A run stopped through [`crate::engine::RunOptions::cancel`] before its sessions ended;
     /// the configurations it had not finished are dropped.
     #[error("cancelled before the sessions ended; the unfinished configurations were dropped, run again to get them")]
@@ -79,7 +87,8 @@ impl Error {
             | Error::Model(_)
             | Error::Sweep { .. }
             | Error::Dataset { .. }
-            | Error::Read { .. } => true,
+            | Error::Read { .. }
+            | Error::NotText { .. } => true,
             Error::Io { cause, .. } => cause.kind() == std::io::ErrorKind::NotADirectory,
             Error::Cancelled => false,
         }
@@ -136,6 +145,11 @@ mod tests {
             Error::Model("PU".into()),
             Error::dataset("out", "holds another sweep"),
             Error::read("map.txt", ErrorKind::NotFound.into()),
+            Error::NotText {
+                path: "map.txt".into(),
+                what: "map file",
+                offset: 0,
+            },
             Error::io("out/x", ErrorKind::NotADirectory.into()),
         ];
         for e in &input {

@@ -366,15 +366,23 @@ impl Parameter {
         }
     }
 
+    /// What the parameter takes, for messages: its kind narrowed by its range, "a whole
+    /// number from 1 to 4294967295", "a number from 0 to 1".
+    pub fn takes(&self) -> String {
+        match (self.kind, self.check) {
+            (ValueKind::Int, Check::AtLeastOne) => format!("a whole number from 1 to {}", u32::MAX),
+            (ValueKind::Float, Check::Probability | Check::StepSize) => {
+                "a number from 0 to 1".to_string()
+            }
+            (ValueKind::Float, Check::NonNegative) => "a number ≥ 0".to_string(),
+            (kind, _) => kind.describe().to_string(),
+        }
+    }
+
     /// The parameter's value written as text, as a flag's argument: checked for its kind and,
     /// for a text, for naming one of the type's values.
     pub fn parse(&self, text: &str) -> Result<Value, Error> {
-        let bad = || {
-            Error::param(
-                self.name,
-                format!("`{text}` is not {}", self.kind.describe()),
-            )
-        };
+        let bad = || Error::param(self.name, format!("`{text}` is not {}", self.takes()));
         let value = match self.kind {
             ValueKind::Text => Value::Text(text.to_string()),
             ValueKind::Float => Value::Float(text.parse().map_err(|_| bad())?),

@@ -11,9 +11,7 @@ use crate::Error;
 /// combination, which is the message the user needs, whether the file exists or not.
 pub fn load_domain(config: &Config) -> Result<Domain, Error> {
     let text = match (&config.map, config.domain) {
-        (Some(path), DomainKind::Maze) => {
-            Some(std::fs::read_to_string(path).map_err(|e| Error::read(path, e))?)
-        }
+        (Some(path), DomainKind::Maze) => Some(crate::shell::read_text(path, "map file")?),
         _ => None,
     };
     config.build_domain(text.as_deref())

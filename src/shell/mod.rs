@@ -23,3 +23,17 @@ pub mod report;
 pub mod store;
 pub mod sweep;
 pub mod workload;
+
+/// The text of the file at `path`, a `what` the user named (`"map file"`, `"sweep file"`):
+/// refused, naming the path and what it must be, when it cannot be read or is not UTF-8.
+pub(crate) fn read_text(
+    path: &std::path::Path,
+    what: &'static str,
+) -> Result<String, crate::Error> {
+    let bytes = std::fs::read(path).map_err(|e| crate::Error::read(path, e))?;
+    String::from_utf8(bytes).map_err(|e| crate::Error::NotText {
+        path: path.to_path_buf(),
+        what,
+        offset: e.utf8_error().valid_up_to(),
+    })
+}

@@ -129,7 +129,7 @@ impl Sweep {
     /// Reads and validates a sweep file; relative map paths are taken from the file's
     /// directory.
     pub fn load(path: &Path) -> Result<Sweep, Error> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::read(path, e))?;
+        let text = crate::shell::read_text(path, "sweep file")?;
         let base = path.parent().unwrap_or_else(|| Path::new(""));
         parse(&path.display().to_string(), &text, base)
     }
@@ -619,8 +619,8 @@ fn value_of(p: &Parameter, value: &DeValue) -> Result<Value, String> {
             })
             .map_or_else(String::new, |e| format!(", e.g. {e}"));
         let kind = match p.kind {
-            ValueKind::Text => "a string",
-            other => other.describe(),
+            ValueKind::Text => "a string".to_string(),
+            _ => p.takes(),
         };
         format!("`{}` takes {kind}{example}", p.name)
     })

@@ -342,7 +342,7 @@ impl Plan {
 
     /// Reads a plan written by [`Plan::save`].
     pub fn load(path: &Path) -> Result<Plan, Error> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::read(path, e))?;
+        let text = crate::shell::read_text(path, "plan file")?;
         serde_json::from_str(&text).map_err(|e| {
             Error::dataset(
                 path,

@@ -14,6 +14,7 @@ mod progress;
 mod report;
 mod run;
 mod sweep;
+mod usage;
 
 use std::process::ExitCode;
 
@@ -71,7 +72,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
 
 /// Parses the command line, runs it and turns the outcome into the exit status.
 pub fn main() -> ExitCode {
-    match dispatch(Cli::parse()) {
+    match dispatch(usage::parse::<Cli>()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
             eprintln!("error: {error:#}");

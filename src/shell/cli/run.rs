@@ -16,7 +16,7 @@ use clap::parser::ValueSource;
 use clap::{Arg, ArgMatches, Args};
 use serde::Serialize;
 
-use crate::config::{Config, Parameter, Switch, Value, PARAMETERS};
+use crate::config::{Config, Parameter, Relevance, Switch, Value, PARAMETERS};
 use crate::domain::Domain;
 use crate::engine::{self, EngineKind, Experiment, Job, RunOptions};
 use crate::measure::{
@@ -348,16 +348,20 @@ fn figure_with(value: Option<f64>, interval: Option<Interval>) -> String {
 /// when there are any, with `behaviour` the table of what the sessions did, and the speed.
 fn table(config: &Config, domain: &str, report: &Report, behaviour: bool) -> String {
     let mut out = String::new();
+    // The configuration the sessions ran (SPEC §6): the decision rule only where the model
+    // has one, and the domain's own episodes where it fixes them (robot-sorting's
+    // presentations), so that the header never shows a value that was ignored.
+    let ran = config.normalized();
+    let decision = if ran.uses(Relevance::Arbitration) {
+        format!(" {}", ran.decision)
+    } else {
+        String::new()
+    };
     // Writing to a String cannot fail.
     let _ = writeln!(
         out,
-        "{domain} {} {}, {} sessions × {} episodes, seed {}",
-        config.model,
-        config.decision,
-        config.sessions,
-        // The domain's own count where it fixes it (robot-sorting's presentations).
-        config.normalized().episodes,
-        config.seed
+        "{domain} {}{decision}, {} sessions × {} episodes, seed {}",
+        ran.model, ran.sessions, ran.episodes, ran.seed
     );
     let ci = report.criteria.iter().find_map(|c| c.intervals.as_ref());
     // Figures with their intervals need room for three numbers.
