@@ -1,8 +1,9 @@
 """The report's IQM is rliable's: `scipy.stats.trim_mean(x, 0.25)` of the converged sessions'
 steps to convergence, whatever their count.
 
-A real `tics sweep` gives cells of 5 to 16 sessions under a sparse teacher, so that the
-converged counts take every residue modulo 4; `tics report --ci 95 --format csv` prints each
+A real `tics sweep` gives cells of 5 to 16 sessions with sparse instructions, long enough
+that most sessions converge, after many different numbers of steps, so that the converged
+counts take every residue modulo 4; `tics report --ci 95 --format csv` prints each
 cell's IQM (2 decimals), which must be scipy's on the sessions the dataset holds.
 """
 
@@ -22,11 +23,10 @@ seed = 3
 [defaults]
 domain = "sorting"
 model = "FB+PU"
-episodes = 60
+episodes = 100
 stable-episodes = 3
 max-steps = 60
-instruction-rate = 0.3
-feedback-rate = 0.4
+instruction-rate = 0.5
 """ + "".join(f'[[experiment]]\nname = "n{n:02}"\nsessions = {n}\n' for n in SIZES)
 
 # The CSV prints the IQM with 2 decimals: within half a unit of the last one, and above float
