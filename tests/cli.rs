@@ -231,7 +231,10 @@ fn bad_map_files_exit_2_naming_the_problem_and_its_place() {
     );
     map_refused(b"####\n#G.#\n\n####\n", &["line 3", "empty line"]);
     map_refused(b"\n \n", &["empty"]);
-    map_refused(b"G\xff.\n", &["is not text", "must be UTF-8 text", "byte 1"]);
+    map_refused(
+        b"G\xff.\n",
+        &["is not text", "must be UTF-8 text", "byte 1"],
+    );
 }
 
 #[test]
