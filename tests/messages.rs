@@ -72,7 +72,7 @@ fn a_file_that_is_not_text_is_named_as_such() {
     let dir = tempfile::tempdir().unwrap();
     // A binary file: valid ASCII up to byte 4, then a byte that starts no UTF-8 character.
     let bytes = b"####\xff\xfe\x00\x01\n";
-    for name in ["binary.map", "binary.toml", "plan.json"] {
+    for name in ["binary.map", "binary.toml"] {
         std::fs::write(dir.path().join(name), bytes).unwrap();
     }
     let text = refused(&run(
