@@ -337,7 +337,7 @@ impl Plan {
 
     /// Reads a plan written by [`Plan::save`].
     pub fn load(path: &Path) -> Result<Plan, Error> {
-        let text = super::input::read_text(path, "plan")?;
+        let text = super::input::read_text(path, "plan file")?;
         serde_json::from_str(&text).map_err(|e| {
             Error::dataset(
                 path,
