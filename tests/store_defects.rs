@@ -120,12 +120,7 @@ fn edit_moves_every_file_aside(before: &str, after: &str, recomputed: usize) {
         rerun.stderr
     );
     // Every file of the recomputed configurations went aside, together.
-    assert_eq!(
-        moved_aside(&out),
-        3 * recomputed,
-        "{}",
-        rerun.stderr
-    );
+    assert_eq!(moved_aside(&out), 3 * recomputed, "{}", rerun.stderr);
     write(dir, "fresh.toml", after);
     sweep(dir, "fresh.toml", "fresh");
     assert_eq!(assert_same_rows(&dir.join("fresh"), &out), 12);
@@ -149,8 +144,7 @@ fn d1_a_one_value_edit_moves_the_old_files_of_its_configurations_aside() {
 fn d1_a_map_change_moves_the_old_files_aside() {
     let work = tempfile::tempdir().unwrap();
     let dir = work.path();
-    let maze = TINY
-        .replace("model = [", "domain = \"maze\"\nmap = \"m.map\"\nmodel = [");
+    let maze = TINY.replace("model = [", "domain = \"maze\"\nmap = \"m.map\"\nmodel = [");
     write(dir, "m.map", "#####\n#..G#\n#####\n");
     write(dir, "sweep.toml", &maze);
     sweep(dir, "sweep.toml", "out");
@@ -223,7 +217,10 @@ fn d2_plan_out_writes_a_new_file_but_refuses_a_fifo_and_a_symlink() {
         std::fs::read_to_string(dir.join("precious.json")).unwrap(),
         "precious"
     );
-    assert!(!dir.join("out").exists(), "--plan wrote the results directory");
+    assert!(
+        !dir.join("out").exists(),
+        "--plan wrote the results directory"
+    );
 }
 
 // 3. -------------------------------------------------------------------------------------
@@ -392,7 +389,15 @@ fn d4_another_version_is_refused_while_one_runs_and_replaces_none_of_its_files()
     let args = |file: &'static str| {
         store::tics_command(
             dir,
-            &["sweep", file, "--out", "out", "--threads", "1", "--no-report"],
+            &[
+                "sweep",
+                file,
+                "--out",
+                "out",
+                "--threads",
+                "1",
+                "--no-report",
+            ],
         )
     };
     let mut first = store::spawn(args("first.toml"));
@@ -420,8 +425,7 @@ fn d4_another_version_is_refused_while_one_runs_and_replaces_none_of_its_files()
         "the second version",
     )
     .unwrap();
-    let first = store::watch(first, &out, &mut archive, &mut |_, _| false, "the first")
-        .unwrap();
+    let first = store::watch(first, &out, &mut archive, &mut |_, _| false, "the first").unwrap();
     first.expect(0, "the first version");
     second.expect(2, "the second version, while the first runs");
     assert!(
@@ -429,8 +433,16 @@ fn d4_another_version_is_refused_while_one_runs_and_replaces_none_of_its_files()
         "the running version is not named: {}",
         second.stderr
     );
-    assert_eq!(archive.lost(&out), Vec::<PathBuf>::new(), "{}", second.stderr);
-    assert_eq!(std::fs::read_to_string(out.join("sweep.toml")).unwrap(), LONG);
+    assert_eq!(
+        archive.lost(&out),
+        Vec::<PathBuf>::new(),
+        "{}",
+        second.stderr
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("sweep.toml")).unwrap(),
+        LONG
+    );
     // The directory holds the first version's results, as a fresh run of it has them.
     write(dir, "fresh.toml", LONG);
     sweep(dir, "fresh.toml", "fresh");
@@ -449,7 +461,11 @@ fn d5_a_sweep_refused_by_the_memory_estimate_leaves_no_directory() {
         &["sweep", "sweep.toml", "--out", "out", "--threads", "100000"],
     );
     refused.expect(2, "--threads 100000");
-    assert!(!dir.join("out").exists(), "{:?}", store::tree(&dir.join("out")).keys());
+    assert!(
+        !dir.join("out").exists(),
+        "{:?}",
+        store::tree(&dir.join("out")).keys()
+    );
     // So another sweep may have the directory.
     write(dir, "other.toml", &TINY.replace("\"tiny\"", "\"other\""));
     sweep(dir, "other.toml", "out");
@@ -484,7 +500,11 @@ fn d5_an_experiment_name_too_long_for_a_file_name_is_refused_before_anything_run
         "{}",
         refused.stderr
     );
-    assert!(!dir.join("out").exists(), "{:?}", store::tree(&dir.join("out")).keys());
+    assert!(
+        !dir.join("out").exists(),
+        "{:?}",
+        store::tree(&dir.join("out")).keys()
+    );
 }
 
 // 6. -------------------------------------------------------------------------------------
@@ -497,11 +517,14 @@ fn d6_a_sweep_whose_output_pipe_closes_does_not_panic_and_completes_its_files() 
     sweep(dir, "sweep.toml", "reference");
     // `tics sweep sweep.toml --out out 2>&1 | head -1`.
     let (reader, writer) = std::io::pipe().unwrap();
-    let child = store::tics_command(dir, &["sweep", "sweep.toml", "--out", "out", "--threads", "1"])
-        .stdout(writer.try_clone().unwrap())
-        .stderr(writer)
-        .spawn()
-        .unwrap();
+    let child = store::tics_command(
+        dir,
+        &["sweep", "sweep.toml", "--out", "out", "--threads", "1"],
+    )
+    .stdout(writer.try_clone().unwrap())
+    .stderr(writer)
+    .spawn()
+    .unwrap();
     let mut first = String::new();
     std::io::BufRead::read_line(&mut std::io::BufReader::new(reader), &mut first).unwrap();
     // The reader is gone: every later write to stdout or stderr fails (EPIPE).
@@ -529,7 +552,11 @@ fn d6_an_error_written_to_a_full_stderr_keeps_its_exit_status() {
         .stderr(full)
         .spawn()
         .unwrap();
-    let done = store::wait(child, Duration::from_secs(60), "tics run --sessions 0 2>/dev/full");
+    let done = store::wait(
+        child,
+        Duration::from_secs(60),
+        "tics run --sessions 0 2>/dev/full",
+    );
     assert_eq!(done.code(), Some(2), "{:?}", done.status);
 }
 
@@ -544,7 +571,15 @@ fn d7_a_fifo_as_a_map_or_a_sweep_file_is_refused_not_waited_on() {
     mkfifo(&dir.join("m.fifo"));
     let run = capped(
         dir,
-        &["run", "--domain", "maze", "--map", "m.fifo", "--sessions", "2"],
+        &[
+            "run",
+            "--domain",
+            "maze",
+            "--map",
+            "m.fifo",
+            "--sessions",
+            "2",
+        ],
         SHORT,
     );
     run.expect(2, "--map FIFO");
@@ -553,7 +588,10 @@ fn d7_a_fifo_as_a_map_or_a_sweep_file_is_refused_not_waited_on() {
     write(
         dir,
         "sweep.toml",
-        &TINY.replace("model = [", "domain = \"maze\"\nmap = \"m.fifo\"\nmodel = ["),
+        &TINY.replace(
+            "model = [",
+            "domain = \"maze\"\nmap = \"m.fifo\"\nmodel = [",
+        ),
     );
     let sweep = capped(dir, &["sweep", "sweep.toml", "--out", "out"], SHORT);
     sweep.expect(2, "a sweep whose map is a FIFO");
@@ -599,7 +637,9 @@ fn d7_a_grid_of_a_trillion_points_is_refused_up_front_with_its_count() {
     let work = tempfile::tempdir().unwrap();
     let dir = work.path();
     // Six lists of 100 values: 10^12 points.
-    let values: Vec<String> = (1..=100).map(|i| format!("{}", i as f64 / 1000.0)).collect();
+    let values: Vec<String> = (1..=100)
+        .map(|i| format!("{}", i as f64 / 1000.0))
+        .collect();
     let list = format!("[{}]", values.join(", "));
     let keys = [
         "instruction-rate",
@@ -609,7 +649,9 @@ fn d7_a_grid_of_a_trillion_points_is_refused_up_front_with_its_count() {
         "gamma",
         "alpha",
     ];
-    let mut text = String::from("name = \"huge\"\nseed = 1\n\n[[experiment]]\nname = \"a\"\nmodel = \"RL+FB+PU\"\n");
+    let mut text = String::from(
+        "name = \"huge\"\nseed = 1\n\n[[experiment]]\nname = \"a\"\nmodel = \"RL+FB+PU\"\n",
+    );
     for key in keys {
         text.push_str(&format!("{key} = {list}\n"));
     }

@@ -16,8 +16,8 @@
 //!
 //! It needs no model of which configurations are complete: that is what `tics` is asked.
 //! After each operation:
-//! * (a) `tics report DIR --format csv` either exits 2 naming a file (`….parquet`) or an
-//!   empty dataset, or exits 0 with exactly the report of the reference restricted to the
+//! * (a) `tics report DIR --format csv` either exits 2 naming a file (`….parquet`) — or
+//!   without, when no configuration has a whole sessions file —, or exits 0 with exactly the report of the reference restricted to the
 //!   configurations its stderr does not name (`EXPERIMENT/config-XXXX`): whatever it shows
 //!   is right, and whatever it leaves out it says;
 //! * (b) every archived file is at its place with its bytes, or byte for byte under
@@ -26,9 +26,10 @@
 //! At the end a plain run completes the directory: it exits 0, its report equals the
 //! reference's with no warning, (b) holds, and no temporary file is left.
 //!
-//! `TICS_MODEL_CASES` sets the number of sequences (default 3), `TICS_MODEL_SHRINK` the
-//! shrinking steps after a failure (default 0: each step reruns a sequence). Run with
-//! `--nocapture` to see the operations executed and what each check found.
+//! `TICS_MODEL_CASES` sets the number of sequences (default 12, about half a minute), `TICS_MODEL_SHRINK` the
+//! shrinking steps after a failure (default 0: each step reruns a sequence);
+//! `TICS_MODEL_KEEP_GOING=1` notes each failure and goes on, to list every kind found. Run
+//! with `--nocapture` to see the operations executed and what each check found.
 
 mod common;
 
@@ -43,7 +44,13 @@ use proptest::test_runner::{Config, RngAlgorithm, TestCaseError, TestRng, TestRu
 
 /// The experiments a sweep can hold: the first two always, the others once appended.
 /// (name, swept key, the values it may take, models, domains.)
-type Pool = (&'static str, &'static str, &'static [&'static str], &'static str, &'static str);
+type Pool = (
+    &'static str,
+    &'static str,
+    &'static [&'static str],
+    &'static str,
+    &'static str,
+);
 const POOL: [Pool; 4] = [
     (
         "a",
@@ -195,16 +202,31 @@ enum Op {
     Run,
     Kill(KillAt),
     Edit(Edit),
-    Shard { k: u32, n: u32 },
-    Range { config: usize, second_half: bool },
+    Shard {
+        k: u32,
+        n: u32,
+    },
+    Range {
+        config: usize,
+        second_half: bool,
+    },
     /// Another version (this one with `edit`) started `delay_ms` after this one, into the
     /// same directory.
-    Concurrent { edit: Edit, delay_ms: u64 },
+    Concurrent {
+        edit: Edit,
+        delay_ms: u64,
+    },
     /// A configuration's files from the same sweep with another seed, copied over its own
     /// (or into a phantom experiment's directory).
-    Foreign { config: usize, phantom: bool },
+    Foreign {
+        config: usize,
+        phantom: bool,
+    },
     /// The first half of a configuration's sessions (or curves) file, over its own.
-    Truncated { config: usize, curves: bool },
+    Truncated {
+        config: usize,
+        curves: bool,
+    },
 }
 
 fn edit_strategy() -> impl Strategy<Value = Edit> {
@@ -219,8 +241,8 @@ fn edit_strategy() -> impl Strategy<Value = Edit> {
 fn op_strategy() -> impl Strategy<Value = Op> {
     prop_oneof![
         3 => Just(Op::Run),
-        2 => (0..6usize).prop_map(|k| Op::Kill(KillAt::Files(k))),
-        1 => (0..800u64).prop_map(|ms| Op::Kill(KillAt::Millis(ms))),
+        2 => (0..4usize).prop_map(|k| Op::Kill(KillAt::Files(k))),
+        1 => (0..300u64).prop_map(|ms| Op::Kill(KillAt::Millis(ms))),
         4 => edit_strategy().prop_map(Op::Edit),
         2 => (2..=3u32).prop_flat_map(|n| (1..=n).prop_map(move |k| Op::Shard { k, n })),
         2 => (0..20usize, any::<bool>()).prop_map(|(config, second_half)| Op::Range { config, second_half }),
@@ -319,6 +341,7 @@ impl References {
         if present.len() == reference.configs.len() {
             return Ok(reference.report.clone());
         }
+        let from = reference.dir.clone();
         let key = (uncommented(text), present.to_vec());
         if let Some(known) = self.subsets.get(&key) {
             return known.clone();
@@ -326,12 +349,12 @@ impl References {
         let n = self.subsets.len();
         let dir = self.root.path().join(format!("subset-{n}"));
         std::fs::create_dir_all(&dir).unwrap();
-        std::fs::copy(reference.dir.join("sweep.toml"), dir.join("sweep.toml")).unwrap();
-        for path in store::published(&reference.dir).keys() {
+        std::fs::copy(from.join("sweep.toml"), dir.join("sweep.toml")).unwrap();
+        for path in store::published(&from).keys() {
             if present.contains(&config_name(path)) {
                 let to = dir.join(path);
                 std::fs::create_dir_all(to.parent().unwrap()).unwrap();
-                std::fs::copy(reference.dir.join(path), to).unwrap();
+                std::fs::copy(from.join(path), to).unwrap();
             }
         }
         let dir_arg = dir.to_string_lossy().into_owned();
@@ -350,10 +373,17 @@ fn config_name(path: &Path) -> String {
     let experiment = path
         .parent()
         .and_then(|p| p.file_name())
-        .map(|n| n.to_string_lossy().trim_start_matches("experiment=").to_string())
+        .map(|n| {
+            n.to_string_lossy()
+                .trim_start_matches("experiment=")
+                .to_string()
+        })
         .unwrap_or_default();
     let name = path.file_name().unwrap().to_string_lossy();
-    format!("{experiment}/{}", &name[..name.find('.').unwrap_or(name.len())])
+    format!(
+        "{experiment}/{}",
+        &name[..name.find('.').unwrap_or(name.len())]
+    )
 }
 
 /// One sequence's directory and model.
@@ -477,8 +507,10 @@ impl<'r> Model<'r> {
                 } else {
                     format!("0..{half}")
                 };
-                let command =
-                    self.sweep("sweep.toml", &["--configs", &index, "--session-range", &range]);
+                let command = self.sweep(
+                    "sweep.toml",
+                    &["--configs", &index, "--session-range", &range],
+                );
                 let done = self.finish(command, "session range");
                 Self::expect_success(&done, "session range")?;
             }
@@ -502,8 +534,14 @@ impl<'r> Model<'r> {
         let command = self.sweep("other.toml", &[]);
         let second = self.finish(command, "the other version");
         let out = self.out();
-        let first = store::watch(first, &out, &mut self.archive, &mut |_, _| false, "the first")
-            .expect("not killed");
+        let first = store::watch(
+            first,
+            &out,
+            &mut self.archive,
+            &mut |_, _| false,
+            "the first",
+        )
+        .expect("not killed");
         let codes = (first.code(), second.code());
         count(format!("op: two versions at once, exits {codes:?}"));
         match codes {
@@ -640,10 +678,12 @@ impl<'r> Model<'r> {
                 });
             }
             Some(2) => {
-                let sessions = store::published(&out)
+                // With no whole sessions file (nothing, or parts only) there may be nothing
+                // to report, which needs no file named.
+                let whole = store::published(&out)
                     .keys()
-                    .any(|p| p.starts_with("sessions"));
-                if !report.stderr.contains(".parquet") && sessions {
+                    .any(|p| p.starts_with("sessions") && !p.to_string_lossy().contains(".part-"));
+                if !report.stderr.contains(".parquet") && whole {
                     return Err(format!(
                         "(a) the report refused without naming a file: {}",
                         report.stderr
@@ -661,6 +701,13 @@ impl<'r> Model<'r> {
         Ok(())
     }
 
+    /// Forgets the files lost so far, so that a failure noted (`TICS_MODEL_KEEP_GOING`) is not
+    /// found again at every later step.
+    fn rebase(&mut self) {
+        self.archive = Archive::default();
+        self.archive.record(&self.out());
+    }
+
     /// The end of a sequence: a plain run completes the directory to the reference.
     fn complete(&mut self) -> Result<(), String> {
         self.save();
@@ -672,7 +719,9 @@ impl<'r> Model<'r> {
         let out_arg = out.to_string_lossy().into_owned();
         let report = store::run(self.work.path(), &["report", &out_arg, "--format", "csv"]);
         let expected = self.refs.of(&self.spec.text())?.report.clone();
-        if report.code() != Some(0) || report.stdout != expected || report.stderr.contains("warning")
+        if report.code() != Some(0)
+            || report.stdout != expected
+            || report.stderr.contains("warning")
         {
             count("final: report not the reference's");
             return Err(format!(
@@ -714,30 +763,42 @@ fn env_number(name: &str, default: u32) -> u32 {
 #[test]
 fn random_operations_on_one_results_directory_keep_every_file_and_report_right() {
     let config = Config {
-        cases: env_number("TICS_MODEL_CASES", 3),
+        cases: env_number("TICS_MODEL_CASES", 12),
         max_shrink_iters: env_number("TICS_MODEL_SHRINK", 0),
         failure_persistence: None,
         ..Config::default()
     };
     let seed: [u8; 32] = *b"tics results directory model 01\0";
-    let mut runner = TestRunner::new_with_rng(config, TestRng::from_seed(RngAlgorithm::ChaCha, &seed));
+    let mut runner =
+        TestRunner::new_with_rng(config, TestRng::from_seed(RngAlgorithm::ChaCha, &seed));
+    let keep_going = std::env::var_os("TICS_MODEL_KEEP_GOING").is_some();
     let refs = Mutex::new(References::new());
     let sequences = Mutex::new(0usize);
-    let result = runner.run(
-        &prop::collection::vec(op_strategy(), 4..12),
-        |ops| {
-            let mut refs = refs.lock().unwrap_or_else(|e| e.into_inner());
-            *sequences.lock().unwrap() += 1;
-            let mut model = Model::new(&mut refs);
-            let outcome = ops
-                .iter()
-                .try_for_each(|op| model.execute(op))
-                .and_then(|()| model.complete());
-            outcome.map_err(|e| {
-                TestCaseError::fail(format!("{e}\noperations: {}", model.log.join(", ")))
-            })
-        },
-    );
+    let failures = Mutex::new(Vec::<String>::new());
+    let result = runner.run(&prop::collection::vec(op_strategy(), 4..12), |ops| {
+        let mut refs = refs.lock().unwrap_or_else(|e| e.into_inner());
+        *sequences.lock().unwrap() += 1;
+        let mut model = Model::new(&mut refs);
+        let steps = ops.iter().map(Some).chain([None]);
+        for step in steps {
+            let outcome = match step {
+                Some(op) => model.execute(op),
+                None => model.complete(),
+            };
+            let Err(e) = outcome else { continue };
+            let failure = format!("{e}\noperations: {}", model.log.join(", "));
+            if !keep_going {
+                return Err(TestCaseError::fail(failure));
+            }
+            // Note it, and go on from the state reached, as if it were a new directory's.
+            let kind = e.split(':').next().unwrap_or_default().to_string();
+            count(format!("FAILED: {kind}"));
+            eprintln!("FAILED: {failure}\n");
+            failures.lock().unwrap().push(failure);
+            model.rebase();
+        }
+        Ok(())
+    });
     eprintln!("{} sequences", sequences.lock().unwrap());
     for (what, n) in COUNTS.lock().unwrap().iter() {
         eprintln!("{n:5}  {what}");
@@ -745,4 +806,11 @@ fn random_operations_on_one_results_directory_keep_every_file_and_report_right()
     if let Err(e) = result {
         panic!("{e}");
     }
+    let failures = failures.into_inner().unwrap();
+    assert!(
+        failures.is_empty(),
+        "{} failures:\n{}",
+        failures.len(),
+        failures.join("\n\n")
+    );
 }

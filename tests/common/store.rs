@@ -247,10 +247,7 @@ pub fn watch(
 /// Lists the configurations `text` names as `EXPERIMENT/config-XXXX` (how `tics` names a
 /// configuration in its messages), among `known`.
 pub fn named_configs<'a>(text: &str, known: &'a [String]) -> Vec<&'a String> {
-    known
-        .iter()
-        .filter(|name| mentions(text, name))
-        .collect()
+    known.iter().filter(|name| mentions(text, name)).collect()
 }
 
 /// Whether `text` holds `word` not followed by another digit (`a/config-0001`, not
