@@ -14,22 +14,32 @@
 //!   milliseconds while a `tics` it started runs). Files the test itself overwrites are
 //!   forgotten.
 //!
+//! **The operations** ([`Op`]): a run, a shard and a session range (one half of a
+//! configuration's sessions, so that parts never overlap) must exit 0; a run to kill is
+//! SIGKILLed once it has published k new files, or after a delay (if it ends first, it must
+//! have exited 0); two versions at once — this one and an edit of it, started 0 to 400 ms
+//! apart — must each exit 0 or 2, not both 2, and the directory's `sweep.toml` then says
+//! which is the sweep as it stands; an edit changes the sweep file alone; a foreign pair
+//! (the same sweep with seed 2) is copied over a configuration's files or into a phantom
+//! experiment's directory, a truncated file over a configuration's.
+//!
 //! It needs no model of which configurations are complete: that is what `tics` is asked.
-//! After each operation:
-//! * (a) `tics report DIR --format csv` either exits 2 naming a file (`….parquet`) — or
-//!   without, when no configuration has a whole sessions file —, or exits 0 with exactly the report of the reference restricted to the
-//!   configurations its stderr does not name (`EXPERIMENT/config-XXXX`): whatever it shows
-//!   is right, and whatever it leaves out it says;
+//! Each report is judged against the directory's own version of the sweep (its
+//! `sweep.toml`: an edit not yet run changes nothing there). After each operation:
+//! * (a) `tics report DIR --format csv` either exits 2 naming a file (`….parquet`; or
+//!   naming none, when no configuration has a whole sessions file), or exits 0 with exactly
+//!   the report of the reference restricted to the configurations its stderr does not name
+//!   (`EXPERIMENT/config-XXXX`): whatever it shows is right, whatever it leaves out it says;
 //! * (b) every archived file is at its place with its bytes, or byte for byte under
 //!   `DIR/superseded/`.
 //!
 //! At the end a plain run completes the directory: it exits 0, its report equals the
 //! reference's with no warning, (b) holds, and no temporary file is left.
 //!
-//! `TICS_MODEL_CASES` sets the number of sequences (default 12, about half a minute), `TICS_MODEL_SHRINK` the
-//! shrinking steps after a failure (default 0: each step reruns a sequence);
-//! `TICS_MODEL_KEEP_GOING=1` notes each failure and goes on, to list every kind found. Run
-//! with `--nocapture` to see the operations executed and what each check found.
+//! `TICS_MODEL_CASES` sets the number of sequences (default 12, about half a minute),
+//! `TICS_MODEL_SHRINK` the shrinking steps after a failure (default 0: each step reruns a
+//! sequence); `TICS_MODEL_KEEP_GOING=1` notes each failure and goes on, to list every kind
+//! found. Run with `--nocapture` to see the operations executed and what each check found.
 
 mod common;
 
@@ -232,7 +242,8 @@ enum Op {
 fn edit_strategy() -> impl Strategy<Value = Edit> {
     prop_oneof![
         2 => (0..SESSIONS.len()).prop_map(Edit::Sessions),
-        4 => (0..4usize, 0..4usize, 0..4usize).prop_map(|(exp, slot, to)| Edit::Value { exp, slot, to }),
+        4 => (0..4usize, 0..4usize, 0..4usize)
+            .prop_map(|(exp, slot, to)| Edit::Value { exp, slot, to }),
         1 => (0..4usize).prop_map(Edit::Comment),
         2 => Just(Edit::Append),
     ]
@@ -245,10 +256,14 @@ fn op_strategy() -> impl Strategy<Value = Op> {
         1 => (0..300u64).prop_map(|ms| Op::Kill(KillAt::Millis(ms))),
         4 => edit_strategy().prop_map(Op::Edit),
         2 => (2..=3u32).prop_flat_map(|n| (1..=n).prop_map(move |k| Op::Shard { k, n })),
-        2 => (0..20usize, any::<bool>()).prop_map(|(config, second_half)| Op::Range { config, second_half }),
-        2 => (edit_strategy(), 0..400u64).prop_map(|(edit, delay_ms)| Op::Concurrent { edit, delay_ms }),
-        1 => (0..20usize, any::<bool>()).prop_map(|(config, phantom)| Op::Foreign { config, phantom }),
-        1 => (0..20usize, any::<bool>()).prop_map(|(config, curves)| Op::Truncated { config, curves }),
+        2 => (0..20usize, any::<bool>())
+            .prop_map(|(config, second_half)| Op::Range { config, second_half }),
+        2 => (edit_strategy(), 0..400u64)
+            .prop_map(|(edit, delay_ms)| Op::Concurrent { edit, delay_ms }),
+        1 => (0..20usize, any::<bool>())
+            .prop_map(|(config, phantom)| Op::Foreign { config, phantom }),
+        1 => (0..20usize, any::<bool>())
+            .prop_map(|(config, curves)| Op::Truncated { config, curves }),
     ]
 }
 
@@ -710,6 +725,7 @@ impl<'r> Model<'r> {
 
     /// The end of a sequence: a plain run completes the directory to the reference.
     fn complete(&mut self) -> Result<(), String> {
+        self.log.push("then the completing run".to_string());
         self.save();
         let command = self.sweep("sweep.toml", &[]);
         let done = self.finish(command, "the completing run");
