@@ -1,8 +1,7 @@
 """Fixtures: the synthetic dataset, and a small dataset written by the real `tics sweep`.
 
-The real binary is `$TICS_BIN`, by default `<repo>/target/release/tics`. Tests that need it
-are skipped only when that binary has no `sweep` subcommand (`tics sweep --help` fails), and
-never when `$CI` is set: there a missing `sweep` fails them. A missing binary always fails.
+The real binary is `$TICS_BIN`, by default `<repo>/target/release/tics` (what tests/run_all.sh
+builds). Tests that need it fail, never skip, when it is missing or has no `sweep` subcommand.
 """
 
 import os
@@ -51,25 +50,19 @@ class Dataset:
     seed: str
 
 
-def in_ci():
-    return os.environ.get("CI", "").lower() not in ("", "0", "false")
-
-
 def tics_bin():
     return Path(os.environ.get("TICS_BIN", REPO / "target" / "release" / "tics"))
 
 
 def require_sweep(binary):
-    """Skip (or fail in CI) unless `binary sweep --help` succeeds."""
+    """Fail unless `binary sweep --help` succeeds."""
     if not binary.is_file():
         pytest.fail(f"no tics binary at {binary}: run `cargo build --release` or set TICS_BIN")
     result = subprocess.run([binary, "sweep", "--help"], capture_output=True)
     if result.returncode != 0:
-        message = f"{binary} has no `sweep` subcommand (`tics sweep --help` exited " \
-                  f"{result.returncode})"
-        if in_ci():
-            pytest.fail(message + "; CI is set, so this is a failure, not a skip")
-        pytest.skip(message)
+        pytest.fail(f"{binary} has no `sweep` subcommand (`tics sweep --help` exited "
+                    f"{result.returncode}): build this checkout's with `cargo build --release` "
+                    f"or point TICS_BIN at it")
 
 
 def run(*command):

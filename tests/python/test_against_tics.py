@@ -1,5 +1,5 @@
 """tables.py against the real binary: its CSV equals `tics report --format csv` byte for byte
-on a dataset written by `tics sweep` (skipped only while the binary has no `sweep`)."""
+on a dataset written by `tics sweep`."""
 
 import sys
 

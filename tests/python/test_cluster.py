@@ -5,6 +5,7 @@ and a rerun."""
 
 import json
 import os
+import secrets
 import shutil
 import signal
 import socket
@@ -27,9 +28,31 @@ QUICK = REPO / "sweeps" / "quick.toml"
 
 
 @pytest.fixture(scope="module")
-def cluster(tmp_path_factory):
+def auth_token(tmp_path_factory):
+    """Token authentication for the module's cluster and every driver the tests start, as Ray
+    (2.52 and later) documents it for clusters not started by `ray.init()`: a token made before
+    the cluster, in the file RAY_AUTH_TOKEN_PATH names, with RAY_AUTH_MODE=token. Newer Rays
+    refuse to `ray start` without one; older ones ignore both variables."""
+    path = tmp_path_factory.mktemp("ray-auth") / "token"
+    path.write_text(secrets.token_hex(32))
+    path.chmod(0o600)
+    names = ("RAY_AUTH_MODE", "RAY_AUTH_TOKEN_PATH", "RAY_AUTH_TOKEN")
+    saved = {name: os.environ.get(name) for name in names}
+    os.environ.pop("RAY_AUTH_TOKEN", None)  # it would take precedence over the file
+    os.environ.update(RAY_AUTH_MODE="token", RAY_AUTH_TOKEN_PATH=str(path))
+    yield path
+    for name, value in saved.items():
+        if value is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = value
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory, auth_token):
     """`ray start --head --block` on 127.0.0.1 with 2 CPUs, in a process group of its own that
-    teardown ends (only the processes this fixture started)."""
+    teardown ends (only the processes this fixture started). It and the tests' drivers share
+    `auth_token` through the environment."""
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))
         port = probe.getsockname()[1]
@@ -250,14 +273,21 @@ def test_bad_input_exits_2_before_any_work(tmp_path, tics, problem, flags, messa
     out = tmp_path / "out"
     if problem == "out-is-a-file":
         out.write_text("")
-    command = [sys.executable, SCRIPT, sweep, "--out", out, "--tics", tics, *flags]
-    # No --address and no RAY_ADDRESS: had the script gone on, it would start a cluster.
+    # A `ray` that records its import: the script must refuse before it reaches Ray. No
+    # --address and no RAY_ADDRESS either: had the real one been imported, it would start a
+    # cluster.
+    stub = tmp_path / "stub" / "ray"
+    stub.mkdir(parents=True)
+    imported = tmp_path / "ray-imported"
+    (stub / "__init__.py").write_text(
+        f"import pathlib\npathlib.Path({str(imported)!r}).touch()\nraise SystemExit(3)\n")
     env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
-    started = time.monotonic()
+    env["PYTHONPATH"] = str(stub.parent)
+    command = [sys.executable, SCRIPT, sweep, "--out", out, "--tics", tics, *flags]
     result = subprocess.run([str(c) for c in command], capture_output=True, text=True, env=env)
     assert result.returncode == 2, result.stderr
     assert message in result.stderr
-    assert time.monotonic() - started < 10
+    assert not imported.exists(), "the script imported ray before it refused the input"
     assert not out.is_dir()
 
 
