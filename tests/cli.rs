@@ -387,10 +387,13 @@ fn ignored_parameters_given_on_the_command_line_are_warned_about() {
     assert!(!warned.contains("--ask-below"), "{warned}");
 }
 
+/// No run that validation accepts diverges (α, β in [0, 1] keep the values finite), so the
+/// count is 0 here; that it counts marked sessions is the unit test of the table's line
+/// (`the_table_shows_diverged_sessions_only_when_there_are_some`), the same `Report` field.
 #[test]
-fn json_always_counts_diverged_sessions() {
+fn json_has_the_diverged_count_and_a_valid_run_has_none() {
     let json = tics_json(&strs(&small(&["--model", "RL+FB+RU", "--json"])));
-    assert_eq!(json["diverged"], 0);
+    assert_eq!(json["diverged"].as_u64(), Some(0), "{json}");
 }
 
 /// The figures of `tics run` on the map `text` (with the same small size every time).

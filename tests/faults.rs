@@ -28,6 +28,17 @@ name = "b"
 model = ["RL+FB+RU", "FB"]
 "#;
 
+/// A part of a test that cannot run here: said on stderr, and a failure under CI (`CI` set and
+/// neither empty, `0` nor `false`), where every part must run.
+fn skipped(what: &str) {
+    let ci = std::env::var("CI").unwrap_or_default();
+    assert!(
+        ["", "0", "false"].contains(&ci.as_str()),
+        "{what}; CI is set, so this is a failure, not a skip"
+    );
+    eprintln!("SKIPPED: {what}");
+}
+
 fn start(dir: &Path, out: &str) -> Child {
     command(
         dir,
@@ -115,8 +126,9 @@ fn ctrl_c_stops_says_what_was_kept_and_the_rerun_finishes() {
     let out = child.wait_with_output().unwrap();
     eprintln!("stopped {:?} after Ctrl-C", pressed.elapsed());
     let stderr = String::from_utf8_lossy(&out.stderr);
-    let finished_anyway = out.status.success();
-    if !finished_anyway {
+    if out.status.success() {
+        skipped("the Ctrl-C assertions: the sweep had finished before Ctrl-C reached it");
+    } else {
         assert_eq!(out.status.code(), Some(130), "{stderr}");
         assert!(stderr.contains("interrupted"), "{stderr}");
         assert!(stderr.contains("a/config-0000"), "{stderr}");
@@ -162,7 +174,7 @@ fn a_full_disk_fails_the_configuration_naming_the_file_and_keeps_the_rest() {
         .status()
         .is_ok_and(|s| s.success());
     if !mounted {
-        eprintln!("skipped: cannot mount a tmpfs here (needs root with CAP_SYS_ADMIN)");
+        skipped("the full-disk test: cannot mount a tmpfs here (needs root with CAP_SYS_ADMIN)");
         return;
     }
     let mount = Mount(partition.clone());

@@ -61,8 +61,11 @@ fn instructions_speed_up_reward_learning() {
 fn reward_alone_settles_on_five_step_sorting() {
     let rl = summary(DomainKind::Sorting, "RL", Decision::Arbitrate);
     let (sort4, sort5) = (&rl[0], &rl[1]);
-    // The paper: 716 of 1000 sessions never converge under sort4.
-    assert!(sort4.not_converged >= 40, "{sort4:?}");
+    // The paper: 716 of 1000 sessions never converge under sort4. Of 200 sessions that is
+    // 143, with a binomial standard deviation of √(200 · 0.716 · 0.284) ≈ 6.4: the bounds
+    // are three of them either side.
+    eprintln!("sort4 {sort4:?}\nsort5 {sort5:?}");
+    assert!((124..=162).contains(&sort4.not_converged), "{sort4:?}");
     assert!(
         sort5.not_converged * 4 <= sort4.not_converged,
         "{sort5:?} vs {sort4:?}"
@@ -83,6 +86,14 @@ fn interpretation_alone_learns_from_feedback_as_fast_as_with_arbitration() {
         &summary(DomainKind::Sorting, "FB", Decision::Arbitrate),
         "sort4",
     );
+    eprintln!("im-only {im_only}, arbitrate {full}, FB {fb}");
+    // As fast: the medians within 20 % of each other, several of their standard errors
+    // (a few percent each over 200 sessions).
+    assert!(
+        im_only <= full * 1.2 && full <= im_only * 1.2,
+        "im-only {im_only}, arbitrate {full}"
+    );
+    // And both far faster than feedback alone.
     assert!(
         im_only * 2.5 < fb && full * 2.5 < fb,
         "im-only {im_only}, arbitrate {full}, FB {fb}"

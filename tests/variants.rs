@@ -256,27 +256,49 @@ fn a_weighted_instruction_model_learns_where_states_collect_several_signals() {
     }
 }
 
+/// The median steps before convergence under the first criterion, every session converged.
+fn median_steps(experiment: &Experiment, what: &str) -> u64 {
+    let mut steps: Vec<u64> = experiment
+        .sessions
+        .iter()
+        .map(|s| s.convergence[0].as_ref().expect(what).steps)
+        .collect();
+    steps.sort_unstable();
+    steps[steps.len() / 2]
+}
+
 #[test]
 fn coach_feedback_teaches_as_direct_feedback_does() {
     use tics::config::FeedbackUpdate;
     for domain in [DomainKind::Sorting, DomainKind::Maze] {
         for model in ["FB", "FB+PU", "RL+FB"] {
-            let config = Config {
-                feedback_update: FeedbackUpdate::Coach,
+            let config = |feedback_update| Config {
+                feedback_update,
                 episodes: if model == "FB+PU" { 100 } else { 600 },
                 stable_episodes: 20,
                 ..small(domain, model)
             };
-            let experiment = run(&config);
-            assert_eq!(
-                converged(&experiment),
-                experiment.sessions.len(),
-                "{domain} {model}"
-            );
-            // Full feedback: one per step, as with the direct update.
-            for s in &experiment.sessions {
-                assert_eq!(s.feedback_total, s.steps_total, "{domain} {model}");
+            let [direct, coach] =
+                [FeedbackUpdate::Direct, FeedbackUpdate::Coach].map(|u| run(&config(u)));
+            for (update, experiment) in [("direct", &direct), ("coach", &coach)] {
+                let what = format!("{domain} {model} {update}");
+                assert_eq!(converged(experiment), experiment.sessions.len(), "{what}");
+                // Full feedback: one per step, whichever the update.
+                for s in &experiment.sessions {
+                    assert_eq!(s.feedback_total, s.steps_total, "{what}");
+                }
             }
+            // As fast, within a factor of two either way: over 48 sessions the medians' own
+            // spread is a few tens of percent.
+            let (d, c) = (
+                median_steps(&direct, "direct"),
+                median_steps(&coach, "coach"),
+            );
+            eprintln!("{domain} {model}: median steps to convergence, direct {d}, coach {c}");
+            assert!(
+                c <= 2 * d && d <= 2 * c,
+                "{domain} {model}: direct {d}, coach {c}"
+            );
         }
     }
 }

@@ -423,8 +423,11 @@ mod tests {
     }
 
     #[test]
-    fn digests_tell_texts_apart() {
-        assert_eq!(digest("a"), digest("a"));
+    fn digests_are_fnv1a_and_tell_texts_apart() {
+        // The published 64-bit FNV-1a test vectors.
+        assert_eq!(digest(""), "cbf29ce484222325");
+        assert_eq!(digest("a"), "af63dc4c8601ec8c");
+        assert_eq!(digest("foobar"), "85944171f73967e8");
         assert_ne!(digest("seed = 1"), digest("seed = 2"));
         assert_eq!(digest("").len(), 16);
     }
