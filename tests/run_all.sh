@@ -1,14 +1,50 @@
 #!/usr/bin/env bash
-# Every test of the project: the Rust crate (unit, integration, doc tests) and the Python
-# analysis and the `tics` Python module (python/), which run against the binary that
-# `cargo test` builds. The `ci` profile (Cargo.toml) is the release build without link-time
-# optimisation: the same bits, and each test binary links in seconds.
+# Every test of the project, on a Debian machine with Rust and Python >= 3.11 and nothing else:
+# the Rust crate (unit, integration and doc tests), then the Python analysis, sweep scripts and
+# `tics` module (python/) under pytest, against the binary `cargo test` built.
+#
+# What the tests need besides Rust is installed by tests/install.sh, in the background while
+# cargo compiles: chromium, and the locked Python packages in target/test-venv. Everything is
+# compiled once, in the release profile that the main command (`cargo run --release`), the
+# tests and the Python module share. Each stage's wall time goes to stderr.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-python3 -m pip install --quiet --disable-pip-version-check -r analysis/requirements.txt
-# ray, for sweeps/ray_sweep.py and its tests (tests/python/test_cluster.py).
-python3 -m pip install --quiet --disable-pip-version-check -r sweeps/requirements.txt
-cargo test --profile ci
-# The module is built in the same profile (maturin passes the argument on to cargo).
-MATURIN_PEP517_ARGS="--profile ci" python3 -m pip install --quiet --disable-pip-version-check ./python
-TICS_BIN="$PWD/target/ci/tics" python3 -m pytest -q tests/python
+venv=target/test-venv
+log=target/install.log
+started=$SECONDS
+
+stage() {
+    echo "run_all: $1: $((SECONDS - $2)) s" >&2
+}
+
+mkdir -p target
+# A session (process group) of its own, so that a failure here ends all of it.
+setsid bash tests/install.sh "$venv" >"$log" 2>&1 &
+installer=$!
+trap 'kill -- -"$installer" 2>/dev/null || true' EXIT
+
+t=$SECONDS
+cargo test --release
+stage "cargo test --release" "$t"
+
+t=$SECONDS
+if ! wait "$installer"; then
+    cat "$log" >&2
+    exit 1
+fi
+trap - EXIT
+sed 's/^/run_all: /' "$log" >&2
+stage "waiting for tests/install.sh" "$t"
+python=$PWD/$venv/bin/python
+
+t=$SECONDS
+# Built by the locked maturin of the venv (build isolation would fetch an unlocked one), in
+# the same profile and target/ as the tests: the core's compiled crates are reused.
+MATURIN_PEP517_ARGS="--release" "$python" -m pip install --quiet --disable-pip-version-check \
+    --no-build-isolation --no-deps --force-reinstall ./python
+stage "pip install ./python" "$t"
+
+t=$SECONDS
+TICS_BIN="$PWD/target/release/tics" "$python" -m pytest -q tests/python
+stage "pytest" "$t"
+echo "run_all: every test passed in $((SECONDS - started)) s" >&2
