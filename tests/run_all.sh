@@ -38,11 +38,24 @@ stage "waiting for tests/install.sh" "$t"
 python=$PWD/$venv/bin/python
 
 t=$SECONDS
+deps=target/release/deps
+compiled=$(ls "$deps")
 # Built by the locked maturin of the venv (build isolation would fetch an unlocked one), in
-# the same profile and target/ as the tests: the core's compiled crates are reused.
+# the same profile and target/ as the tests: it compiles only the module and pyo3.
 MATURIN_PEP517_ARGS="--release" "$python" -m pip install --quiet --disable-pip-version-check \
     --no-build-isolation --no-deps --force-reinstall ./python
 stage "pip install ./python" "$t"
+# A crate of the core's graph compiled again means that the module's build resolved other
+# features than the tests' (Cargo.toml lists the features they share).
+again=$(comm -12 \
+    <(cargo tree -p tics -e normal,build --prefix none -f '{lib}' | sed 's/ .*//' | sort -u) \
+    <(ls "$deps" | sort | comm -13 <(echo "$compiled" | sort) - |
+        sed -n 's/^lib\(.*\)-[0-9a-f]*\.rlib$/\1/p' | sort -u))
+if [ -n "$again" ]; then
+    echo "tests/run_all.sh: the Python module's build compiled again crates the tests had" \
+        "compiled, with other features: $(echo $again); unify them in Cargo.toml" >&2
+    exit 1
+fi
 
 t=$SECONDS
 TICS_BIN="$PWD/target/release/tics" "$python" -m pytest -q tests/python
