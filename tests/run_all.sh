@@ -24,8 +24,8 @@ installer=$!
 trap 'kill -- -"$installer" 2>/dev/null || true' EXIT
 
 t=$SECONDS
-cargo test --release
-stage "cargo test --release" "$t"
+cargo test --release --no-fail-fast
+stage "cargo test --release --no-fail-fast" "$t"
 
 t=$SECONDS
 if ! wait "$installer"; then
