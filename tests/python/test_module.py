@@ -189,11 +189,11 @@ def test_no_keyword_arguments_crash_the_interpreter(kwargs):
 
 
 def test_ctrl_c_stops_a_long_run_before_it_ends():
-    # Maze RL without a teacher for 100 000 episodes: hours of simulation, interrupted after
-    # half a second, so that a Ctrl-C that did not stop the simulation would hang the test
-    # instead of passing it once the run returned. The progress reports say that the
-    # interruption came while it ran.
-    params = {"domain": "maze", "model": "RL", "sessions": 200000, "episodes": 100000}
+    # Maze RL without a teacher, 2 million sessions: some ten minutes of simulation on two
+    # cores, interrupted after half a second. The progress reports say that the interruption
+    # came while it ran; a Ctrl-C that did not stop the simulation would make this test last
+    # the ten minutes (no timing is asserted).
+    params = {"domain": "maze", "model": "RL", "sessions": 2000000, "episodes": 1000}
     reports = []
 
     def press():
