@@ -202,7 +202,7 @@ def test_ctrl_c_stops_a_long_run_before_it_ends():
 
     threading.Thread(target=press, daemon=True).start()
     with pytest.raises(KeyboardInterrupt):
-        pytics._tics.run(params, "batch", 0, None, lambda done, total: reports.append((done, total)))
+        pytics._tics.run(params, "batch", 0, None, lambda *report: reports.append(report))
     assert reports, "the run reported no progress before it was stopped"
     done, total = reports[-1]
     assert done * 2 < total, f"stopped at {done} of {total} session-steps"

@@ -2,7 +2,8 @@
 screenshot is not blank, and the DOM holds the tables (with the binary's own figures) and
 the inline images.
 
-Chromium comes from the system packages (`apt-get install chromium`; `.ci/run` installs it).
+Chromium comes from the system packages (`apt-get install chromium`; tests/run_all.sh installs
+it).
 Without it these tests fail rather than skip, so a page nobody looked at never passes.
 """
 
@@ -31,7 +32,7 @@ def chromium():
     path = shutil.which("chromium")
     if path is None:
         pytest.fail("chromium is not on PATH: install it with `apt-get install chromium` "
-                    "(.ci/run does so in CI); the HTML report is tested in a headless browser")
+                    "(tests/run_all.sh does); the HTML report is tested in a headless browser")
     return path
 
 
