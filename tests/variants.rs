@@ -256,15 +256,16 @@ fn a_weighted_instruction_model_learns_where_states_collect_several_signals() {
     }
 }
 
-/// The median steps before convergence under the first criterion, every session converged.
-fn median_steps(experiment: &Experiment, what: &str) -> u64 {
-    let mut steps: Vec<u64> = experiment
+/// The median episode of convergence (`k*`) under the first criterion, every session
+/// converged.
+fn median_episode(experiment: &Experiment, what: &str) -> u32 {
+    let mut episodes: Vec<u32> = experiment
         .sessions
         .iter()
-        .map(|s| s.convergence[0].as_ref().expect(what).steps)
+        .map(|s| s.convergence[0].as_ref().expect(what).episode)
         .collect();
-    steps.sort_unstable();
-    steps[steps.len() / 2]
+    episodes.sort_unstable();
+    episodes[episodes.len() / 2]
 }
 
 #[test]
@@ -288,16 +289,16 @@ fn coach_feedback_teaches_as_direct_feedback_does() {
                     assert_eq!(s.feedback_total, s.steps_total, "{what}");
                 }
             }
-            // As fast, within a factor of two either way: over 48 sessions the medians' own
-            // spread is a few tens of percent.
+            // As fast: the medians within half again of each other. Over 48 sessions a
+            // median's standard error is a few percent; the bound leaves room for the updates'
+            // real differences (the widest, maze RL+FB: 130 against 161 episodes).
             let (d, c) = (
-                median_steps(&direct, "direct"),
-                median_steps(&coach, "coach"),
+                median_episode(&direct, "direct"),
+                median_episode(&coach, "coach"),
             );
-            eprintln!("{domain} {model}: median steps to convergence, direct {d}, coach {c}");
             assert!(
-                c <= 2 * d && d <= 2 * c,
-                "{domain} {model}: direct {d}, coach {c}"
+                2 * c <= 3 * d && 2 * d <= 3 * c,
+                "{domain} {model}: median k* direct {d}, coach {c}"
             );
         }
     }
