@@ -256,27 +256,50 @@ fn a_weighted_instruction_model_learns_where_states_collect_several_signals() {
     }
 }
 
+/// The median episode of convergence (`k*`) under the first criterion, every session
+/// converged.
+fn median_episode(experiment: &Experiment, what: &str) -> u32 {
+    let mut episodes: Vec<u32> = experiment
+        .sessions
+        .iter()
+        .map(|s| s.convergence[0].as_ref().expect(what).episode)
+        .collect();
+    episodes.sort_unstable();
+    episodes[episodes.len() / 2]
+}
+
 #[test]
 fn coach_feedback_teaches_as_direct_feedback_does() {
     use tics::config::FeedbackUpdate;
     for domain in [DomainKind::Sorting, DomainKind::Maze] {
         for model in ["FB", "FB+PU", "RL+FB"] {
-            let config = Config {
-                feedback_update: FeedbackUpdate::Coach,
+            let config = |feedback_update| Config {
+                feedback_update,
                 episodes: if model == "FB+PU" { 100 } else { 600 },
                 stable_episodes: 20,
                 ..small(domain, model)
             };
-            let experiment = run(&config);
-            assert_eq!(
-                converged(&experiment),
-                experiment.sessions.len(),
-                "{domain} {model}"
-            );
-            // Full feedback: one per step, as with the direct update.
-            for s in &experiment.sessions {
-                assert_eq!(s.feedback_total, s.steps_total, "{domain} {model}");
+            let [direct, coach] =
+                [FeedbackUpdate::Direct, FeedbackUpdate::Coach].map(|u| run(&config(u)));
+            for (update, experiment) in [("direct", &direct), ("coach", &coach)] {
+                let what = format!("{domain} {model} {update}");
+                assert_eq!(converged(experiment), experiment.sessions.len(), "{what}");
+                // Full feedback: one per step, whichever the update.
+                for s in &experiment.sessions {
+                    assert_eq!(s.feedback_total, s.steps_total, "{what}");
+                }
             }
+            // As fast: the medians within half again of each other. Over 48 sessions a
+            // median's standard error is a few percent; the bound leaves room for the updates'
+            // real differences (the widest, maze RL+FB: 130 against 161 episodes).
+            let (d, c) = (
+                median_episode(&direct, "direct"),
+                median_episode(&coach, "coach"),
+            );
+            assert!(
+                2 * c <= 3 * d && 2 * d <= 3 * c,
+                "{domain} {model}: median k* direct {d}, coach {c}"
+            );
         }
     }
 }
