@@ -47,13 +47,27 @@ def assert_same_sessions(ours, theirs):
         assert a.equals(b), f"{kind}: the rows differ from one process's"
 
 
+def merged_curves(tics, out):
+    """Every configuration's curves in `out`, split ones merged (`tics report --curves`), in a
+    canonical order."""
+    target = Path(out).parent / f"{Path(out).name}.curves.parquet"
+    run(tics, "report", out, "--curves", target)
+    table = pq.read_table(target)
+    target.unlink()
+    return table.sort_by([(name, "ascending") for name in table.column_names])
+
+
 def assert_same_dataset(tics, ours, theirs):
     """`ours` holds the same data as `theirs` (one `tics sweep` process): the same units' sessions
-    rows, the same curves rows when neither is split, and the same report (which merges parts)."""
+    rows, the same curves rows when neither is split, the same curves per configuration however
+    it was split (its parts merged), and the same report (which merges parts)."""
     assert_same_sessions(ours, theirs)
     if unit_files(ours) == unit_files(theirs):
         a, b = rows(ours, "curves"), rows(theirs, "curves")
         assert a.equals(b), "curves: the rows differ from one process's"
+    a, b = merged_curves(tics, ours), merged_curves(tics, theirs)
+    assert a.num_rows == b.num_rows and a.equals(b), \
+        "merged curves: a configuration's curves differ from one process's"
     for form in ("csv", "table"):
         assert run(tics, "report", ours, "--format", form) == \
             run(tics, "report", theirs, "--format", form)
