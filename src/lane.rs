@@ -34,6 +34,8 @@ pub trait Lane:
     fn lt(self, other: Self) -> Self::Mask;
     fn eq(self, other: Self) -> Self::Mask;
     fn select(mask: Self::Mask, if_true: Self, if_false: Self) -> Self;
+    /// `select(mask, value, 0.0)`: `value` where the mask is set, `+0.0` elsewhere.
+    fn masked(mask: Self::Mask, value: Self) -> Self;
     fn round_ties_even(self) -> Self;
     /// `2^n` for an integral `n` in `-126..=127`.
     fn pow2_int(self) -> Self;
@@ -75,6 +77,14 @@ impl Lane for f32 {
             if_true
         } else {
             if_false
+        }
+    }
+    #[inline(always)]
+    fn masked(mask: bool, value: Self) -> Self {
+        if mask {
+            value
+        } else {
+            0.0
         }
     }
     #[inline(always)]
@@ -127,6 +137,13 @@ impl Lane for f32x16 {
     #[inline(always)]
     fn select(mask: Self, if_true: Self, if_false: Self) -> Self {
         mask.select(if_true, if_false)
+    }
+    #[inline(always)]
+    fn masked(mask: Self, value: Self) -> Self {
+        // A mask lane is all ones or all zeros, so the AND keeps `value`'s bits or gives +0.0:
+        // `select`'s result in one instruction per register, where a blend against zero
+        // compiles to three (`benches/instructions.sh`).
+        mask & value
     }
     #[inline(always)]
     fn round_ties_even(self) -> Self {

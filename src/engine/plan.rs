@@ -64,6 +64,14 @@ pub struct Plan<'a> {
     /// `next` costs the domains without a projection a load per step
     /// (`benches/instructions.sh`, maze FB).
     pub(crate) successors: Vec<u64>,
+    /// Whether a session may draw from its variants stream ([`crate::rng::Stream::variants`]):
+    /// a domain that presents its starts in a drawn order, or a teacher that draws among
+    /// optimal actions or among an action's signals (`crate::teacher`'s *Variants*, the
+    /// only draws from that stream).
+    ///
+    /// PERF: the stream's jump costs some 3 700 instructions per session, 3 % of a sorting
+    /// FB+PU step (`benches/instructions.sh`), so sessions that never draw from it skip it.
+    pub(crate) variant_draws: bool,
 }
 
 impl<'a> Plan<'a> {
@@ -121,6 +129,10 @@ impl<'a> Plan<'a> {
             record_episodes: false,
             behaviour: config.behaviour == Switch::On || !domain.undesired.is_empty(),
             undesired: undesired_learner_states(domain),
+            variant_draws: domain.presentations > 0
+                || (config.model.interprets()
+                    && (config.teacher_policy == TeacherPolicy::AnyOptimal
+                        || config.signals_per_action > 1)),
             successors: domain
                 .next
                 .iter()

@@ -140,7 +140,14 @@ impl Session {
     pub(crate) fn begin(&mut self, plan: &Plan, index: u32) {
         self.index = index;
         self.stream = Stream::for_session(plan.stream_key, index);
-        self.variants = self.stream.variants();
+        // A session that never draws from the variants stream takes a copy of the main
+        // stream instead of the jump (see `Plan::variant_draws`): the same for every
+        // session index and thread, so nothing depends on which lane ran it before.
+        self.variants = if plan.variant_draws {
+            self.stream.variants()
+        } else {
+            self.stream.clone()
+        };
         self.teacher
             .begin_session(&plan.rates, &mut self.stream, &mut self.variants);
         self.draw_order(plan);

@@ -127,7 +127,7 @@ pub fn greedy_value<L: Lane>(prefs: &[L]) -> L {
 pub fn candidates<L: Lane>(prefs: &[L], best: L) -> L {
     let mut bits = L::splat(0.0);
     for (a, &x) in prefs.iter().enumerate() {
-        bits = bits + L::select(x.eq(best), L::splat((1u32 << a) as f32), L::splat(0.0));
+        bits = bits + L::masked(x.eq(best), L::splat((1u32 << a) as f32));
     }
     bits
 }
