@@ -1,5 +1,8 @@
 //! `tics bench`: a short throughput table for this machine — the reference engine, the batch
-//! engine on one thread and on every core, on four configurations — in well under a minute.
+//! engine on one thread and on every core, on four configurations — in well under a minute,
+//! beside the machine it ran on and the instructions per session-step this code was counted
+//! at (`benches/instructions.baseline`). Counts compare across machines (they depend only on
+//! the build); the wall rates compare only with each other, from one run on one machine.
 
 use std::time::Instant;
 
@@ -29,6 +32,67 @@ const CONFIGS: [(&str, DomainKind, &str); 4] = [
     ("maze FB", DomainKind::Maze, "FB"),
 ];
 
+/// The budget's instructions per session-step of `benches/instructions.sh --check` (release
+/// build, batch engine), as committed with this code.
+const BASELINE: &str = include_str!("../../../benches/instructions.baseline");
+
+/// The baseline's figure for `name`, from the release build's batch lines.
+fn instructions(name: &str) -> Option<f64> {
+    BASELINE
+        .lines()
+        .filter(|line| !line.starts_with('#'))
+        .map(|line| line.split('\t').collect::<Vec<_>>())
+        .find(|f| f.len() == 5 && f[0] == "release" && f[1] == "batch" && f[3] == name)
+        .and_then(|f| f[4].parse().ok())
+}
+
+/// The CPU's model name, from `/proc/cpuinfo` where there is one.
+fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|text| {
+            text.lines()
+                .find(|line| line.starts_with("model name"))
+                .and_then(|line| line.split_once(':'))
+                .map(|(_, name)| name.trim().to_string())
+        })
+        .unwrap_or_else(|| std::env::consts::ARCH.to_string())
+}
+
+/// The SIMD extensions the CPU has, and those the build uses (what the batch engine's vectors
+/// compile to: `wide` chooses at compile time).
+fn simd() -> (String, String) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let cpu: Vec<&str> = [
+            ("sse4.2", std::arch::is_x86_feature_detected!("sse4.2")),
+            ("avx", std::arch::is_x86_feature_detected!("avx")),
+            ("avx2", std::arch::is_x86_feature_detected!("avx2")),
+            ("fma", std::arch::is_x86_feature_detected!("fma")),
+            ("avx512f", std::arch::is_x86_feature_detected!("avx512f")),
+        ]
+        .into_iter()
+        .filter_map(|(name, on)| on.then_some(name))
+        .collect();
+        let build: Vec<&str> = [
+            ("sse4.2", cfg!(target_feature = "sse4.2")),
+            ("avx", cfg!(target_feature = "avx")),
+            ("avx2", cfg!(target_feature = "avx2")),
+            ("fma", cfg!(target_feature = "fma")),
+            ("avx512f", cfg!(target_feature = "avx512f")),
+        ]
+        .into_iter()
+        .filter_map(|(name, on)| on.then_some(name))
+        .collect();
+        (cpu.join(" "), build.join(" "))
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let arch = std::env::consts::ARCH.to_string();
+        (arch.clone(), arch)
+    }
+}
+
 /// Median session-steps per second of `runs` runs, and the lane utilisation.
 fn measure(
     config: &Config,
@@ -57,13 +121,23 @@ fn measure(
 
 pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let (cpu, build) = simd();
+    println!("machine: {}, {cores} cores; CPU SIMD: {cpu}", cpu_model());
+    println!("build: SIMD {build}");
     println!(
-        "median of {} runs, {} sessions × {} episodes; M session-steps/s",
+        "instr/step: instructions per session-step counted by callgrind for this code \
+         (benches/instructions.baseline: release x86-64-v3 build, batch engine, one thread), \
+         the same on any machine"
+    );
+    println!(
+        "wall: median of {} runs, {} sessions × {} episodes, M session-steps/s \
+         (compare only with each other: they depend on the machine and its load)",
         args.runs, args.sessions, args.episodes
     );
     println!(
-        "{:<14} {:>10} {:>9} {:>9} {:>8} {:>8} {:>11}",
+        "{:<14} {:>10} {:>10} {:>9} {:>9} {:>8} {:>8} {:>11}",
         "configuration",
+        "instr/step",
         "reference",
         "batch 1t",
         format!("batch {cores}t"),
@@ -84,9 +158,11 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         let (one, _) = measure(&config, EngineKind::Batch, 1, args.runs).context(name)?;
         let (all, utilisation) =
             measure(&config, EngineKind::Batch, cores, args.runs).context(name)?;
+        let counted = instructions(name).map_or_else(|| "-".to_string(), |n| format!("{n:.1}"));
         println!(
-            "{:<14} {:>10.1} {:>9.1} {:>9.1} {:>7.1}× {:>7.2}× {:>10.1}%",
+            "{:<14} {:>10} {:>10.1} {:>9.1} {:>9.1} {:>7.1}× {:>7.2}× {:>10.1}%",
             name,
+            counted,
             reference / 1e6,
             one / 1e6,
             all / 1e6,
