@@ -785,6 +785,8 @@ fn bad_files_are_redone_on_resume_and_named_by_the_report() {
             parquet::file::metadata::KeyValue::new(k, v)
         })
         .collect();
+    // A results file is never published over another: the old one goes first.
+    std::fs::remove_file(&old).unwrap();
     store::write_parquet(&old, &batches, kv).unwrap();
     let mixed = tics(w, &["report", "dir"]);
     let stderr = String::from_utf8_lossy(&mixed.stderr);

@@ -47,6 +47,9 @@ if ! command -v chromium >/dev/null; then
     timed "apt-get install chromium" apt_install chromium "the HTML report's tests render with it"
     command -v chromium >/dev/null || fail "chromium is installed but not on PATH"
 fi
+if ! command -v valgrind >/dev/null; then
+    timed "apt-get install valgrind" apt_install valgrind "benches/instructions.sh --check counts instructions with it"
+fi
 # Debian's python3 makes virtual environments only with python3-venv.
 python3 -c 'import ensurepip' 2>/dev/null ||
     timed "apt-get install python3-venv" apt_install python3-venv \

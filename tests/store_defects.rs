@@ -446,7 +446,8 @@ fn d4_another_version_is_refused_while_one_runs_and_replaces_none_of_its_files()
     // The directory holds the first version's results, as a fresh run of it has them.
     write(dir, "fresh.toml", LONG);
     sweep(dir, "fresh.toml", "fresh");
-    assert_eq!(assert_same_rows(&dir.join("fresh"), &out), 24);
+    // 24 configurations, a sessions and a curves file each.
+    assert_eq!(assert_same_rows(&dir.join("fresh"), &out), 48);
 }
 
 // 5. -------------------------------------------------------------------------------------

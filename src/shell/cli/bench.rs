@@ -154,11 +154,12 @@ pub fn bench(args: BenchArgs) -> anyhow::Result<()> {
         cpu_model()
     ))?;
     out(format!("build: SIMD {build}"))?;
-    out(format!(
+    out(
         "instr/step: instructions per session-step counted by callgrind for this code \
          (benches/instructions.baseline: release x86-64-v3 build, batch engine, one thread), \
          the same on any machine"
-    ))?;
+            .to_string(),
+    )?;
     out(format!(
         "wall: median of {} runs, {} sessions × {} episodes, M session-steps/s \
          (compare only with each other: they depend on the machine and its load)",
