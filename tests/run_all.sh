@@ -40,11 +40,14 @@ python=$PWD/$venv/bin/python
 t=$SECONDS
 deps=target/release/deps
 compiled=$(ls "$deps")
-# Built by the locked maturin of the venv (build isolation would fetch an unlocked one), in
-# the same profile and target/ as the tests: it compiles only the module and pyo3.
-MATURIN_PEP517_ARGS="--release" "$python" -m pip install --quiet --disable-pip-version-check \
-    --no-build-isolation --no-deps --force-reinstall ./python
-stage "pip install ./python" "$t"
+# Built by the locked maturin of the venv (pip's build isolation would fetch an unlocked one),
+# in the same profile and target/ as the tests: it compiles only the module and pyo3.
+rm -rf target/wheels
+"$PWD/$venv/bin/maturin" build --quiet --release -m python/Cargo.toml \
+    --interpreter "$python" --out target/wheels
+"$python" -m pip install --quiet --disable-pip-version-check --no-deps --force-reinstall \
+    target/wheels/*.whl
+stage "maturin build and pip install of the module" "$t"
 # A crate of the core's graph compiled again means that the module's build resolved other
 # features than the tests' (Cargo.toml lists the features they share).
 again=$(comm -12 \
