@@ -10,19 +10,18 @@ use std::fs::File;
 use std::path::Path;
 use std::sync::Arc;
 
-use arrow::array::{ArrayRef, Float64Array, RecordBatch, StringArray};
+use arrow::array::{ArrayRef, RecordBatch, StringArray};
 use arrow::datatypes::{DataType, Field, Schema, SchemaRef};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::file::metadata::KeyValue;
 
 use crate::engine::SessionRange;
 use crate::measure::CurveAccumulator;
-use crate::shell::dataset::{curves_schema, Kind, CURVE_HISTOGRAM};
+use crate::shell::dataset::{
+    curve_statistics, curves_schema, Kind, CURVE_HISTOGRAM, CURVE_STATISTICS,
+};
 use crate::shell::store::{self, tiles, Entry, Store};
 use crate::Error;
-
-/// The statistics columns of a curves file: the last eight of [`curves_schema`].
-const STATS: usize = 8;
 
 /// The schema of the merged curves: the curves dataset's columns after `experiment`, which
 /// the dataset keeps in its partitions' names.
@@ -160,22 +159,9 @@ fn merge_parts(parts: &[&Entry]) -> Result<RecordBatch, Error> {
             ),
         ));
     }
-    let stats: [fn(&crate::measure::CurvePoint) -> f64; STATS] = [
-        |c| c.median,
-        |c| c.min,
-        |c| c.max,
-        |c| c.p10,
-        |c| c.p90,
-        |c| c.mean,
-        |c| c.mean_feedback,
-        |c| c.mean_instructions,
-    ];
-    let mut columns: Vec<ArrayRef> = rows.columns()[..rows.num_columns() - STATS].to_vec();
-    for stat in stats {
-        columns.push(Arc::new(Float64Array::from_iter_values(
-            curves.iter().map(stat),
-        )));
-    }
+    let mut columns: Vec<ArrayRef> =
+        rows.columns()[..rows.num_columns() - CURVE_STATISTICS].to_vec();
+    columns.extend(curve_statistics(&curves));
     RecordBatch::try_new(curves_schema(), columns)
         .map_err(|e| Error::dataset(first, format!("cannot merge: {e}")))
 }

@@ -276,7 +276,14 @@ fn curves_batch_of(point: &Point, accumulator: &CurveAccumulator) -> Result<Reco
     columns.push(Arc::new(UInt32Array::from_iter_values(
         curves.iter().map(|c| c.episode),
     )));
-    let stats: [fn(&crate::measure::CurvePoint) -> f64; 8] = [
+    columns.extend(curve_statistics(&curves));
+    RecordBatch::try_new(curves_schema(), columns).map_err(|e| arrow_error(Path::new(""), e))
+}
+
+/// The statistics columns of a curves file, the last [`CURVE_STATISTICS`] of
+/// [`curves_schema`], from `curves` (one point per episode).
+pub fn curve_statistics(curves: &[crate::measure::CurvePoint]) -> Vec<ArrayRef> {
+    let stats: [fn(&crate::measure::CurvePoint) -> f64; CURVE_STATISTICS] = [
         |c| c.median,
         |c| c.min,
         |c| c.max,
@@ -286,13 +293,14 @@ fn curves_batch_of(point: &Point, accumulator: &CurveAccumulator) -> Result<Reco
         |c| c.mean_feedback,
         |c| c.mean_instructions,
     ];
-    for stat in stats {
-        columns.push(Arc::new(Float64Array::from_iter_values(
-            curves.iter().map(stat),
-        )));
-    }
-    RecordBatch::try_new(curves_schema(), columns).map_err(|e| arrow_error(Path::new(""), e))
+    stats
+        .into_iter()
+        .map(|stat| Arc::new(Float64Array::from_iter_values(curves.iter().map(stat))) as ArrayRef)
+        .collect()
 }
+
+/// How many statistics a curves file has per episode.
+pub const CURVE_STATISTICS: usize = 8;
 
 /// The episodes of one configuration, one row per (session, episode) in that order, as
 /// batches of whole sessions of about `rows_per_batch` rows each, made one at a time, so
