@@ -6,10 +6,10 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::Arc;
 
-use arrow::array::{
+use arrow_array::{
     Array, BooleanArray, Float64Array, RecordBatch, StringArray, UInt32Array, UInt64Array,
 };
-use arrow::datatypes::DataType;
+use arrow_schema::DataType;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
 use tics::engine::{self, EngineKind, RunOptions};
@@ -202,7 +202,7 @@ fn schemas_are_pinned() {
     ] {
         curves.push((name, Float64, false));
     }
-    let fields = |schema: arrow::datatypes::SchemaRef| -> Vec<(String, DataType, bool)> {
+    let fields = |schema: arrow_schema::SchemaRef| -> Vec<(String, DataType, bool)> {
         schema
             .fields()
             .iter()

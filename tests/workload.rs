@@ -6,7 +6,7 @@ mod common;
 
 use std::path::Path;
 
-use arrow::compute::concat_batches;
+use arrow_select::concat::concat_batches;
 use common::{dataset_files, rows, succeeded, tics};
 
 fn plan_json(dir: &Path, sweep: &str, workers: &str, file: &str) -> serde_json::Value {

@@ -10,8 +10,8 @@ use std::fs::File;
 use std::path::Path;
 use std::sync::Arc;
 
-use arrow::array::{ArrayRef, RecordBatch, StringArray};
-use arrow::datatypes::{DataType, Field, Schema, SchemaRef};
+use arrow_array::{ArrayRef, RecordBatch, StringArray};
+use arrow_schema::{DataType, Field, Schema, SchemaRef};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::file::metadata::KeyValue;
 
@@ -69,7 +69,7 @@ pub fn merged(dir: &Path) -> Result<(Vec<RecordBatch>, Vec<String>), Error> {
             .iter()
             .find(|e| e.name.is_some_and(|n| n.part.is_none()))
         {
-            let rows = arrow::compute::concat_batches(&curves_schema(), &read(&whole.path)?)
+            let rows = arrow_select::concat::concat_batches(&curves_schema(), &read(&whole.path)?)
                 .map_err(|e| Error::dataset(&whole.path, format!("cannot read: {e}")))?;
             batches.push(with_experiment(&rows, &experiment)?);
             continue;
@@ -146,7 +146,7 @@ fn merge_parts(parts: &[&Entry]) -> Result<RecordBatch, Error> {
     }
     let first = &parts[0].path;
     let merged = merged.ok_or_else(|| Error::dataset(first, "has no parts to merge"))?;
-    let rows = arrow::compute::concat_batches(&curves_schema(), &read(first)?)
+    let rows = arrow_select::concat::concat_batches(&curves_schema(), &read(first)?)
         .map_err(|e| Error::dataset(first, format!("cannot read: {e}")))?;
     let curves = merged.curves();
     if curves.len() != rows.num_rows() {
@@ -169,7 +169,7 @@ fn merge_parts(parts: &[&Entry]) -> Result<RecordBatch, Error> {
 /// Writes `batches` to the output file `path` ([`store::write_parquet_output`]), with the
 /// version of `tics` that merged them.
 pub fn write(path: &Path, batches: &[RecordBatch]) -> Result<(), Error> {
-    let batch = arrow::compute::concat_batches(&schema(), batches)
+    let batch = arrow_select::concat::concat_batches(&schema(), batches)
         .map_err(|e| Error::dataset(path, format!("cannot write: {e}")))?;
     let metadata = vec![
         KeyValue::new("tics.version".into(), store::VERSION.to_string()),
