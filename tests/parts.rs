@@ -6,8 +6,8 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use arrow_select::concat::concat_batches;
 use arrow_array::RecordBatch;
+use arrow_select::concat::concat_batches;
 use common::{command, dataset_files, rows, succeeded, tics};
 
 /// Four configurations of 37 sessions; 1 and 2 are the ones split.

@@ -61,6 +61,7 @@ if [ -n "$again" ]; then
 fi
 
 t=$SECONDS
-TICS_BIN="$PWD/target/release/tics" "$python" -m pytest -q tests/python
+# The slowest tests are listed, so that what makes the test command slow shows in its log.
+TICS_BIN="$PWD/target/release/tics" "$python" -m pytest -q --durations=15 tests/python
 stage "pytest" "$t"
 echo "run_all: every test passed in $((SECONDS - started)) s" >&2
