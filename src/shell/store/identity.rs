@@ -245,18 +245,8 @@ pub fn judge(info: &Result<FileInfo, String>, identity: &Identity, kind: Kind) -
             identity.stream_key
         ));
     }
-    let range = identity.part.map_or_else(String::new, |r| r.to_string());
-    if info.get(SESSIONS_RANGE) != range {
-        let held = match info.get(SESSIONS_RANGE) {
-            "" => "all sessions".to_string(),
-            other => format!("sessions {other}"),
-        };
-        return Verdict::Bad(format!(
-            "holds {held} where its name says {}",
-            identity
-                .part
-                .map_or_else(|| "all sessions".to_string(), |r| format!("sessions {r}"))
-        ));
+    if let Some(why) = range_mismatch(info, identity.part) {
+        return Verdict::Bad(why);
     }
     let expected = identity.rows(kind);
     if info.rows != expected {
@@ -266,6 +256,25 @@ pub fn judge(info: &Result<FileInfo, String>, identity: &Identity, kind: Kind) -
         ));
     }
     Verdict::Valid
+}
+
+/// Why a file's recorded session range is not the `part` its name gives (`None`: all
+/// sessions of the configuration); `None` when it is.
+pub(crate) fn range_mismatch(info: &FileInfo, part: Option<SessionRange>) -> Option<String> {
+    let named = part.map_or_else(String::new, |r| r.to_string());
+    let held = info.get(SESSIONS_RANGE);
+    if held == named {
+        return None;
+    }
+    let say = |range: &str| match range {
+        "" => "all sessions".to_string(),
+        range => format!("sessions {range}"),
+    };
+    Some(format!(
+        "holds {} where its name says {}",
+        say(held),
+        say(&named)
+    ))
 }
 
 /// How a recorded configuration differs from the expected one, parameter by parameter:
@@ -339,4 +348,36 @@ pub fn tiles(ranges: &[SessionRange], sessions: u32) -> bool {
         next = r.end;
     }
     next == sessions && sessions > 0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn holding(range: &str) -> FileInfo {
+        let mut metadata = HashMap::new();
+        if !range.is_empty() {
+            metadata.insert(SESSIONS_RANGE.to_string(), range.to_string());
+        }
+        FileInfo { rows: 0, metadata }
+    }
+
+    #[test]
+    fn a_session_range_other_than_the_name_says_is_named_both_ways() {
+        let part = Some(SessionRange { start: 0, end: 50 });
+        assert_eq!(range_mismatch(&holding("0..50"), part), None);
+        assert_eq!(range_mismatch(&holding(""), None), None);
+        assert_eq!(
+            range_mismatch(&holding("50..100"), part).as_deref(),
+            Some("holds sessions 50..100 where its name says sessions 0..50")
+        );
+        assert_eq!(
+            range_mismatch(&holding(""), part).as_deref(),
+            Some("holds all sessions where its name says sessions 0..50")
+        );
+        assert_eq!(
+            range_mismatch(&holding("0..50"), None).as_deref(),
+            Some("holds sessions 0..50 where its name says all sessions")
+        );
+    }
 }

@@ -92,18 +92,7 @@ impl Entry {
                 name.config_index
             ));
         }
-        let range = name.part.map_or_else(String::new, |r| r.to_string());
-        if info.get(SESSIONS_RANGE) != range {
-            let held = match info.get(SESSIONS_RANGE) {
-                "" => "all sessions".to_string(),
-                other => format!("sessions {other}"),
-            };
-            let named = name
-                .part
-                .map_or_else(|| "all sessions".to_string(), |r| format!("sessions {r}"));
-            return Some(format!("holds {held} where its name says {named}"));
-        }
-        None
+        identity::range_mismatch(info, name.part)
     }
 }
 
