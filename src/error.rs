@@ -19,6 +19,13 @@ pub enum Error {
         at: String,
         message: String,
     },
+    /// A task file that cannot be used (SPEC §10): the message names the line (a syntax error,
+    /// an unknown key, a value of the wrong type) or the state and action.
+    #[error("task {source_name}: {message}")]
+    Task {
+        source_name: String,
+        message: String,
+    },
     /// A configuration value outside its range, or a combination that makes no sense.
     #[error("invalid parameter `{name}`: {message}")]
     Param { name: String, message: String },
@@ -83,6 +90,7 @@ impl Error {
     pub fn is_input(&self) -> bool {
         match self {
             Error::Map { .. }
+            | Error::Task { .. }
             | Error::Param { .. }
             | Error::Model(_)
             | Error::Sweep { .. }

@@ -8,8 +8,15 @@
 //! puts back the parameters a model ignores, and [`Config::stream_key`] is the
 //! "configuration" part of a session's random stream (SPEC §6).
 //!
-//! The core reads no files: [`Config::build_domain`] takes a map file's text, which the shell
-//! reads ([`crate::shell::maps::load_domain`]).
+//! The core reads no files: [`Config::build_domain`] takes a map file's or a task file's text,
+//! which the shell reads ([`crate::shell::maps::load_domain`]).
+//!
+//! **A task file rides on `map`.** [`Config::map`] is the domain's file: a map with domain
+//! `maze`, a task file (SPEC §10) with domain `task`, where `tics run` and sweep files name it
+//! `task` ([`TASK`]). One field keeps every configuration written before task files existed
+//! the same configuration, with the same `tics.config` and dataset columns; a task's
+//! configuration records the task's identity there ([`crate::domain::Domain::identity`]),
+//! not its path.
 
 pub mod parameters;
 
@@ -18,7 +25,7 @@ use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
-use crate::domain::{maze, robot, sorting, Domain};
+use crate::domain::{maze, robot, sorting, task, Domain};
 use crate::Error;
 
 pub use parameters::{
@@ -38,14 +45,26 @@ pub enum DomainKind {
     /// The study's robot experiment: sorting with `TakePicture`, in presentations
     /// ([`crate::domain::robot`]).
     RobotSorting,
+    /// The task file given with `task` (SPEC §10, [`crate::domain::task`]).
+    Task,
 }
 
 impl DomainKind {
+    /// The built-in domains, which need no file.
     pub const ALL: [DomainKind; 4] = [
         DomainKind::Sorting,
         DomainKind::Maze,
         DomainKind::MazeSimplified,
         DomainKind::RobotSorting,
+    ];
+
+    /// Every value `domain` takes: the built-in domains, then `task`.
+    pub const CHOICES: [DomainKind; 5] = [
+        DomainKind::Sorting,
+        DomainKind::Maze,
+        DomainKind::MazeSimplified,
+        DomainKind::RobotSorting,
+        DomainKind::Task,
     ];
 
     pub fn name(self) -> &'static str {
@@ -54,6 +73,7 @@ impl DomainKind {
             DomainKind::Maze => "maze",
             DomainKind::MazeSimplified => "maze-simplified",
             DomainKind::RobotSorting => "robot-sorting",
+            DomainKind::Task => "task",
         }
     }
 }
@@ -68,7 +88,7 @@ impl FromStr for DomainKind {
     type Err = Error;
 
     fn from_str(text: &str) -> Result<Self, Error> {
-        one_of(&DomainKind::ALL, DomainKind::name, text, "domain")
+        one_of(&DomainKind::CHOICES, DomainKind::name, text, "domain")
     }
 }
 
@@ -465,6 +485,10 @@ pub type DomainKey = (DomainKind, Option<std::path::PathBuf>, Representation);
 /// `episodes`' default, which on `robot-sorting` stands for the domain's own count.
 pub(crate) const DEFAULT_EPISODES: u32 = 1000;
 
+/// The flag and sweep key that name a task file: [`Config::map`] under the name it has with
+/// domain `task`.
+pub const TASK: &str = "task";
+
 /// `stable-episodes`' default.
 pub(crate) const DEFAULT_STABLE_EPISODES: u32 = 100;
 
@@ -532,24 +556,30 @@ impl Config {
                 format!("episodes × max-steps must not exceed {MAX_SESSION_STEPS}"),
             ));
         }
-        if self.map.is_some() && self.domain != DomainKind::Maze {
-            return Err(map_without_maze(self.domain));
+        match (self.domain, &self.map) {
+            (DomainKind::Maze, _) | (DomainKind::Task, Some(_)) => {}
+            (DomainKind::Task, None) => {
+                return Err(Error::param(
+                    TASK,
+                    "domain `task` needs its task file: give --task FILE (`task = \"FILE\"` in a sweep file)",
+                ))
+            }
+            (kind, Some(_)) => return Err(map_without_maze(kind)),
+            (_, None) => {}
         }
         let actions = match self.domain {
             DomainKind::Sorting => sorting::ACTIONS.len(),
             DomainKind::Maze | DomainKind::MazeSimplified => maze::ACTIONS.len(),
             DomainKind::RobotSorting => robot::ACTIONS.len(),
-        } as u64;
-        if u64::from(self.signals_per_action) * actions > u64::from(MAX_SIGNALS) {
+            // Known once the file is read: `Config::check_task`.
+            DomainKind::Task => 0,
+        };
+        self.check_signals(actions, self.domain.name())?;
+        if self.horizon.is_some() && self.domain == DomainKind::Task {
             return Err(Error::param(
-                "signals-per-action",
-                format!(
-                    "{} signals for each of the {actions} actions of `{}` make more than \
-                     {MAX_SIGNALS} signals, the most a session can tell apart; give at most {}",
-                    self.signals_per_action,
-                    self.domain,
-                    u64::from(MAX_SIGNALS) / actions
-                ),
+                "horizon",
+                "sets the maze criterion's threshold H, and a task file sets its own criteria \
+                 (`criteria`, SPEC §10); remove it, or change the file",
             ));
         }
         if self.horizon.is_some()
@@ -560,6 +590,63 @@ impl Config {
                 format!(
                     "sets the maze criterion's threshold H, and {} has none; remove it or choose a maze domain",
                     self.domain
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Refuses more signals than a session tells apart for a domain of `actions` actions.
+    fn check_signals(&self, actions: usize, domain: &str) -> Result<(), Error> {
+        let actions = actions as u64;
+        if u64::from(self.signals_per_action) * actions > u64::from(MAX_SIGNALS) {
+            return Err(Error::param(
+                "signals-per-action",
+                format!(
+                    "{} signals for each of the {actions} actions of `{domain}` make more than \
+                     {MAX_SIGNALS} signals, the most a session can tell apart; give at most {}",
+                    self.signals_per_action,
+                    u64::from(MAX_SIGNALS) / actions
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The checks [`Config::validate`] cannot make before a task file is read: its actions
+    /// against `signals-per-action`, its presentations against `episodes`, its per-start
+    /// criteria against `convergence`. [`Config::build_domain`] makes them; a sweep, which
+    /// builds each task once, makes them for every configuration on it.
+    pub fn check_task(&self, task: &Domain) -> Result<(), Error> {
+        if self.domain != DomainKind::Task {
+            return Ok(());
+        }
+        self.check_signals(task.n_actions, &task.name)?;
+        let presented = task.presentations as u64 * task.starts.len() as u64;
+        if presented > 0 && u64::from(self.episodes) != presented {
+            return Err(Error::param(
+                "episodes",
+                format!(
+                    "task `{}` presents each of its {} starts {} times, so a session has \
+                     {presented} episodes, not {}; give --episodes {presented} (`episodes` in \
+                     a sweep file)",
+                    task.name,
+                    task.starts.len(),
+                    task.presentations,
+                    self.episodes
+                ),
+            ));
+        }
+        if self.convergence == ConvergenceRule::TrailingMean
+            && task.criteria.iter().any(|c| c.per_start)
+        {
+            return Err(Error::param(
+                "convergence",
+                format!(
+                    "trailing-mean compares a mean of steps with one threshold, and task `{}` \
+                     has criteria with a threshold per start (`slack`); use the window rule, or \
+                     give the criteria a `horizon`",
+                    task.name
                 ),
             ));
         }
@@ -678,7 +765,16 @@ impl Config {
             (DomainKind::Maze, Some(path), Some(text)) => {
                 maze::parse(&path.display().to_string(), text)
             }
-            (DomainKind::Maze, Some(path), None) => Err(Error::param(
+            (DomainKind::Task, Some(path), Some(text)) => {
+                let task = task::parse(&path.display().to_string(), text)?;
+                self.check_task(&task)?;
+                Ok(task)
+            }
+            (DomainKind::Task, None, _) => Err(Error::param(
+                TASK,
+                "domain `task` needs its task file: give --task FILE",
+            )),
+            (DomainKind::Maze | DomainKind::Task, Some(path), None) => Err(Error::param(
                 "map",
                 format!(
                     "the map file {} was not read; read it with `shell::maps::load_domain`",
@@ -728,7 +824,9 @@ impl Config {
 fn map_without_maze(kind: DomainKind) -> Error {
     Error::param(
         "map",
-        format!("a map file only goes with domain `maze`, not `{kind}`"),
+        format!(
+            "a map file only goes with domain `maze` (and a task file with domain `task`), not `{kind}`"
+        ),
     )
 }
 

@@ -49,8 +49,9 @@ parameters! {
         name: "domain", spec: "§2", check: None,
         stream: Domain, matters: Always, column: Config, swept: false,
     },
-    /// A maze map file (`#` wall, `.` free, `G` goal) replacing the shipped map; only with
-    /// domain `maze`.
+    /// The domain's file: with domain `maze`, a map file (`#` wall, `.` free, `G` goal)
+    /// replacing the shipped map; with domain `task`, the task file (SPEC §10), given as
+    /// `task`.
     map: Option<PathBuf> = None => {
         name: "map", spec: "§2.2", check: None,
         stream: Domain, matters: Always, column: Config, swept: false,
@@ -662,8 +663,24 @@ macro_rules! named_field {
     )*};
 }
 
+impl Field for DomainKind {
+    const KIND: ValueKind = ValueKind::Text;
+
+    fn to_value(&self) -> Option<Value> {
+        Some(Value::Text(self.name().to_string()))
+    }
+
+    fn from_value(name: &str, value: Value) -> Result<Self, Error> {
+        text(name, value)?.parse()
+    }
+
+    /// The built-in domains and `task`.
+    fn choices() -> Vec<&'static str> {
+        DomainKind::CHOICES.iter().map(|d| d.name()).collect()
+    }
+}
+
 named_field!(
-    DomainKind,
     Decision,
     ConvergenceRule,
     Switch,

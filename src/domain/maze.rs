@@ -221,6 +221,7 @@ fn compile(source_name: &str, text: &str) -> Result<Domain, Error> {
                 name: "horizon".to_string(),
                 outcome: Outcome::Goal,
                 max_steps: horizon,
+                per_start: false,
             }]
         },
         format!("{FINGERPRINT_PREFIX}{}", grid.canonical),

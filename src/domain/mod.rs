@@ -5,7 +5,8 @@
 //! drawn uniformly, and the teacher's preferred action `teacher[s]`, found by breadth-first
 //! search over the tables (SPEC §2.3), with the set of optimal actions `optimal[s]` it is the
 //! first of (for the `any-optimal` teacher, [`crate::teacher`]). The engines see nothing else, so a new domain is only
-//! new tables: see [`sorting`], [`maze`] and [`robot`].
+//! new tables: see [`sorting`], [`maze`] and [`robot`], and [`task`] for tables read from a
+//! task file (SPEC §10).
 //!
 //! The learner may see less than the environment: `learner_state[s]` is what the learner
 //! observes in environment state `s`, one of `n_learner_states` (the identity for sorting and
@@ -23,6 +24,7 @@
 pub mod maze;
 pub mod robot;
 pub mod sorting;
+pub mod task;
 
 use std::collections::VecDeque;
 
@@ -63,17 +65,26 @@ impl Outcome {
 }
 
 /// A convergence criterion (SPEC §5): an episode meets it when it ends with `outcome` in at
-/// most `max_steps` steps.
+/// most `max_steps` steps — or, `per_start`, in at most its start's fewest steps to the
+/// target ([`Domain::distance`]) plus `max_steps`, a task file's `slack` (SPEC §10).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Criterion {
     pub name: String,
     pub outcome: Outcome,
     pub max_steps: u32,
+    pub per_start: bool,
 }
 
 impl Criterion {
-    pub fn is_met(&self, outcome: Outcome, steps: u32) -> bool {
-        outcome == self.outcome && steps <= self.max_steps
+    /// Whether an episode that ended with `outcome` after `steps` steps meets the criterion,
+    /// `allowance` being its start's fewest steps (read only when `per_start`).
+    pub fn is_met(&self, outcome: Outcome, steps: u32, allowance: u32) -> bool {
+        let over = if self.per_start {
+            steps.saturating_sub(allowance)
+        } else {
+            steps
+        };
+        outcome == self.outcome && over <= self.max_steps
     }
 }
 
@@ -81,11 +92,11 @@ impl Criterion {
 /// per-pair tables.
 #[derive(Clone, Debug)]
 pub struct Domain {
-    /// `sorting`, `maze`, `maze-simplified` or the map file's name.
+    /// `sorting`, `maze`, `maze-simplified`, the map file's name or the task file's `name`.
     pub name: String,
     pub n_states: usize,
     pub n_actions: usize,
-    pub action_names: &'static [&'static str],
+    pub action_names: Vec<String>,
     pub next: Vec<u32>,
     pub reward: Vec<f32>,
     pub outcome: Vec<Outcome>,
@@ -113,8 +124,13 @@ pub struct Domain {
     /// Per environment state, whether it is one of the study's undesired states (only
     /// [`robot`] has them; empty for the other domains).
     pub undesired: Vec<bool>,
-    /// What makes these tables these tables (a maze's canonical grid text, or the domain's
-    /// version); it enters every session's random stream.
+    /// A task file's identity (SPEC §10): its name and the digest of its values,
+    /// `NAME@HEX`, which a configuration records in place of the file's path; `None` for the
+    /// built-in domains and maps.
+    pub identity: Option<String>,
+    /// What makes these tables these tables (a maze's canonical grid text, the domain's
+    /// version, a task file's digest or `stream-source`); it enters every session's random
+    /// stream.
     source: String,
 }
 
@@ -123,7 +139,7 @@ impl Domain {
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn from_tables(
         name: String,
-        action_names: &'static [&'static str],
+        action_names: &[&str],
         next: Vec<u32>,
         reward: Vec<f32>,
         outcome: Vec<Outcome>,
@@ -151,7 +167,7 @@ impl Domain {
             name,
             n_states,
             n_actions,
-            action_names,
+            action_names: action_names.iter().map(|a| a.to_string()).collect(),
             next,
             reward,
             outcome,
@@ -165,6 +181,7 @@ impl Domain {
             n_learner_states: n_states,
             presentations: 0,
             undesired: Vec::new(),
+            identity: None,
             source,
         }
     }

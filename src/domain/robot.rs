@@ -298,11 +298,13 @@ pub fn build(representation: Representation) -> Domain {
                     name: "robot5".to_string(),
                     outcome: Outcome::Success,
                     max_steps: 5,
+                    per_start: false,
                 },
                 Criterion {
                     name: "robot6".to_string(),
                     outcome: Outcome::Success,
                     max_steps: 6,
+                    per_start: false,
                 },
             ]
         },

@@ -174,11 +174,13 @@ pub fn build() -> Domain {
                     name: "sort4".to_string(),
                     outcome: Outcome::Success,
                     max_steps: 4,
+                    per_start: false,
                 },
                 Criterion {
                     name: "sort5".to_string(),
                     outcome: Outcome::Success,
                     max_steps: 5,
+                    per_start: false,
                 },
             ]
         },

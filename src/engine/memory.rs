@@ -189,15 +189,22 @@ fn session_bytes(config: &Config, domain: &Domain) -> u64 {
     (size_of::<Session>() + heap) as u64
 }
 
-/// The domain's own tables, shared by all sessions.
+/// The domain's own tables, shared by all sessions, and the plan's copy of them: what grows
+/// with a task file's states and actions (SPEC §10).
 fn domain_bytes(d: &Domain) -> u64 {
+    let pairs = d.n_states * d.n_actions;
     let heap = d.next.capacity() * size_of::<u32>()
         + d.reward.capacity() * size_of::<f32>()
         + d.outcome.capacity() * size_of::<Outcome>()
         + d.starts.capacity() * size_of::<u32>()
         + d.distance.capacity() * size_of::<u32>()
         + d.teacher.capacity()
-        + d.undesired.capacity();
+        + d.optimal.capacity() * size_of::<u16>()
+        + d.learner_state.capacity() * size_of::<u32>()
+        + d.undesired.capacity()
+        // The plan's successors (`Plan::successors`) and per-start allowances.
+        + pairs * size_of::<u64>()
+        + d.n_states * size_of::<u32>();
     heap as u64
 }
 

@@ -86,6 +86,9 @@ pub struct Measure {
     pub criteria: Vec<Criterion>,
     pub stable_episodes: u32,
     pub rule: ConvergenceRule,
+    /// Per state, the fewest steps to the target from it ([`Domain::distance`]), when a
+    /// criterion's threshold is per start (a task file's `slack`, SPEC §10); empty otherwise.
+    pub allowance: Vec<u32>,
 }
 
 impl Measure {
@@ -96,11 +99,24 @@ impl Measure {
                 criterion.max_steps = horizon;
             }
         }
+        let allowance = if criteria.iter().any(|c| c.per_start) {
+            domain.distance.clone()
+        } else {
+            Vec::new()
+        };
         Measure {
             criteria,
             stable_episodes: config.stable_episodes,
             rule: config.convergence,
+            allowance,
         }
+    }
+
+    /// What a per-start criterion allows above its slack in an episode that starts in
+    /// `start`: the start's fewest steps (0 when no criterion is per start).
+    #[inline]
+    pub fn allowance(&self, start: u32) -> u32 {
+        self.allowance.get(start as usize).copied().unwrap_or(0)
     }
 
     /// The bytes a session's recorder holds beyond its own size: the trailing window.
@@ -147,6 +163,8 @@ pub struct SessionRecorder {
     /// modulo `W`, and their sum.
     recent: Vec<u32>,
     recent_sum: u64,
+    /// The current episode's [`Measure::allowance`].
+    allowance: u32,
 }
 
 impl SessionRecorder {
@@ -166,7 +184,14 @@ impl SessionRecorder {
             episodes_cut: 0,
             recent: vec![0; window],
             recent_sum: 0,
+            allowance: 0,
         }
+    }
+
+    /// The next episode starts in `start`: its per-start thresholds are `start`'s.
+    #[inline]
+    pub fn begin_episode(&mut self, start: u32, measure: &Measure) {
+        self.allowance = measure.allowance(start);
     }
 
     pub fn push(&mut self, record: &EpisodeRecord, measure: &Measure) {
@@ -186,7 +211,7 @@ impl SessionRecorder {
                 if tracker.converged.is_none() {
                     match trailing {
                         None => tracker.push(
-                            criterion.is_met(record.outcome, record.steps),
+                            criterion.is_met(record.outcome, record.steps, self.allowance),
                             start,
                             measure.stable_episodes,
                         ),
@@ -308,9 +333,11 @@ mod tests {
                 name: "c".to_string(),
                 outcome: Outcome::Success,
                 max_steps: threshold,
+                per_start: false,
             }],
             stable_episodes: window,
             rule,
+            allowance: Vec::new(),
         };
         let mut recorder = SessionRecorder::new(&measure);
         for &steps in steps {

@@ -258,6 +258,7 @@ mod tests {
             name: "c".into(),
             outcome: Outcome::Goal,
             max_steps: 5,
+            per_start: false,
         }];
         let session = |i, conv: Option<(u64, u64)>, instructions| SessionResult {
             session: i,
@@ -395,6 +396,7 @@ mod tests {
             name: name.into(),
             outcome: Outcome::Goal,
             max_steps: 5,
+            per_start: false,
         };
         let session = |i, convergence: Vec<Option<(u64, u64)>>| SessionResult {
             session: i,

@@ -32,6 +32,11 @@
 //! and ill-typed values), [`Config::validate`] and [`super::maps::load_domain`], and every
 //! error carries the line it comes from.
 //!
+//! A task file (SPEC §10) is given as `task = "FILE"` with `domain = "task"`: the key names
+//! the `map` parameter under the name it has there ([`crate::config::TASK`]), and its path is
+//! resolved like a map's. Its configuration records the task's identity, its name and
+//! content digest, in place of its path ([`Point::map`]).
+//!
 //! ```
 //! let sweep = tics::shell::sweep::parse("demo.toml", r#"
 //! name = "demo"
@@ -54,7 +59,10 @@ use std::str::FromStr;
 use toml::de::{DeTable, DeValue};
 use toml::Spanned;
 
-use crate::config::{parameter, Config, DomainKey, Parameter, Value, ValueKind, PARAMETERS};
+use crate::config::{
+    parameter, Config, DomainKey, DomainKind, Parameter, Value, ValueKind, PARAMETERS, TASK,
+};
+use crate::domain::Domain;
 use crate::engine::SessionRange;
 use crate::Error;
 
@@ -103,7 +111,9 @@ pub struct Point {
     pub swept: Vec<(String, String)>,
     /// The map file as the dataset records it: relative to the sweep file's directory,
     /// whatever the working directory and however the path was typed, so that shards
-    /// started from different directories record one map alike.
+    /// started from different directories record one map alike. A task file is recorded by
+    /// its identity instead ([`Domain::identity`], SPEC §10), so that it is the same task
+    /// wherever it lies (by its path in a grid read without its files, [`Sweep::grid`]).
     pub map: Option<String>,
     /// Its experiment sets [`RECORD_EPISODES`]: the point also has an episodes file.
     pub record_episodes: bool,
@@ -228,7 +238,7 @@ impl Sweep {
                 Some(Value::Text(text)) => toml::Value::String(text).to_string(),
                 Some(number) => number.to_string(),
             };
-            text.push_str(&format!("{} = {value}\n", p.name));
+            text.push_str(&format!("{} = {value}\n", key_of(p, config.domain)));
         }
         parse("tics run", &text, Path::new(""))
     }
@@ -622,9 +632,20 @@ fn parse_with(source: &str, text: &str, base: &Path, load_maps: bool) -> Result<
     })
 }
 
-/// The keys a configuration accepts: the parameters' names, in table order.
+/// The keys a configuration accepts: the parameters' names, in table order, and [`TASK`].
 fn config_keys() -> Vec<String> {
-    PARAMETERS.iter().map(|p| p.name.to_string()).collect()
+    let mut keys: Vec<String> = PARAMETERS.iter().map(|p| p.name.to_string()).collect();
+    keys.push(TASK.to_string());
+    keys
+}
+
+/// The key that sets `p` on `domain`: `task` for the task file, else the parameter's name.
+fn key_of(p: &Parameter, domain: DomainKind) -> &'static str {
+    if p.name == "map" && domain == DomainKind::Task {
+        TASK
+    } else {
+        p.name
+    }
 }
 
 /// A TOML value as parameter `p`'s [`Value`]: a float or an integer for a float, an integer in
@@ -674,6 +695,8 @@ fn by_position<'a, 'i>(
 /// with its place.
 struct Axis<'i> {
     parameter: &'static Parameter,
+    /// The key as written: the parameter's name, or [`TASK`] for `map`.
+    key: &'static str,
     values: Vec<Spanned<DeValue<'i>>>,
     list: bool,
 }
@@ -694,9 +717,9 @@ struct Block<'i> {
     record_episodes: Option<bool>,
 }
 
-/// Domains already built, by (domain, map), so a map file is read and checked once.
+/// Domains already built, by (domain, map), so a map or task file is read and checked once.
 #[derive(Default)]
-struct DomainCheck(HashSet<DomainKey>);
+struct DomainCheck(HashMap<DomainKey, Domain>);
 
 struct Parser<'a> {
     source: &'a str,
@@ -765,7 +788,12 @@ impl Parser<'_> {
                     format!("`seed` cannot be set in {what}: the seed is the sweep's, set once at the top of the file (write another sweep file for another seed)"),
                 ));
             }
-            let Some(parameter) = parameter(k) else {
+            let (found, key) = if k == TASK {
+                (parameter("map"), TASK)
+            } else {
+                (parameter(k), parameter(k).map_or("", |p| p.name))
+            };
+            let Some(parameter) = found else {
                 let dashed = k.replace('_', "-");
                 let hint = if config_keys.contains(&dashed) || dashed == RECORD_EPISODES {
                     format!("did you mean `{dashed}`? keys are written with `-` as in `tics run`")
@@ -793,6 +821,7 @@ impl Parser<'_> {
             };
             axes.push(Axis {
                 parameter,
+                key,
                 values,
                 list,
             });
@@ -829,7 +858,25 @@ impl Parser<'_> {
             p.set(&mut config, read).map_err(|e| bad(e.to_string()))?;
         }
         config.seed = ctx.seed;
-        let recorded_map = config
+        // The domain's file is `map` with a maze and `task` with a task file: the other key
+        // would read the file as what it is not.
+        for (axis, &i) in axes.iter().zip(choice) {
+            if axis.parameter.name == "map" && axis.key != key_of(axis.parameter, config.domain) {
+                let message = if axis.key == TASK {
+                    format!(
+                        "`task` names a task file, which goes with `domain = \"task\"`, not `{}`; a maze's map is `map`",
+                        config.domain
+                    )
+                } else {
+                    "domain `task` takes its file as `task = \"FILE\"`, not `map`".to_string()
+                };
+                return Err(self.error(
+                    Some(axis.values[i].span().start),
+                    format!("experiment `{experiment}`: {message}"),
+                ));
+            }
+        }
+        let mut recorded_map = config
             .map
             .as_ref()
             .map(|typed| recorded_map(ctx.base, typed));
@@ -852,18 +899,34 @@ impl Parser<'_> {
             };
             self.error(Some(at), format!("experiment `{experiment}`: {e}"))
         })?;
-        if self.load_maps && domains.0.insert(config.domain_key()) {
-            super::maps::load_domain(&config).map_err(|e| {
-                let key = if config.map.is_some() {
-                    "map"
-                } else {
-                    "domain"
+        if self.load_maps {
+            let at_file = |e: Error| {
+                let key = match &e {
+                    Error::Param { name, .. } => name.as_str(),
+                    _ if config.map.is_some() => "map",
+                    _ => "domain",
                 };
                 self.error(
                     Some(value_at(key)),
                     format!("experiment `{experiment}`: {e}"),
                 )
+            };
+            let key = config.domain_key();
+            if !domains.0.contains_key(&key) {
+                let domain = super::maps::load_domain(&config).map_err(at_file)?;
+                domains.0.insert(key.clone(), domain);
+            }
+            let domain = &domains.0[&key];
+            config.check_task(domain).map_err(|e| {
+                let at = match &e {
+                    Error::Param { name, .. } => value_at(name),
+                    _ => ctx.at,
+                };
+                self.error(Some(at), format!("experiment `{experiment}`: {e}"))
             })?;
+            if let Some(identity) = &domain.identity {
+                recorded_map = Some(identity.clone());
+            }
         }
         let swept = axes
             .iter()

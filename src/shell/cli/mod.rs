@@ -14,6 +14,7 @@ mod progress;
 mod report;
 mod run;
 mod sweep;
+mod task;
 mod usage;
 
 use std::process::ExitCode;
@@ -32,8 +33,8 @@ use clap::{Parser, Subcommand};
 /// What `--help` says about the exit status ([`main`] chooses it).
 const EXIT_STATUS: &str = "\
 Exit status: 0 on success; 2 when the input must be fixed (a flag or its value, a map file, a
-sweep file, a results directory that is a file or holds another sweep); 1 when something
-failed while running (a file could not be written).";
+task file, a sweep file, a results directory that is a file or holds another sweep); 1 when
+something failed while running (a file could not be written).";
 
 /// Batch simulator for the TICS interactive-learning framework.
 ///
@@ -58,6 +59,8 @@ enum Command {
     Compare(compare::CompareArgs),
     /// Print this machine's throughput: both engines on four configurations.
     Bench(bench::BenchArgs),
+    /// Task files (SPEC §10): write the built-in domains as task files.
+    Task(task::TaskArgs),
 }
 
 /// Runs the subcommand.
@@ -68,6 +71,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Report(args)) => report::run(args),
         Some(Command::Compare(args)) => compare::run(args),
         Some(Command::Bench(args)) => bench::bench(args),
+        Some(Command::Task(args)) => task::run(args),
         None => sweep::paper(),
     }
 }

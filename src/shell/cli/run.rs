@@ -16,7 +16,7 @@ use clap::parser::ValueSource;
 use clap::{Arg, ArgMatches, Args};
 use serde::Serialize;
 
-use crate::config::{Config, Parameter, Relevance, Switch, Value, PARAMETERS};
+use crate::config::{Config, DomainKind, Parameter, Relevance, Switch, Value, PARAMETERS, TASK};
 use crate::domain::Domain;
 use crate::engine::{self, EngineKind, Experiment, Job, RunOptions};
 use crate::measure::{
@@ -55,7 +55,8 @@ pub struct RunArgs {
 }
 
 /// The configuration's flags, one `--NAME VALUE` per entry of the table of parameters
-/// ([`crate::config::parameters`]), with its help text and default.
+/// ([`crate::config::parameters`]), with its help text and default, and `--task FILE`, the
+/// `map` parameter under the name it has with domain `task` (SPEC §10).
 #[derive(Clone, Debug, Default)]
 pub(crate) struct ConfigArgs {
     pub(crate) config: Config,
@@ -65,7 +66,15 @@ pub(crate) struct ConfigArgs {
 
 impl Args for ConfigArgs {
     fn augment_args(cmd: clap::Command) -> clap::Command {
-        PARAMETERS.iter().fold(cmd, |cmd, p| cmd.arg(flag(p)))
+        let map = PARAMETERS.iter().find(|p| p.name == "map");
+        PARAMETERS.iter().fold(cmd, |cmd, p| cmd.arg(flag(p))).arg(
+            Arg::new(TASK)
+                .long(TASK)
+                .value_name("FILE")
+                .help("A task file (SPEC §10), with --domain task")
+                .value_parser(FlagParser(map.expect("the table has `map`")))
+                .conflicts_with("map"),
+        )
     }
 
     fn augment_args_for_update(cmd: clap::Command) -> clap::Command {
@@ -100,6 +109,31 @@ impl clap::FromArgMatches for ConfigArgs {
                     self.given.push(p.name);
                 }
             }
+        }
+        if matches.value_source(TASK) == Some(ValueSource::CommandLine) {
+            if let Some(Value::Text(path)) = matches
+                .try_get_one::<Value>(TASK)
+                .map_err(|e| invalid(&e))?
+            {
+                self.config.map = Some(PathBuf::from(path));
+                if !self.given.contains(&TASK) {
+                    self.given.push(TASK);
+                }
+            }
+        }
+        // The domain's file is `--map` with a maze and `--task` with a task file: the other
+        // flag would read the file as what it is not.
+        let task = self.config.domain == DomainKind::Task;
+        if self.given.contains(&TASK) && !task {
+            return Err(invalid(&format!(
+                "--task names a task file, which goes with --domain task, not {}; a maze's map is --map",
+                self.config.domain
+            )));
+        }
+        if self.given.contains(&"map") && task {
+            return Err(invalid(
+                &"--domain task takes its file as --task FILE, not --map",
+            ));
         }
         Ok(())
     }
@@ -463,7 +497,6 @@ fn table(config: &Config, domain: &str, report: &Report, behaviour: bool) -> Str
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::DomainKind;
 
     /// Validation keeps a learner's values finite (α, β in [0, 1]), so no run `tics run`
     /// accepts diverges; the test marks sessions of a real run as diverged to see the line the
