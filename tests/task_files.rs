@@ -145,6 +145,9 @@ fn every_exported_domain_reads_back_to_its_tables() {
     }
 }
 
+/// A change of a configuration, for a table of cases.
+type Setting = Box<dyn Fn(&mut Config)>;
+
 /// The strongest check that the format says everything a task is: each exported built-in,
 /// read back, gives the built-in's sessions, curves and (recorded) episodes bit for bit,
 /// under every model, q-robot's two and the teacher variants that read the teacher's table.
@@ -154,10 +157,10 @@ fn every_exported_domain_runs_the_built_ins_sessions_for_every_model() {
     for (label, config, map) in built_ins() {
         let builtin = config.build_domain(map).unwrap();
         let exported = task::parse("exported.toml", &task::write(&builtin, "x")).unwrap();
-        let mut cases: Vec<(String, Box<dyn Fn(&mut Config)>)> = Model::ALL
+        let mut cases: Vec<(String, Setting)> = Model::ALL
             .iter()
             .map(|&m| {
-                let set: Box<dyn Fn(&mut Config)> = Box::new(move |c| c.model = m.parse().unwrap());
+                let set: Setting = Box::new(move |c| c.model = m.parse().unwrap());
                 (m.to_string(), set)
             })
             .collect();
