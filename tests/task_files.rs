@@ -812,3 +812,40 @@ fn a_task_of_a_hundred_thousand_states_loads_and_runs() {
     assert_eq!(json["criteria"][0]["sessions"], 16);
     assert!(json["session_steps"].as_u64().unwrap() > 0);
 }
+
+/// A results directory knows a task by its values: a moved file is the same task, so nothing
+/// reruns; a changed value is another task, whose results are recomputed.
+#[test]
+fn a_moved_task_file_keeps_its_results_and_a_changed_one_is_recomputed() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path();
+    std::fs::create_dir_all(root.join("tasks")).unwrap();
+    std::fs::create_dir_all(root.join("elsewhere")).unwrap();
+    std::fs::write(root.join("tasks/c.toml"), CORRIDOR).unwrap();
+    let sweep = |path: &str| {
+        let text = format!(
+            "name = \"t\"\nseed = 1\n[defaults]\nsessions = 20\nepisodes = 50\nstable-episodes = 5\n[[experiment]]\nname = \"e\"\ndomain = \"task\"\ntask = \"{path}\"\nmodel = [\"FB\", \"FB+PU\"]\n"
+        );
+        std::fs::write(root.join("sweep.toml"), text).unwrap();
+        let out = tics(root, &["sweep", "sweep.toml", "--out", "R"]);
+        succeeded(&out)
+    };
+    sweep("tasks/c.toml");
+    std::fs::rename(root.join("tasks/c.toml"), root.join("elsewhere/moved.toml")).unwrap();
+    let log = sweep("elsewhere/moved.toml");
+    assert!(
+        log.contains("2 of 2 configurations already done, 0 to run"),
+        "{log}"
+    );
+    let changed = CORRIDOR.replace("[-0.1, 1.0]]", "[-0.1, 2.0]]");
+    std::fs::write(root.join("elsewhere/moved.toml"), changed).unwrap();
+    let log = sweep("elsewhere/moved.toml");
+    assert!(
+        log.contains("0 of 2 configurations already done, 2 to run"),
+        "{log}"
+    );
+    assert!(
+        log.contains("holds another configuration (`map` \"corridor@"),
+        "{log}"
+    );
+}
