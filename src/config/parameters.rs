@@ -50,8 +50,8 @@ parameters! {
         stream: Domain, matters: Always, column: Config, swept: false,
     },
     /// The domain's file: with domain `maze`, a map file (`#` wall, `.` free, `G` goal)
-    /// replacing the shipped map; with domain `task`, the task file (SPEC §10), given as
-    /// `task`.
+    /// replacing the shipped map; with domain `task`, the task file (SPEC §10), which
+    /// `--task` names (`task` in a sweep file).
     map: Option<PathBuf> = None => {
         name: "map", spec: "§2.2", check: None,
         stream: Domain, matters: Always, column: Config, swept: false,
