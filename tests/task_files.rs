@@ -618,6 +618,12 @@ fn the_command_line_refuses_a_file_under_the_other_flag_and_a_bad_file_with_stat
     let (code, m) = status(&["run", "--domain", "task", "--task", "missing.toml"]);
     assert_eq!(code, Some(2));
     assert!(m.contains("cannot read missing.toml"), "{m}");
+    // `export --out` writes only over a regular file, and says so before building anything.
+    std::fs::create_dir(dir.path().join("out")).unwrap();
+    let (code, m) = status(&["task", "export", "sorting", "--out", "out"]);
+    assert_eq!(code, Some(2));
+    assert!(m.contains("--out"), "{m}");
+    assert!(dir.path().join("out").read_dir().unwrap().next().is_none());
     let (code, _) = status(&[
         "run",
         "--domain",

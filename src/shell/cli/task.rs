@@ -9,7 +9,6 @@ use clap::{Args, Subcommand};
 
 use crate::config::{Config, DomainKind, Representation};
 use crate::domain::task;
-use crate::Error;
 
 #[derive(Debug, Args)]
 pub struct TaskArgs {
@@ -53,6 +52,9 @@ fn export(args: ExportArgs) -> anyhow::Result<()> {
         ..Config::default()
     };
     config.validate().context("checking the domain")?;
+    if let Some(path) = &args.out {
+        crate::shell::store::check_output_path(path, "--out")?;
+    }
     let domain = crate::shell::maps::load_domain(&config).context("building the domain")?;
     let name = match (&args.map, args.domain) {
         (Some(path), _) => path
@@ -64,8 +66,9 @@ fn export(args: ExportArgs) -> anyhow::Result<()> {
     let text = task::write(&domain, &name);
     match &args.out {
         None => super::write_stdout(&text),
-        Some(path) => std::fs::write(path, text)
-            .map_err(|e| Error::io(path, e))
+        // As every file a user names for output: written whole or not at all, and only
+        // over a regular file.
+        Some(path) => crate::shell::store::write_output(path, text.as_bytes(), "--out")
             .with_context(|| format!("writing the task file {}", path.display())),
     }
 }
