@@ -66,34 +66,48 @@ fn the_paper_plan_is_deterministic_covers_every_session_and_beats_modulo() {
     );
     let sweep = tics::shell::sweep::Sweep::load(Path::new(&paper)).unwrap();
     assert_covers_once(&first, &sweep);
-    let makespan = first["makespan_steps"].as_u64().unwrap();
-    let modulo = first["modulo_makespan_steps"].as_u64().unwrap();
+    let makespan = first["makespan_cost"].as_u64().unwrap();
+    let modulo = first["modulo_makespan_cost"].as_u64().unwrap();
     assert!(makespan <= modulo, "{makespan} > {modulo}");
-    assert!(first["imbalance"].as_f64().unwrap() <= first["modulo_imbalance"].as_f64().unwrap());
-    // Units are listed largest first, each on a worker; none is above the mean load unless
-    // it is a whole configuration of one session.
+    assert!(
+        first["cost_imbalance"].as_f64().unwrap()
+            <= first["modulo_cost_imbalance"].as_f64().unwrap()
+    );
+    // Units are listed costliest first, each on a worker; none costs more than the mean
+    // load unless it is a whole configuration of one session. The costs weigh the steps:
+    // units of equal steps but other models cost differently.
     let units = first["units"].as_array().unwrap();
-    let mean = units
-        .iter()
-        .map(|u| u["estimated_steps"].as_u64().unwrap())
-        .sum::<u64>() as f64
-        / 8.0;
-    assert!(units
-        .iter()
-        .all(|u| u["estimated_steps"].as_u64().unwrap() as f64 <= mean));
-    let steps: Vec<u64> = units
-        .iter()
-        .map(|u| u["estimated_steps"].as_u64().unwrap())
-        .collect();
-    assert!(steps.windows(2).all(|w| w[0] >= w[1]));
+    let cost = |u: &serde_json::Value| u["estimated_cost"].as_u64().unwrap();
+    let mean = units.iter().map(cost).sum::<u64>() as f64 / 8.0;
+    assert!(units.iter().all(|u| cost(u) as f64 <= mean));
+    let costs: Vec<u64> = units.iter().map(cost).collect();
+    assert!(costs.windows(2).all(|w| w[0] >= w[1]));
     assert!(units
         .iter()
         .all(|u| (1..=8).contains(&u["worker"].as_u64().unwrap())));
-    // The table names the makespans.
+    let per_step: Vec<f64> = units
+        .iter()
+        .map(|u| cost(u) as f64 / u["estimated_steps"].as_u64().unwrap() as f64)
+        .collect();
+    let (low, high) = per_step
+        .iter()
+        .fold((f64::MAX, 0.0f64), |(l, h), &c| (l.min(c), h.max(c)));
+    assert!(high > 1.3 * low, "costs per step from {low} to {high} ns");
+    // The table names the makespans, in CPU seconds of the weighted cost.
     let printed = tics(dir, &["sweep", &paper, "--plan", "--workers", "8"]);
     let text = String::from_utf8_lossy(&printed.stdout);
     assert!(
-        text.contains(&format!("predicted makespan: {makespan} session-steps")),
+        text.contains(&format!(
+            "predicted makespan: {:.1} CPU s of one thread",
+            makespan as f64 / 1e9
+        )),
+        "{text}"
+    );
+    assert!(
+        text.contains(&format!(
+            "in session-steps {}",
+            first["makespan_steps"].as_u64().unwrap()
+        )),
         "{text}"
     );
 }
@@ -188,6 +202,43 @@ fn the_shards_of_a_plan_run_the_quick_sweep_exactly_once() {
         .unwrap()
         .iter()
         .all(|u| u["done"] == true && u["worker"].is_null()));
+
+    // A plan written before the costs were weighed (no cost fields) still runs its shard:
+    // on the finished directory, it finds its units done.
+    let mut old = plan.clone();
+    for key in [
+        "cost_unit",
+        "makespan_cost",
+        "cost_imbalance",
+        "modulo_makespan_cost",
+        "modulo_cost_imbalance",
+    ] {
+        old.as_object_mut().unwrap().remove(key).unwrap();
+    }
+    for unit in old["units"].as_array_mut().unwrap() {
+        unit.as_object_mut()
+            .unwrap()
+            .remove("estimated_cost")
+            .unwrap();
+    }
+    std::fs::write(dir.join("old.json"), old.to_string()).unwrap();
+    let out = tics(
+        dir,
+        &[
+            "sweep",
+            "quick.toml",
+            "--out",
+            "sharded",
+            "--shard",
+            "2/8",
+            "--plan",
+            "old.json",
+            "--no-report",
+        ],
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("0 to run"), "{stderr}");
 
     // A plan for another number of workers, or of an edited sweep, is refused.
     let out = tics(

@@ -6,9 +6,11 @@
 //! from its first [`PILOT_SESSIONS`] sessions (the same sessions every run has, SPEC §6, so
 //! the estimate is deterministic), splits a configuration whose estimate exceeds the mean
 //! worker load into the fewest equal session ranges that each fall at or below it, and
-//! assigns the units longest first, each to the least-loaded worker (LPT). Costs are
-//! counted in session-steps, not seconds: a step costs about the same in every domain (see
-//! `README.md`, "Running on a cluster").
+//! assigns the units longest first, each to the least-loaded worker (LPT). A unit's cost is
+//! its session-steps weighted by its model's CPU time per step on its domain ([`STEP_NS`]):
+//! a step of maze RL+PU costs about twice one of maze FB, so balancing session-steps alone
+//! left one worker of the paper sweep's eight running 30 % past the mean (`sweeps/README.md`,
+//! "Running on a cluster").
 //!
 //! ```text
 //! tics sweep FILE --plan --workers 8 --plan-out plan.json   # print and keep the plan
@@ -20,6 +22,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::config::{Config, DomainKind};
 use crate::domain::Domain;
 use crate::engine::{self, EngineKind, Job, RunOptions, SessionRange};
 use crate::shell::sweep::{Point, Shard, Sweep, Unit};
@@ -29,6 +32,69 @@ use crate::Error;
 /// the paper sweep takes seconds while averaging over enough sessions that one slow session
 /// does not make a configuration look many times its cost.
 pub const PILOT_SESSIONS: u32 = crate::lane::WIDTH as u32;
+
+/// CPU nanoseconds of one session-step, one thread, by domain and model: what the plan
+/// weighs a unit's session-steps by. Measured with `benches/step_costs.py` (each pair's
+/// `tics run --threads 1` at the paper sweep's defaults, CPU time over session-steps, the
+/// least of three runs) on [`STEP_NS_MACHINE`]; run it again and paste its table here when the
+/// engines' speed changes. Only the ratios matter to the balance; the figures themselves make
+/// the printed makespan a time on that machine. The plan is deterministic: it never times
+/// anything itself.
+const STEP_NS: &[(DomainKind, &str, f64)] = &[
+    (DomainKind::Sorting, "RL", 30.3),
+    (DomainKind::Sorting, "FB", 21.9),
+    (DomainKind::Sorting, "RL+FB", 30.0),
+    (DomainKind::Sorting, "RL+PU", 61.0),
+    (DomainKind::Sorting, "FB+PU", 37.4),
+    (DomainKind::Sorting, "RL+FB+PU", 49.4),
+    (DomainKind::Sorting, "RL+RU", 75.0),
+    (DomainKind::Sorting, "FB+RU", 57.2),
+    (DomainKind::Sorting, "RL+FB+RU", 57.4),
+    (DomainKind::Maze, "RL", 17.5),
+    (DomainKind::Maze, "FB", 13.0),
+    (DomainKind::Maze, "RL+FB", 19.8),
+    (DomainKind::Maze, "RL+PU", 37.9),
+    (DomainKind::Maze, "FB+PU", 21.0),
+    (DomainKind::Maze, "RL+FB+PU", 30.6),
+    (DomainKind::Maze, "RL+RU", 49.6),
+    (DomainKind::Maze, "FB+RU", 28.5),
+    (DomainKind::Maze, "RL+FB+RU", 36.3),
+    (DomainKind::MazeSimplified, "RL", 20.4),
+    (DomainKind::MazeSimplified, "FB", 13.7),
+    (DomainKind::MazeSimplified, "RL+FB", 20.9),
+    (DomainKind::MazeSimplified, "RL+PU", 41.3),
+    (DomainKind::MazeSimplified, "FB+PU", 24.6),
+    (DomainKind::MazeSimplified, "RL+FB+PU", 31.3),
+    (DomainKind::MazeSimplified, "RL+RU", 48.9),
+    (DomainKind::MazeSimplified, "FB+RU", 32.2),
+    (DomainKind::MazeSimplified, "RL+FB+RU", 36.4),
+    (DomainKind::RobotSorting, "RL", 48.8),
+    (DomainKind::RobotSorting, "FB", 58.8),
+    (DomainKind::RobotSorting, "RL+FB", 65.0),
+    (DomainKind::RobotSorting, "RL+PU", 94.3),
+    (DomainKind::RobotSorting, "FB+PU", 110.2),
+    (DomainKind::RobotSorting, "RL+FB+PU", 117.9),
+    (DomainKind::RobotSorting, "RL+RU", 104.8),
+    (DomainKind::RobotSorting, "FB+RU", 122.1),
+    (DomainKind::RobotSorting, "RL+FB+RU", 135.9),
+];
+
+/// Where [`STEP_NS`] was measured, as the plan prints it.
+const STEP_NS_MACHINE: &str = "AMD EPYC, 2 CPUs";
+
+/// The cost of one session-step of `config` in CPU nanoseconds ([`STEP_NS`]). A pair the
+/// table lacks (a test keeps every pair `tics run` accepts in it) is given the costliest
+/// step, so that it crowds no worker.
+pub fn step_ns(config: &Config) -> f64 {
+    let model = config.model.to_string();
+    STEP_NS
+        .iter()
+        .find(|&&(d, m, _)| d == config.domain && m == model)
+        .map_or_else(
+            || STEP_NS.iter().map(|&(_, _, ns)| ns).fold(1.0, f64::max),
+            |&(_, _, ns)| ns,
+        )
+}
 
 /// A configuration's estimated cost.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -52,6 +118,12 @@ impl Estimate {
     pub fn total(&self) -> u64 {
         self.steps(SessionRange::all(self.sessions))
     }
+}
+
+/// The estimated cost of `steps` session-steps at `ns` per step, in CPU nanoseconds.
+fn cost(steps: u64, ns: f64) -> u64 {
+    // Saturating: far beyond any sweep's cost (585 CPU-years).
+    (steps as f64 * ns).round() as u64
 }
 
 /// Runs the first [`PILOT_SESSIONS`] sessions of every configuration of `sweep` on
@@ -89,7 +161,9 @@ pub fn pilot<'d>(
 }
 
 /// A plan: the units of a sweep, their estimates and their workers. Its JSON is what
-/// `--plan-out` writes and `--shard K/N --plan` reads.
+/// `--plan-out` writes and `--shard K/N --plan` reads. The fields the cost weighting added
+/// default when absent, so a plan written before it still runs its shards (as it was
+/// balanced, on session-steps).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Plan {
     pub sweep: String,
@@ -98,13 +172,26 @@ pub struct Plan {
     pub sweep_digest: String,
     pub workers: u32,
     pub pilot_sessions: u32,
-    /// By `estimated_steps`, largest first.
+    /// By `estimated_cost`, largest first.
     pub units: Vec<PlannedUnit>,
-    /// The largest worker load.
+    /// What `estimated_cost` is: CPU nanoseconds of one thread on the machine [`STEP_NS`]
+    /// was measured on.
+    #[serde(default)]
+    pub cost_unit: String,
+    /// The largest worker load, in cost, and its ratio to the mean load: what the plan
+    /// balances.
+    #[serde(default)]
+    pub makespan_cost: u64,
+    #[serde(default)]
+    pub cost_imbalance: f64,
+    /// The largest worker load in session-steps and its ratio to the mean.
     pub makespan_steps: u64,
-    /// The largest worker load over the mean one.
     pub imbalance: f64,
     /// The same for `config_index % workers` over whole configurations.
+    #[serde(default)]
+    pub modulo_makespan_cost: u64,
+    #[serde(default)]
+    pub modulo_cost_imbalance: f64,
     pub modulo_makespan_steps: u64,
     pub modulo_imbalance: f64,
 }
@@ -121,6 +208,10 @@ pub struct PlannedUnit {
     /// Every session of the configuration, published as whole files.
     pub whole: bool,
     pub estimated_steps: u64,
+    /// `estimated_steps` weighted by the model's cost per step ([`step_ns`]), in
+    /// [`Plan::cost_unit`].
+    #[serde(default)]
+    pub estimated_cost: u64,
     /// 1-based; `None` for a unit that is done.
     pub worker: Option<u32>,
     /// Complete and valid in the results directory when the plan was made.
@@ -164,18 +255,19 @@ fn split(sessions: u32, k: u32) -> Vec<SessionRange> {
         .collect()
 }
 
-/// The units of one configuration: whole when its estimate is at most `mean`, else the
-/// fewest equal session ranges that each are.
-fn units_of(estimate: &Estimate, mean: f64) -> Vec<SessionRange> {
+/// The units of one configuration costing `ns` per step: whole when its cost is at most
+/// `mean`, else the fewest equal session ranges that each are.
+fn units_of(estimate: &Estimate, ns: f64, mean: f64) -> Vec<SessionRange> {
     let all = SessionRange::all(estimate.sessions);
-    let total = estimate.total() as f64;
+    let of = |range| cost(estimate.steps(range), ns) as f64;
+    let total = of(all);
     if total <= mean || estimate.sessions <= 1 {
         return vec![all];
     }
     let mut k = ((total / mean).ceil() as u32).clamp(2, estimate.sessions);
     loop {
         let ranges = split(estimate.sessions, k);
-        if k == estimate.sessions || ranges.iter().all(|&r| estimate.steps(r) as f64 <= mean) {
+        if k == estimate.sessions || ranges.iter().all(|&r| of(r) <= mean) {
             return ranges;
         }
         k += 1;
@@ -183,7 +275,8 @@ fn units_of(estimate: &Estimate, mean: f64) -> Vec<SessionRange> {
 }
 
 /// The largest of `loads` and its ratio to their mean (1 for no work).
-fn balance(loads: &[u64]) -> (u64, f64) {
+fn balance(loads: impl Iterator<Item = u64>) -> (u64, f64) {
+    let loads: Vec<u64> = loads.collect();
     let makespan = loads.iter().copied().max().unwrap_or(0);
     let total: u64 = loads.iter().sum();
     if total == 0 {
@@ -191,6 +284,22 @@ fn balance(loads: &[u64]) -> (u64, f64) {
     }
     let mean = total as f64 / loads.len() as f64;
     (makespan, makespan as f64 / mean)
+}
+
+/// A worker's load: cost, session-steps, units.
+#[derive(Clone, Copy, Debug, Default)]
+struct Load {
+    cost: u64,
+    steps: u64,
+    units: usize,
+}
+
+impl Load {
+    fn add(&mut self, unit: &PlannedUnit) {
+        self.cost += unit.estimated_cost;
+        self.steps += unit.estimated_steps;
+        self.units += 1;
+    }
 }
 
 impl Plan {
@@ -204,36 +313,45 @@ impl Plan {
         done: &dyn Fn(&Point, Option<SessionRange>) -> bool,
     ) -> Plan {
         let workers = workers.max(1);
-        let total: u64 = estimates.iter().map(Estimate::total).sum();
+        let ns: Vec<f64> = estimates
+            .iter()
+            .map(|e| step_ns(&sweep.points[e.config_index as usize].config))
+            .collect();
+        let total: u64 = estimates
+            .iter()
+            .zip(&ns)
+            .map(|(e, &ns)| cost(e.total(), ns))
+            .sum();
         let mean = total as f64 / f64::from(workers);
         let mut units: Vec<PlannedUnit> = Vec::new();
-        for estimate in estimates {
+        for (estimate, &ns) in estimates.iter().zip(&ns) {
             let point = &sweep.points[estimate.config_index as usize];
-            let ranges = units_of(estimate, mean);
+            let ranges = units_of(estimate, ns, mean);
             let whole = ranges.len() == 1;
             for range in ranges {
                 let part = (!whole).then_some(range);
+                let steps = estimate.steps(range);
                 units.push(PlannedUnit {
                     unit: 0,
                     config_index: estimate.config_index,
                     experiment: point.experiment.clone(),
                     sessions: [range.start, range.end],
                     whole,
-                    estimated_steps: estimate.steps(range),
+                    estimated_steps: steps,
+                    estimated_cost: cost(steps, ns),
                     worker: None,
                     done: done(point, part),
                 });
             }
         }
         units.sort_by(|a, b| {
-            (b.estimated_steps, a.config_index, a.sessions[0]).cmp(&(
-                a.estimated_steps,
+            (b.estimated_cost, a.config_index, a.sessions[0]).cmp(&(
+                a.estimated_cost,
                 b.config_index,
                 b.sessions[0],
             ))
         });
         let mut loads = vec![0u64; workers as usize];
-        let mut modulo = vec![0u64; workers as usize];
         for (n, unit) in units.iter_mut().enumerate() {
             unit.unit = n;
             if unit.done {
@@ -244,37 +362,46 @@ impl Plan {
                 .enumerate()
                 .min_by_key(|&(k, &load)| (load, k))
                 .expect("at least one worker");
-            loads[k] += unit.estimated_steps;
+            loads[k] += unit.estimated_cost;
             unit.worker = Some(k as u32 + 1);
-            modulo[(unit.config_index % workers) as usize] += unit.estimated_steps;
         }
-        let (makespan_steps, imbalance) = balance(&loads);
-        let (modulo_makespan_steps, modulo_imbalance) = balance(&modulo);
-        Plan {
+        let mut plan = Plan {
             sweep: sweep.name.clone(),
             seed: sweep.seed,
             sweep_digest: digest(&sweep.text),
             workers,
             pilot_sessions: PILOT_SESSIONS,
             units,
-            makespan_steps,
-            imbalance,
-            modulo_makespan_steps,
-            modulo_imbalance,
-        }
+            cost_unit: format!("CPU ns of one thread on {STEP_NS_MACHINE}"),
+            makespan_cost: 0,
+            cost_imbalance: 1.0,
+            makespan_steps: 0,
+            imbalance: 1.0,
+            modulo_makespan_cost: 0,
+            modulo_cost_imbalance: 1.0,
+            modulo_makespan_steps: 0,
+            modulo_imbalance: 1.0,
+        };
+        let (planned, modulo) = (plan.loads(false), plan.loads(true));
+        (plan.makespan_cost, plan.cost_imbalance) = balance(planned.iter().map(|l| l.cost));
+        (plan.makespan_steps, plan.imbalance) = balance(planned.iter().map(|l| l.steps));
+        (plan.modulo_makespan_cost, plan.modulo_cost_imbalance) =
+            balance(modulo.iter().map(|l| l.cost));
+        (plan.modulo_makespan_steps, plan.modulo_imbalance) =
+            balance(modulo.iter().map(|l| l.steps));
+        plan
     }
 
-    /// Each worker's load and units, 1-based.
-    fn loads(&self, modulo: bool) -> Vec<(u64, usize)> {
-        let mut loads = vec![(0u64, 0usize); self.workers as usize];
+    /// Each worker's load, 1-based: the plan's, or `config_index % workers`'s.
+    fn loads(&self, modulo: bool) -> Vec<Load> {
+        let mut loads = vec![Load::default(); self.workers as usize];
         for unit in self.units.iter().filter(|u| !u.done) {
             let k = if modulo {
                 (unit.config_index % self.workers) as usize
             } else {
                 unit.worker.map_or(0, |w| w as usize - 1)
             };
-            loads[k].0 += unit.estimated_steps;
-            loads[k].1 += 1;
+            loads[k].add(unit);
         }
         loads
     }
@@ -292,7 +419,7 @@ impl Plan {
         let done = self.units.iter().filter(|u| u.done).count();
         let _ = writeln!(
             out,
-            "plan of sweep `{}` (seed {}) for {} workers: {} units ({} configurations, {} parts of split ones), {} done already; estimates in session-steps from a pilot of {} sessions per configuration",
+            "plan of sweep `{}` (seed {}) for {} workers: {} units ({} configurations, {} parts of split ones), {} done already; session-steps estimated from a pilot of {} sessions per configuration, weighted by each model's CPU time per step on its domain as measured on {STEP_NS_MACHINE}",
             self.sweep,
             self.seed,
             self.workers,
@@ -302,8 +429,12 @@ impl Plan {
             done,
             self.pilot_sessions
         );
-        let _ = writeln!(out, "worker  plan steps  units  modulo steps  units");
-        for (k, ((load, n), (mload, mn))) in self
+        let seconds = |ns: u64| ns as f64 / 1e9;
+        let _ = writeln!(
+            out,
+            "worker  plan CPU s  session-steps  units  modulo CPU s  session-steps  units"
+        );
+        for (k, (p, m)) in self
             .loads(false)
             .into_iter()
             .zip(self.loads(true))
@@ -311,18 +442,26 @@ impl Plan {
         {
             let _ = writeln!(
                 out,
-                "{:>6}  {load:>10}  {n:>5}  {mload:>12}  {mn:>5}",
-                k + 1
+                "{:>6}  {:>10.1}  {:>13}  {:>5}  {:>12.1}  {:>13}  {:>5}",
+                k + 1,
+                seconds(p.cost),
+                p.steps,
+                p.units,
+                seconds(m.cost),
+                m.steps,
+                m.units
             );
         }
         let _ = writeln!(
             out,
-            "predicted makespan: {} session-steps with the plan (imbalance {:.3}), {} with config_index % {} (imbalance {:.3})",
+            "predicted makespan: {:.1} CPU s of one thread on that machine with the plan (imbalance {:.3}; in session-steps {}, imbalance {:.3}), {:.1} s with config_index % {} (imbalance {:.3}); another machine scales the seconds, not the balance",
+            seconds(self.makespan_cost),
+            self.cost_imbalance,
             self.makespan_steps,
             self.imbalance,
-            self.modulo_makespan_steps,
+            seconds(self.modulo_makespan_cost),
             self.workers,
-            self.modulo_imbalance
+            self.modulo_cost_imbalance
         );
         out
     }
@@ -410,11 +549,96 @@ mod tests {
     #[test]
     fn a_costly_configuration_is_split_into_the_fewest_units_under_the_mean() {
         let big = estimate(0, 100, 50);
-        assert_eq!(units_of(&big, 5000.0).len(), 1);
-        let ranges = units_of(&big, 1400.0);
+        assert_eq!(units_of(&big, 1.0, 5000.0).len(), 1);
+        let ranges = units_of(&big, 1.0, 1400.0);
         assert_eq!(ranges.len(), 4, "{ranges:?}");
         assert!(ranges.iter().all(|&r| big.steps(r) as f64 <= 1400.0));
-        assert!(units_of(&big, 1700.0).len() == 3);
+        assert!(units_of(&big, 1.0, 1700.0).len() == 3);
+        // The mean is a cost: at twice the cost per step, twice the parts.
+        assert_eq!(units_of(&big, 2.0, 1400.0).len(), 8);
+    }
+
+    /// Every pair of domain and model `tics run` accepts has a measured cost, and the costs
+    /// differ by model: otherwise the weighting balances nothing.
+    #[test]
+    fn every_domain_and_model_has_a_measured_cost_per_step() {
+        for domain in DomainKind::ALL {
+            for model in crate::config::Model::ALL {
+                let known = STEP_NS.iter().any(|&(d, m, _)| d == domain && m == model);
+                let config = Config {
+                    domain,
+                    model: model.parse().unwrap(),
+                    ..Config::default()
+                };
+                if config.validate().is_ok() {
+                    assert!(known, "no cost per step for {domain} {model}");
+                }
+                let ns = step_ns(&config);
+                assert!(ns.is_finite() && ns > 0.0, "{domain} {model}: {ns}");
+            }
+        }
+        let of = |domain, model: &str| {
+            step_ns(&Config {
+                domain,
+                model: model.parse().unwrap(),
+                ..Config::default()
+            })
+        };
+        assert!(of(DomainKind::Maze, "RL+PU") > 1.3 * of(DomainKind::Maze, "FB"));
+    }
+
+    /// A configuration of a costlier model against two of a cheaper one with half its cost
+    /// each: the plan gives the costly one a worker and the two cheap ones the other, even
+    /// though that worker then runs more session-steps.
+    #[test]
+    fn the_plan_balances_the_weighted_cost() {
+        let sweep = Sweep::grid(
+            "weighted.toml",
+            "name = \"w\"\nseed = 1\n[[experiment]]\nname = \"e\"\ndomain = \"maze\"\nmodel = [\"RL+PU\", \"FB\", \"FB\"]\n",
+        )
+        .unwrap();
+        let (costly, cheap) = (
+            step_ns(&sweep.points[0].config),
+            step_ns(&sweep.points[1].config),
+        );
+        let ratio = costly / cheap;
+        assert!(ratio > 1.3, "{ratio}");
+        let half = (100.0 * ratio / 2.0).round() as u64;
+        let estimates = [
+            estimate(0, 1000, 100),
+            estimate(1, 1000, half),
+            estimate(2, 1000, half),
+        ];
+        let plan = Plan::new(&sweep, &estimates, 2, &|_, _| false);
+        assert!(plan.units.iter().all(|u| u.whole));
+        assert_eq!(plan.units[0].config_index, 0);
+        assert_eq!(plan.units[0].estimated_cost, cost(100_000, costly));
+        let worker_of = |i: u32| {
+            plan.units
+                .iter()
+                .find(|u| u.config_index == i)
+                .unwrap()
+                .worker
+        };
+        assert_eq!(worker_of(1), worker_of(2));
+        assert_ne!(worker_of(0), worker_of(1));
+        assert!(plan.cost_imbalance < 1.01, "{}", plan.cost_imbalance);
+        assert_eq!(plan.makespan_steps, 2 * 1000 * half);
+        assert!(plan.imbalance > 1.1, "{}", plan.imbalance);
+    }
+
+    /// A plan written before the cost weighting (no cost fields) still reads, so a running
+    /// array's shards go on with it.
+    #[test]
+    fn a_plan_without_costs_still_reads() {
+        let old = r#"{"sweep": "w", "seed": 1, "sweep_digest": "0000000000000000",
+            "workers": 1, "pilot_sessions": 16, "makespan_steps": 5, "imbalance": 1.0,
+            "modulo_makespan_steps": 5, "modulo_imbalance": 1.0,
+            "units": [{"unit": 0, "config_index": 0, "experiment": "e", "sessions": [0, 4],
+                       "whole": true, "estimated_steps": 5, "worker": 1, "done": false}]}"#;
+        let plan: Plan = serde_json::from_str(old).unwrap();
+        assert_eq!(plan.units[0].worker, Some(1));
+        assert_eq!(plan.units[0].estimated_cost, 0);
     }
 
     #[test]
