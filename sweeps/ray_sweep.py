@@ -1,21 +1,27 @@
 #!/usr/bin/env python3
-"""Run a `tics` sweep on a Ray cluster: one Ray task per unit of the balanced plan, one dataset.
+"""Run a `tics` sweep on a Ray cluster: Ray tasks over the units of the balanced plan, one dataset.
 
     python3 sweeps/ray_sweep.py FILE --out DIR [--address ADDR] [--cpus-per-task C]
                                 [--tics PATH] [--ship-tics] [--shared-fs] [--split-workers N]
+                                [--min-task-steps N]
 
 The driver (this script, on any machine that reaches the cluster) asks `tics sweep FILE --plan`
 for the units of work (a configuration, or a session range of a large one; SPEC §6 makes session
 k independent of the others, so the parts of a configuration are bit-identical to one run) with
-their estimated session-steps, and submits one task per unit not already complete in DIR, most
-expensive first. Each task reserves `--cpus-per-task` CPUs and runs
-`tics sweep FILE --configs I [--session-range A..B] --threads C --no-report`. Ray places the
-tasks on free CPUs as they come, so the longest units start first and the short ones fill the
-gaps (the plan's `worker` field, which is for `--shard`, is not used here).
+their estimated session-steps and cost, and submits a task per unit not already complete in
+DIR, costliest first — but whole configurations estimated below `--min-task-steps`
+session-steps run together, in tasks of at least that many: a task costs some 0.1 s of its own
+whatever it runs (Ray's dispatch, a `tics` process, writing and returning its files), which
+would double a quick sweep of sub-second units (sweeps/README.md, "Ray"). Each task reserves
+`--cpus-per-task` CPUs and runs
+`tics sweep FILE --configs I[,J,...] [--session-range A..B] --threads C --no-report`. Ray places
+the tasks on free CPUs as they come, so the longest start first and the short ones fill the gaps
+(the plan's `worker` field, which is for `--shard`, is not used here).
 
 Where the results go
     Without a shared filesystem (the default) a task writes into a temporary directory on its
-    node and returns the files' bytes. The driver writes what it receives into a staging
+    node (in /dev/shm when it has room: what `tics` fsyncs there needs no disk) and returns
+    the files' bytes. The driver writes what it receives into a staging
     directory next to DIR and hands it to `tics sweep FILE --out DIR --adopt STAGING`, which
     verifies every file and publishes it atomically with the rules of `tics sweep` (a valid equal
     file is kept, a foreign sweep is refused), so DIR is always a resumable results directory.
@@ -34,7 +40,8 @@ How `tics` reaches the workers (pick one)
 
 Failures and resuming
     A task that fails (non-zero exit, a killed `tics`, a lost worker or node) is submitted once
-    more. A unit that fails twice does not stop the others: the script collects them, then exits
+    more; a group of units, as its units one by one, so that only the culprit fails again. A
+    unit that fails twice does not stop the others: the script collects them, then exits
     1 naming each failed unit (configuration, session range) with the last lines of its error.
     Running the same command again plans again: the units already in DIR are marked done and
     skipped, so only what is missing runs. Ctrl-C cancels the tasks; what was adopted stays.
@@ -43,7 +50,7 @@ Exit status: 0 done (the report of `tics report DIR` is printed last), 2 bad fla
 or results directory (before any task runs), 1 a failure while running.
 
 The cluster is `--address`, else `RAY_ADDRESS`, else a local one started for this run
-(`--num-cpus` sizes it). Workers W for the plan = the cluster's CPUs / C, or `--split-workers
+(`--num-cpus` sizes it), on 127.0.0.1 only, whose start overlaps the plan's pilot. Workers W for the plan = the cluster's CPUs / C, or `--split-workers
 N`: a plan for more workers than the cluster has CPUs cuts large configurations into more,
 smaller session ranges (finer balancing, less work lost to a failure; the tests use it to force
 a split). Progress goes to stderr: units done, session-steps done of the plan's estimate, ETA
@@ -73,6 +80,14 @@ ADOPT_EVERY_SECONDS = 2.0
 PROGRESS_LINE_SECONDS = 10.0
 # Parquet parts and the manifest are what a task returns; dot-files are a writer's temporaries.
 RESULT_KINDS = ("sessions", "curves", "episodes")
+# The room a task's scratch directory must find in shared memory: far more than a unit's files
+# (a paper sweep's configuration writes a few megabytes), so that a task never fills it.
+SCRATCH_BYTES = 1 << 30
+# The variable by which Ray (`ray_constants.ENABLE_RAY_CLUSTER`) keeps a node's address on
+# loopback; see `run`.
+LOOPBACK_ONLY = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
+# --min-task-steps' default; see sweeps/README.md ("Ray") for the measurement behind it.
+MIN_TASK_STEPS = 20_000_000
 
 
 class InputError(Exception):
@@ -98,15 +113,32 @@ def _die_with_parent():
     return lambda: prctl(pr_set_pdeathsig, signal.SIGKILL)
 
 
-def run_unit(job, unit):
-    """Run one unit of the plan with `tics sweep`; return its files' bytes (or nothing, with a
-    shared filesystem). `job` is what all units share. Raises RuntimeError with the end of
-    `tics`'s stderr if it fails."""
+def scratch_root(need):
+    """Where a task's scratch directory goes: the node's shared memory (a tmpfs on Linux) when
+    it has `need` bytes free, else the system's temporary directory. `tics` writes every file
+    as it publishes one, with an fsync of the file and of its directory; in scratch that buys
+    nothing (the files are returned and published again by the adoption), and on a busy disk
+    each fsync can take tens to hundreds of milliseconds, more than a small unit's simulation
+    (sweeps/README.md, "Ray")."""
+    try:
+        stat = os.statvfs("/dev/shm")
+    except OSError:
+        return None
+    free = stat.f_bavail * stat.f_frsize
+    return "/dev/shm" if free >= need and os.access("/dev/shm", os.W_OK) else None
+
+
+def run_task(job, units):
+    """Run units of the plan with one `tics sweep`; return their files' bytes (or nothing, with
+    a shared filesystem). `units` is one unit, or several whole configurations (a group of
+    small ones, `--configs I,J,K`); `job` is what all tasks share. Raises RuntimeError with the
+    end of `tics`'s stderr if it fails."""
     tics = job["tics"]
     if not os.path.isabs(tics) and os.sep in tics:
         # Shipped in the runtime environment's working_dir, which is the task's cwd.
         tics = os.path.abspath(tics)
-    with tempfile.TemporaryDirectory(prefix="tics-unit-") as scratch:
+    with tempfile.TemporaryDirectory(prefix="tics-unit-",
+                                     dir=scratch_root(job["scratch_bytes"])) as scratch:
         scratch = Path(scratch)
         if job["shared_out"] is None:
             sweep_file = scratch / job["sweep_rel"]
@@ -119,10 +151,11 @@ def run_unit(job, unit):
             out = scratch / "out"
         else:
             sweep_file, out = Path(job["sweep_path"]), Path(job["shared_out"])
-        command = [tics, "sweep", str(sweep_file), "--configs", str(unit["config_index"]),
+        configs = ",".join(str(i) for i in sorted(unit["config_index"] for unit in units))
+        command = [tics, "sweep", str(sweep_file), "--configs", configs,
                    "--threads", str(job["threads"]), "--no-report", "--out", str(out)]
-        if not unit["whole"]:
-            start, end = unit["sessions"]
+        if not units[0]["whole"]:
+            start, end = units[0]["sessions"]
             command += ["--session-range", f"{start}..{end}"]
         result = subprocess.run(command, capture_output=True, text=True,
                                 preexec_fn=_die_with_parent())
@@ -164,11 +197,17 @@ def parse_args(argv):
                         help="all nodes see FILE and DIR at the same paths: tasks write into DIR")
     parser.add_argument("--split-workers", type=int,
                         help="plan for N workers instead of the cluster's CPUs / C")
+    parser.add_argument("--min-task-steps", type=int, default=MIN_TASK_STEPS,
+                        help="whole configurations estimated below N session-steps run "
+                             "together, in tasks of at least N (0: one task per unit; "
+                             f"default {MIN_TASK_STEPS})")
     args = parser.parse_args(argv)
     for name in ("num_cpus", "cpus_per_task", "split_workers"):
         value = getattr(args, name)
         if value is not None and value < 1:
             parser.error(f"--{name.replace('_', '-')} must be at least 1, not {value}")
+    if args.min_task_steps < 0:
+        parser.error(f"--min-task-steps must be 0 or more, not {args.min_task_steps}")
     return args
 
 
@@ -227,21 +266,67 @@ def run_tics(tics, *args, capture=True):
     return subprocess.run([tics, *map(str, args)], capture_output=capture, text=True)
 
 
-def make_plan(tics, file, out, workers, folder):
+def start_plan(tics, file, out, workers, folder):
+    """`tics sweep FILE --plan` as a process of its own, so that its pilot runs while the
+    cluster starts; `finish_plan` reads what it wrote."""
     plan_path = Path(folder) / "plan.json"
-    result = run_tics(tics, "sweep", file, "--plan", "--workers", workers, "--out", out,
-                      "--plan-out", plan_path)
-    if result.returncode != 0:
-        error = InputError if result.returncode == 2 else RuntimeError
-        raise error(f"`tics sweep {file} --plan` exit status {result.returncode}:\n"
-                    f"{result.stderr.strip()}")
+    command = [tics, "sweep", file, "--plan", "--workers", workers, "--out", out,
+               "--plan-out", plan_path]
+    process = subprocess.Popen([str(c) for c in command], stdout=subprocess.DEVNULL,
+                               stderr=subprocess.PIPE, text=True)
+    return process, plan_path
+
+
+def finish_plan(started, file):
+    process, plan_path = started
+    _, stderr = process.communicate()
+    if process.returncode != 0:
+        error = InputError if process.returncode == 2 else RuntimeError
+        raise error(f"`tics sweep {file} --plan` exit status {process.returncode}:\n"
+                    f"{stderr.strip()}")
     return json.loads(plan_path.read_text())
+
+
+def group_units(units, min_steps):
+    """The tasks of `units` (a plan's, largest first): each split configuration's part and each
+    whole configuration of at least `min_steps` estimated session-steps alone; the smaller whole
+    ones gathered, largest first, into tasks of at least `min_steps` (the last may hold less),
+    since a task's start, its `tics` process and its adoption cost about the same whatever the
+    task runs (sweeps/README.md, "Ray"). Largest task first."""
+    tasks, group, steps = [], [], 0
+    for unit in units:
+        if not unit["whole"] or unit["estimated_steps"] >= min_steps:
+            tasks.append([unit])
+            continue
+        group.append(unit)
+        steps += unit["estimated_steps"]
+        if steps >= min_steps:
+            tasks.append(group)
+            group, steps = [], 0
+    if group:
+        tasks.append(group)
+    # Stable: equal tasks keep the plan's order.
+    tasks.sort(key=lambda task: -sum(cost(unit) for unit in task))
+    return tasks
+
+
+def cost(unit):
+    """A unit's estimated cost: the plan's weighted estimate (a plan of an older `tics` has
+    only session-steps)."""
+    return unit.get("estimated_cost", unit["estimated_steps"])
 
 
 def describe(unit):
     """A unit as the messages name it."""
     where = "all sessions" if unit["whole"] else "sessions {}..{}".format(*unit["sessions"])
     return f"config {unit['config_index']} ({unit['experiment']}, {where})"
+
+
+def describe_task(task):
+    if len(task) == 1:
+        return describe(task[0])
+    return f"configs {','.join(str(i) for i in sorted(u['config_index'] for u in task))} " \
+           "(all sessions)"
 
 
 class Progress:
@@ -262,12 +347,13 @@ class Progress:
                 self.bar = tqdm(total=steps, unit="steps", unit_scale=True, file=sys.stderr,
                                 dynamic_ncols=True, desc=f"0/{units} units")
 
-    def advance(self, unit):
-        self.done_units += 1
-        self.done_steps += unit["estimated_steps"]
+    def advance(self, units):
+        steps = sum(unit["estimated_steps"] for unit in units)
+        self.done_units += len(units)
+        self.done_steps += steps
         if self.bar is not None:
             self.bar.set_description(f"{self.done_units}/{self.units} units", refresh=False)
-            self.bar.update(unit["estimated_steps"])
+            self.bar.update(steps)
             return
         now = time.monotonic()
         if now - self.last_line < PROGRESS_LINE_SECONDS and self.done_units < self.units:
@@ -311,14 +397,42 @@ class Adopter:
                                f"{result.stderr.strip()}")
 
 
+def cluster_address(args):
+    return args.address or os.environ.get("RAY_ADDRESS")
+
+
+def on_loopback(address):
+    """Whether the cluster is a local one started for this run (no address), or one on this
+    machine's loopback interface."""
+    if not address:
+        return True
+    host = address.split("://", 1)[-1].rsplit(":", 1)[0].strip("[]")
+    return host in ("127.0.0.1", "localhost", "::1")
+
+
+def local_cpus(args):
+    """The CPUs of the local cluster this run starts."""
+    if args.num_cpus:
+        return args.num_cpus
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
 def connect(ray, args, runtime_env):
-    address = args.address or os.environ.get("RAY_ADDRESS")
     options = {"runtime_env": runtime_env, "log_to_driver": False}
+    address = cluster_address(args)
     if address:
         ray.init(address=address, **options)
     else:
         # "local": a cluster of its own, even where `ray start` left one (or its stale address).
-        ray.init(address="local", num_cpus=args.num_cpus, include_dashboard=False, **options)
+        # It serves this driver only, so every server of it listens on loopback: the node's
+        # address (kept on loopback by LOOPBACK_ONLY, see `run`) is what Ray 2.61 binds its
+        # GCS, raylet, object manager, workers and agents to (the dashboard, off here, binds to
+        # `dashboard_host`, loopback by default).
+        ray.init(address="local", num_cpus=local_cpus(args), include_dashboard=False,
+                 _node_ip_address="127.0.0.1", **options)
     return int(ray.cluster_resources().get("CPU", 0))
 
 
@@ -327,6 +441,12 @@ def run(args):
     sweep_bytes, maps = read_sweep(args.file)
     if args.out.exists() and not args.out.is_dir():
         raise InputError(f"--out {args.out}: a file, not a directory; give a results directory")
+    if on_loopback(cluster_address(args)):
+        # Ray 2.61 rewrites a loopback address (and `_node_ip_address="127.0.0.1"`) into the
+        # machine's outward IP, unless it takes the machine for one that runs no multi-node
+        # clusters: without this, the local cluster would listen on the network, and a driver
+        # could not reach a cluster that listens on loopback only. Read when ray is imported.
+        os.environ[LOOPBACK_ONLY] = "0"
     try:
         import ray
     except ImportError:
@@ -340,13 +460,25 @@ def run(args):
             shipped.mkdir()
             shutil.copy2(tics, shipped / "tics")
             runtime_env, task_tics = {"working_dir": str(shipped)}, os.path.join(".", "tics")
-        cpus = connect(ray, args, runtime_env)
+
+        def plan_for(cpus):
+            workers = args.split_workers or max(1, cpus // args.cpus_per_task)
+            return start_plan(tics, args.file.resolve(), args.out, workers, scratch)
+
+        # A local cluster's CPUs are known before it starts: its pilot runs meanwhile.
+        planning = None if cluster_address(args) else plan_for(local_cpus(args))
+        try:
+            cpus = connect(ray, args, runtime_env)
+        except BaseException:
+            if planning is not None:
+                planning[0].kill()
+                planning[0].wait()
+            raise
         try:
             if cpus < args.cpus_per_task:
                 raise InputError(f"--cpus-per-task {args.cpus_per_task}: the cluster has only "
                                  f"{cpus} CPUs")
-            workers = args.split_workers or max(1, cpus // args.cpus_per_task)
-            plan = make_plan(tics, args.file.resolve(), args.out, workers, scratch)
+            plan = finish_plan(planning or plan_for(cpus), args.file)
             return execute(ray, args, plan, tics, task_tics, sweep_bytes, maps)
         finally:
             ray.shutdown()
@@ -363,31 +495,38 @@ def execute(ray, args, plan, tics, task_tics, sweep_bytes, maps):
         "threads": args.cpus_per_task,
         "tail": ERROR_TAIL_LINES,
         "kinds": RESULT_KINDS,
+        "scratch_bytes": SCRATCH_BYTES,
         "shared_out": str(args.out.resolve()) if shared else None,
         "sweep_path": str(args.file.resolve()),
         "sweep_rel": worker_sweep_path(args.file, maps),
         "sweep_bytes": None if shared else sweep_bytes,
         "maps": {} if shared else maps,
     }
-    remote = ray.remote(num_cpus=args.cpus_per_task, max_retries=0)(run_unit)
+    remote = ray.remote(num_cpus=args.cpus_per_task, max_retries=0)(run_task)
     # The sweep's text and maps go to the object store once, not once per task.
     shared_ref = ray.put(base)
 
-    def submit(unit):
-        return remote.remote(shared_ref, unit)
+    def submit(task, attempt):
+        pending[remote.remote(shared_ref, task)] = (task, attempt)
 
+    tasks = group_units(todo, args.min_task_steps)
+    if len(tasks) < len(todo):
+        print(f"{len(todo)} units in {len(tasks)} tasks (whole configurations under "
+              f"{args.min_task_steps} estimated session-steps together)", file=sys.stderr)
     adopter = Adopter(tics, args.file, args.out)
     progress = Progress(len(todo), sum(u["estimated_steps"] for u in todo))
-    pending = {submit(unit): (unit, 0) for unit in todo}
-    failed, returned = [], []  # returned: (unit, files) not yet adopted
+    pending = {}
+    for task in tasks:
+        submit(task, 0)
+    failed, returned = [], []  # returned: (task, files) not yet adopted
     last_adoption = time.monotonic()
 
     def adopt():
         nonlocal last_adoption
         if returned and not shared:
             adopter.adopt([files for _, files in returned])
-        for unit, _ in returned:
-            progress.advance(unit)
+        for task, _ in returned:
+            progress.advance(task)
         returned.clear()
         last_adoption = time.monotonic()
 
@@ -401,17 +540,23 @@ def execute(ray, args, plan, tics, task_tics, sweep_bytes, maps):
                 ray.wait(list(pending), num_returns=1)
                 ready, _ = ray.wait(list(pending), num_returns=len(pending), timeout=0)
             for ref in ready:
-                unit, attempt = pending.pop(ref)
+                task, attempt = pending.pop(ref)
                 try:
-                    returned.append((unit, ray.get(ref)))
+                    returned.append((task, ray.get(ref)))
                 except Exception as error:  # any task, worker or node failure
                     message = task_error(error)
-                    if attempt < RETRIES:
-                        progress.note(f"{describe(unit)} failed, retrying: "
+                    if len(task) > 1:
+                        # Which of its units failed is not known: each runs again alone.
+                        progress.note(f"{describe_task(task)} failed, retrying its {len(task)} "
+                                      f"units one by one: {message.splitlines()[0]}")
+                        for unit in task:
+                            submit([unit], attempt + 1)
+                    elif attempt < RETRIES:
+                        progress.note(f"{describe(task[0])} failed, retrying: "
                                       f"{message.splitlines()[0]}")
-                        pending[submit(unit)] = (unit, attempt + 1)
+                        submit(task, attempt + 1)
                     else:
-                        failed.append((unit, message))
+                        failed.append((task[0], message))
             if returned and (shared or not pending
                              or time.monotonic() >= last_adoption + ADOPT_EVERY_SECONDS):
                 adopt()

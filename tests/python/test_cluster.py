@@ -1,7 +1,9 @@
-"""sweeps/ray_sweep.py on a local Ray cluster (2 CPUs on loopback, one for the module): the
-dataset it assembles from the tasks' returned bytes equals one `tics sweep` process's, row for
-row — whole configurations, split ones, after a killed task, and after a unit that failed twice
-and a rerun."""
+"""sweeps/ray_sweep.py on a local Ray cluster of two nodes (one CPU each, on loopback, each with
+its own directories; one cluster for the module): the dataset it assembles from the tasks'
+returned bytes equals one `tics sweep` process's, row for row — whole configurations, split
+ones, small ones grouped into tasks, after a killed task, and after a unit that failed twice and
+a rerun; `tics` shipped reaches both nodes; and nothing of the cluster listens beyond
+127.0.0.1."""
 
 import json
 import os
@@ -11,9 +13,11 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 import uuid
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -25,6 +29,8 @@ SCRIPT = REPO / "sweeps" / "ray_sweep.py"
 SIBLING = Path(sys.executable).with_name("ray")
 RAY = str(SIBLING) if SIBLING.is_file() else shutil.which("ray") or "ray"
 QUICK = REPO / "sweeps" / "quick.toml"
+# The only address test servers and clusters may listen on.
+LOOPBACK = "127.0.0.1"
 
 
 @pytest.fixture(scope="module")
@@ -49,47 +55,45 @@ def auth_token(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def cluster(tmp_path_factory, auth_token):
-    """`ray start --head --block` on 127.0.0.1 with 2 CPUs, in a process group of its own that
-    teardown ends (only the processes this fixture started). It and the tests' drivers share
-    `auth_token` through the environment."""
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1]
-    log = tmp_path_factory.mktemp("ray") / "head.log"
-    with open(log, "w") as sink:
-        head = subprocess.Popen(
-            [RAY, "start", "--head", "--block", "--node-ip-address=127.0.0.1",
-             f"--port={port}", "--num-cpus=2", "--include-dashboard=false",
-             "--disable-usage-stats"],
-            stdout=sink, stderr=subprocess.STDOUT, start_new_session=True)
-    address = f"127.0.0.1:{port}"
-    deadline = time.monotonic() + 120
-    while "Ray runtime started" not in log.read_text():
-        if head.poll() is not None or time.monotonic() > deadline:
-            signal_group(head.pid, signal.SIGKILL)
-            pytest.fail(f"`ray start --head` did not come up:\n{log.read_text()}")
-        time.sleep(0.2)
-    yield address
-    # `ray start --block` stops its cluster within seconds on SIGINT (on SIGTERM it takes 30 s).
-    signal_group(head.pid, signal.SIGINT)
-    try:
-        head.wait(timeout=30)
-    except subprocess.TimeoutExpired:
-        pass
-    signal_group(head.pid, signal.SIGKILL)
+def cluster(auth_token):
+    """Two nodes of one CPU each on 127.0.0.1 (`ray.cluster_utils.Cluster`, in this process),
+    each with a directory of its own for its session, logs and runtime environments (where
+    `--ship-tics` unpacks the binary, as on two machines without a shared filesystem). Yields
+    its address and the nodes' directories. Teardown stops only these nodes' processes. The
+    nodes and the tests' drivers share `auth_token` through the environment."""
+    # Ray 2.61 rewrites 127.0.0.1 in a driver's address into the machine's outward IP unless
+    # this is set (`ray_constants.ENABLE_RAY_CLUSTER`), and the nodes listen on loopback only.
+    # The drivers inherit it; ray_sweep.py sets it itself for a loopback address too.
+    saved = os.environ.get("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER")
+    os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
+    from ray.cluster_utils import Cluster
 
-
-def signal_group(pid, signum):
+    # Short: Ray's socket paths live under it and must fit in 107 bytes.
+    root = Path(tempfile.mkdtemp(prefix="tics-ray-"))
+    dirs = [root / f"node{n}" for n in (1, 2)]
+    nodes = Cluster(enable_token_auth=True, shutdown_at_exit=True)
     try:
-        os.killpg(pid, signum)
-    except ProcessLookupError:
-        pass
+        for n, folder in enumerate(dirs):
+            folder.mkdir()
+            # Every port chosen free, none of Ray's fixed defaults (another cluster on the
+            # machine may hold them); Cluster already does so but for the head's agent.
+            nodes.add_node(num_cpus=1, node_ip_address=LOOPBACK, include_dashboard=False,
+                           temp_dir=str(folder),
+                           **({} if n else {"dashboard_agent_listen_port": 0}))
+        nodes.wait_for_nodes()
+        yield SimpleNamespace(address=nodes.address, dirs=dirs)
+    finally:
+        nodes.shutdown()
+        shutil.rmtree(root, ignore_errors=True)
+        if saved is None:
+            os.environ.pop("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", None)
+        else:
+            os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = saved
 
 
 def ray_sweep(cluster, file, out, *flags, tics):
     """Run the script against the module's cluster; return the CompletedProcess."""
-    command = [sys.executable, SCRIPT, file, "--out", out, "--address", cluster,
+    command = [sys.executable, SCRIPT, file, "--out", out, "--address", cluster.address,
                "--tics", tics, *flags]
     return subprocess.run([str(c) for c in command], capture_output=True, text=True,
                           timeout=600)
@@ -164,7 +168,7 @@ def test_a_killed_task_is_retried(cluster, tics, quick_results, tmp_path, target
     sweep = tmp_path / f"quick-{uuid.uuid4().hex}.toml"
     sweep.write_bytes(QUICK.read_bytes())
     out = tmp_path / "out"
-    command = [sys.executable, SCRIPT, sweep, "--out", out, "--address", cluster,
+    command = [sys.executable, SCRIPT, sweep, "--out", out, "--address", cluster.address,
                "--tics", tics]
     driver = subprocess.Popen([str(c) for c in command], stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True)
@@ -198,20 +202,35 @@ def test_a_killed_task_is_retried(cluster, tics, quick_results, tmp_path, target
     assert_same_dataset(tics, out, quick_results)
 
 
-def test_a_unit_failing_twice_is_named_and_a_rerun_finishes_it(cluster, tics, small, tmp_path):
+@pytest.mark.parametrize("grouped", [True, False])
+def test_a_unit_failing_twice_is_named_and_a_rerun_finishes_it(cluster, tics, small, tmp_path,
+                                                                grouped):
+    """Grouped (the small sweep's seven configurations are one task by default), the failed
+    task runs again as its seven units, and only config 3 fails again; one task per unit
+    (`--min-task-steps 0`), config 3 alone is retried."""
     sweep, reference = small
+    flags = [] if grouped else ["--min-task-steps", "0"]
     wrapper = tmp_path / "tics-failing"
+    # Fails whenever config 3 is among those of --configs (a group of small ones, or alone).
     wrapper.write_text(
         "#!/bin/sh\n"
-        "case \" $* \" in *\" --configs 3 \"*) echo 'disk on fire' >&2; exit 1;; esac\n"
+        "configs= previous=\n"
+        "for arg in \"$@\"; do\n"
+        "  [ \"$previous\" = --configs ] && configs=$arg\n"
+        "  previous=$arg\n"
+        "done\n"
+        "case \",$configs,\" in *,3,*) echo 'disk on fire' >&2; exit 1;; esac\n"
         f"exec '{tics}' \"$@\"\n")
     wrapper.chmod(0o755)
     out = tmp_path / "out"
-    failed = ray_sweep(cluster, sweep, out, tics=wrapper)
+    failed = ray_sweep(cluster, sweep, out, *flags, tics=wrapper)
     assert failed.returncode == 1, failed.stderr
     assert "config 3 (ideal, all sessions)" in failed.stderr, failed.stderr
     assert "disk on fire" in failed.stderr and "exit status 1" in failed.stderr
     assert failed.stderr.count("failed, retrying") == 1, failed.stderr
+    retried = ("configs 0,1,2,3,4,5,6 (all sessions) failed, retrying its 7 units one by one"
+               if grouped else "config 3 (ideal, all sessions) failed, retrying:")
+    assert retried in failed.stderr, failed.stderr
     assert (3, None) not in unit_files(out)
     assert unit_files(out) == unit_files(reference) - {(3, None)}
 
@@ -225,8 +244,16 @@ def test_a_unit_failing_twice_is_named_and_a_rerun_finishes_it(cluster, tics, sm
 def test_the_other_routes_write_the_same_dataset(cluster, tics, small, tmp_path, route):
     sweep, reference = small
     out = tmp_path / "out"
-    ok(ray_sweep(cluster, sweep, out, *route, tics=tics))
+    # One task per unit, so that both nodes run some.
+    ok(ray_sweep(cluster, sweep, out, *route, "--min-task-steps", "0", tics=tics))
     assert_same_dataset(tics, out, reference)
+    if route == ["--ship-tics"]:
+        # Each node unpacked the job's working directory into its own runtime environments,
+        # the shipped binary with it: the no-shared-filesystem route, across nodes.
+        for folder in cluster.dirs:
+            shipped = [p for p in folder.glob("session_*/runtime_resources/working_dir_files/*/tics")
+                       if p.read_bytes() == Path(tics).read_bytes()]
+            assert shipped, f"node {folder.name} has no shipped tics: {sorted(folder.rglob('*'))}"
 
 
 def test_maps_named_by_the_sweep_reach_the_tasks(cluster, tics, tmp_path):
@@ -297,3 +324,117 @@ def test_a_sweep_tics_refuses_exits_2(cluster, tics, tmp_path):
     result = ray_sweep(cluster, sweep, tmp_path / "out", tics=tics)
     assert result.returncode == 2, result.stderr
     assert "episods" in result.stderr
+
+
+def descendants(root):
+    """The processes below `root` (its children, theirs, ...), by /proc."""
+    children = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                children.setdefault(parent(int(entry)), []).append(int(entry))
+            except (FileNotFoundError, ProcessLookupError):
+                pass
+    found, todo = [], [root]
+    while todo:
+        pid = todo.pop()
+        found.append(pid)
+        todo.extend(children.get(pid, []))
+    return found
+
+
+def listening(pids):
+    """{(address, port, pid, command)} of the TCP sockets in LISTEN state that `pids` hold
+    (IPv4 and IPv6), from /proc/net/tcp{,6} and the processes' descriptors."""
+    owner = {}
+    for pid in pids:
+        try:
+            fds = os.listdir(f"/proc/{pid}/fd")
+            with open(f"/proc/{pid}/comm") as comm:
+                name = comm.read().strip()
+        except OSError:  # gone meanwhile, or not ours to read
+            continue
+        for fd in fds:
+            try:
+                link = os.readlink(f"/proc/{pid}/fd/{fd}")
+            except OSError:
+                continue
+            if link.startswith("socket:["):
+                owner[int(link[len("socket:["):-1])] = (pid, name)
+    found = set()
+    for table, family in (("tcp", socket.AF_INET), ("tcp6", socket.AF_INET6)):
+        with open(f"/proc/net/{table}") as lines:
+            next(lines)
+            for line in lines:
+                fields = line.split()
+                local, state, inode = fields[1], fields[3], int(fields[9])
+                if state != "0A" or inode not in owner:  # 0A: LISTEN
+                    continue
+                address, port = local.split(":")
+                raw = bytes.fromhex(address)
+                # Each 32-bit word is in the host's (little-endian) order.
+                raw = b"".join(raw[i:i + 4][::-1] for i in range(0, len(raw), 4))
+                address = socket.inet_ntop(family, raw)
+                # An IPv6 socket bound to an IPv4 address (gRPC's way) is that address.
+                address = address.removeprefix("::ffff:") if "." in address else address
+                found.add((address, int(port, 16), *owner[inode]))
+    return found
+
+
+@pytest.mark.parametrize("which", ["fixture", "script"])
+def test_every_socket_of_a_cluster_listens_on_loopback(cluster, tics, small, tmp_path, which):
+    """The project's rule: test clusters listen on 127.0.0.1 only. While a sweep runs on the
+    module's cluster (`fixture`: its two nodes, their workers and agents, the driver) or on the
+    local cluster the script starts itself (`script`, without --address), every TCP socket their
+    processes listen on is sampled, and each must be on 127.0.0.1."""
+    sweep, reference = small
+    command = [sys.executable, SCRIPT, sweep, "--out", tmp_path / "out", "--tics", tics,
+               "--ship-tics", "--min-task-steps", "0"]
+    env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
+    if which == "fixture":
+        command += ["--address", cluster.address]
+    else:
+        command += ["--num-cpus", "2"]
+    driver = subprocess.Popen([str(c) for c in command], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True, env=env)
+    root = os.getpid() if which == "fixture" else driver.pid
+    seen = set()
+    while driver.poll() is None:
+        seen |= listening(descendants(root))
+        time.sleep(0.05)
+    _, stderr = driver.communicate()
+    assert driver.returncode == 0, stderr
+    assert_same_dataset(tics, tmp_path / "out", reference)
+    commands = {name for _, _, _, name in seen}
+    # The sampling saw the cluster: its GCS and raylets, and workers that ran the tasks.
+    assert {"gcs_server", "raylet"} <= commands, sorted(seen)
+    if which == "fixture":
+        assert int(cluster.address.rsplit(":", 1)[1]) in {port for _, port, _, _ in seen}
+    outside = sorted(s for s in seen if s[0] != LOOPBACK)
+    assert not outside, "listening beyond 127.0.0.1 (address, port, pid, command):\n" + \
+        "\n".join(map(str, outside))
+
+
+def test_small_units_are_grouped_into_tasks_of_at_least_the_threshold():
+    """`group_units`: a split configuration's parts and the large whole ones alone, the small
+    whole ones together, largest first, in tasks of at least the threshold but the last; the
+    tasks by estimated cost, largest first."""
+    sys.path.insert(0, str(SCRIPT.parent))
+    try:
+        import ray_sweep
+    finally:
+        sys.path.remove(str(SCRIPT.parent))
+
+    def unit(index, steps, whole=True):
+        return {"config_index": index, "estimated_steps": steps, "estimated_cost": 2 * steps,
+                "whole": whole, "sessions": [0, 10], "experiment": "e"}
+
+    units = [unit(0, 500, whole=False), unit(1, 120), unit(2, 90), unit(3, 60), unit(4, 50),
+             unit(5, 30), unit(6, 20, whole=False), unit(7, 5)]
+    tasks = ray_sweep.group_units(units, 100)
+    assert [[u["config_index"] for u in task] for task in tasks] == \
+        [[0], [2, 3], [1], [4, 5, 7], [6]]
+    # Threshold 0: one task per unit, in the plan's order.
+    assert [[u["config_index"] for u in t] for t in ray_sweep.group_units(units, 0)] == \
+        [[u["config_index"]] for u in units]
+    assert ray_sweep.describe_task(tasks[3]) == "configs 4,5,7 (all sessions)"
