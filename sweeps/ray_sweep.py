@@ -10,9 +10,9 @@ for the units of work (a configuration, or a session range of a large one; SPEC 
 k independent of the others, so the parts of a configuration are bit-identical to one run) with
 their estimated session-steps and cost, and submits a task per unit not already complete in
 DIR, costliest first — but whole configurations estimated below `--min-task-steps`
-session-steps run together, in tasks of at least that many: a task costs some 0.1 s of its own
-whatever it runs (Ray's dispatch, a `tics` process, writing and returning its files), which
-would double a quick sweep of sub-second units (sweeps/README.md, "Ray"). Each task reserves
+session-steps run together, in tasks of at least that many: a task costs tens of milliseconds
+of its own whatever it runs (Ray's dispatch, a `tics` process, its files written, returned and
+adopted), more than the quick sweep's median unit of 10 ms (sweeps/README.md, "Ray"). Each task reserves
 `--cpus-per-task` CPUs and runs
 `tics sweep FILE --configs I[,J,...] [--session-range A..B] --threads C --no-report`. Ray places
 the tasks on free CPUs as they come, so the longest start first and the short ones fill the gaps
@@ -126,6 +126,10 @@ def scratch_root(need):
         return None
     free = stat.f_bavail * stat.f_frsize
     return "/dev/shm" if free >= need and os.access("/dev/shm", os.W_OK) else None
+
+
+def _started():
+    """A task that does nothing: it has Ray start a worker for the job."""
 
 
 def run_task(job, units):
@@ -478,7 +482,12 @@ def run(args):
             if cpus < args.cpus_per_task:
                 raise InputError(f"--cpus-per-task {args.cpus_per_task}: the cluster has only "
                                  f"{cpus} CPUs")
+            # A job's first tasks wait for Ray to start its workers (seconds each on a busy
+            # machine): started now, they come up while the pilot runs.
+            warm = ray.remote(num_cpus=args.cpus_per_task, max_retries=0)(_started)
+            warming = [warm.remote() for _ in range(cpus // args.cpus_per_task)]
             plan = finish_plan(planning or plan_for(cpus), args.file)
+            del warming
             return execute(ray, args, plan, tics, task_tics, sweep_bytes, maps)
         finally:
             ray.shutdown()

@@ -36,10 +36,10 @@ pub const PILOT_SESSIONS: u32 = crate::lane::WIDTH as u32;
 /// CPU nanoseconds of one session-step, one thread, by domain and model: what the plan
 /// weighs a unit's session-steps by. Measured with `benches/step_costs.py` (each pair's
 /// `tics run --threads 1` at the paper sweep's defaults, CPU time over session-steps, the
-/// least of three runs) on [`STEP_NS_MACHINE`]; run it again and paste its table here when the
-/// engines' speed changes. Only the ratios matter to the balance; the figures themselves make
-/// the printed makespan a time on that machine. The plan is deterministic: it never times
-/// anything itself.
+/// least of three runs) on [`STEP_NS_MACHINE`], with the engines of commit b8a9a7b; run it
+/// again and paste its table here when the engines' speed changes. Only the ratios matter to
+/// the balance; the figures themselves make the printed makespan a time on that machine. The
+/// plan is deterministic: it never times anything itself.
 const STEP_NS: &[(DomainKind, &str, f64)] = &[
     (DomainKind::Sorting, "RL", 30.3),
     (DomainKind::Sorting, "FB", 21.9),
