@@ -7,6 +7,7 @@ a rerun; `tics` shipped reaches both nodes; and nothing of the cluster listens b
 
 import json
 import os
+import re
 import secrets
 import shutil
 import signal
@@ -124,6 +125,8 @@ def plan(tics, file, out, workers, tmp_path):
 def test_quick_sweep_equals_one_process(cluster, tics, quick_results, tmp_path):
     out = tmp_path / "out"
     result = ok(ray_sweep(cluster, QUICK, out, tics=tics))
+    # By default the small configurations ran in groups (`--configs I,J,K`).
+    assert re.search(r"221 units in \d+ tasks", result.stderr), result.stderr
     assert_same_dataset(tics, out, quick_results)
     # The script ends with the report of what it wrote.
     assert result.stdout == run(tics, "report", quick_results)
