@@ -7,9 +7,9 @@
 //! the exponential is our own polynomial ([`exp`]) rather than `libm`'s or `wide`'s, so
 //! that both instantiations give the same bits.
 
-use std::ops::{Add, BitAnd, Div, Mul, Sub};
+use std::ops::{Add, BitAnd, BitOr, Div, Mul, Not, Sub};
 
-use wide::{f32x16, i32x16};
+use wide::{f32x16, f32x8, i32x16, i32x8};
 
 /// The SIMD vector the batch engine steps sessions in: 16 lanes (two AVX2 registers here,
 /// one AVX-512 register where the build enables it).
@@ -23,7 +23,10 @@ pub const WIDTH: usize = 16;
 pub trait Lane:
     Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self>
 {
-    type Mask: Copy + BitAnd<Output = Self::Mask>;
+    type Mask: Copy
+        + BitAnd<Output = Self::Mask>
+        + BitOr<Output = Self::Mask>
+        + Not<Output = Self::Mask>;
     /// Sessions per value.
     const LANES: usize;
 
@@ -101,65 +104,76 @@ impl Lane for f32 {
     }
 }
 
-impl Lane for f32x16 {
-    type Mask = f32x16;
-    const LANES: usize = WIDTH;
+/// [`Lane`] for a `wide` vector of `f32` whose integer twin is `$int`: [`Wide`], and the
+/// 8-lane half the batch engine decides in.
+macro_rules! wide_lane {
+    ($float:ident, $int:ident, $lanes:expr) => {
+        impl Lane for $float {
+            type Mask = $float;
+            const LANES: usize = $lanes;
 
-    #[inline(always)]
-    fn splat(value: f32) -> Self {
-        f32x16::splat(value)
-    }
-    #[inline(always)]
-    fn max(self, other: Self) -> Self {
-        // x86's MAXPS is exactly this rule, in one instruction per register (`wide`'s `max`
-        // adds a NaN fix-up the rule does not want); elsewhere the rule is spelled out.
-        #[cfg(target_feature = "sse")]
-        {
-            self.fast_max(other)
+            #[inline(always)]
+            fn splat(value: f32) -> Self {
+                $float::splat(value)
+            }
+            #[inline(always)]
+            fn max(self, other: Self) -> Self {
+                // x86's MAXPS is exactly this rule, in one instruction per register (`wide`'s
+                // `max` adds a NaN fix-up the rule does not want); elsewhere the rule is
+                // spelled out.
+                #[cfg(target_feature = "sse")]
+                {
+                    self.fast_max(other)
+                }
+                #[cfg(not(target_feature = "sse"))]
+                {
+                    self.simd_gt(other).select(self, other)
+                }
+            }
+            #[inline(always)]
+            fn gt(self, other: Self) -> Self {
+                self.simd_gt(other)
+            }
+            #[inline(always)]
+            fn lt(self, other: Self) -> Self {
+                self.simd_lt(other)
+            }
+            #[inline(always)]
+            fn eq(self, other: Self) -> Self {
+                self.simd_eq(other)
+            }
+            #[inline(always)]
+            fn select(mask: Self, if_true: Self, if_false: Self) -> Self {
+                mask.select(if_true, if_false)
+            }
+            #[inline(always)]
+            fn masked(mask: Self, value: Self) -> Self {
+                // A mask lane is all ones or all zeros, so the AND keeps `value`'s bits or gives
+                // +0.0: `select`'s result in one instruction per register, where a blend against
+                // zero compiles to three (`benches/instructions.sh`).
+                mask & value
+            }
+            #[inline(always)]
+            fn round_ties_even(self) -> Self {
+                $float::round_ties_even(self)
+            }
+            #[inline(always)]
+            fn pow2_int(self) -> Self {
+                // `self` is integral and in range, so the conversion needs no NaN or overflow
+                // fix-ups.
+                let biased = self.fast_round_int() + $int::splat(127);
+                wide::bytemuck::cast(biased << 23u32)
+            }
+            #[inline(always)]
+            fn mask_bits(mask: Self) -> u32 {
+                mask.to_bitmask()
+            }
         }
-        #[cfg(not(target_feature = "sse"))]
-        {
-            self.simd_gt(other).select(self, other)
-        }
-    }
-    #[inline(always)]
-    fn gt(self, other: Self) -> Self {
-        self.simd_gt(other)
-    }
-    #[inline(always)]
-    fn lt(self, other: Self) -> Self {
-        self.simd_lt(other)
-    }
-    #[inline(always)]
-    fn eq(self, other: Self) -> Self {
-        self.simd_eq(other)
-    }
-    #[inline(always)]
-    fn select(mask: Self, if_true: Self, if_false: Self) -> Self {
-        mask.select(if_true, if_false)
-    }
-    #[inline(always)]
-    fn masked(mask: Self, value: Self) -> Self {
-        // A mask lane is all ones or all zeros, so the AND keeps `value`'s bits or gives +0.0:
-        // `select`'s result in one instruction per register, where a blend against zero
-        // compiles to three (`benches/instructions.sh`).
-        mask & value
-    }
-    #[inline(always)]
-    fn round_ties_even(self) -> Self {
-        f32x16::round_ties_even(self)
-    }
-    #[inline(always)]
-    fn pow2_int(self) -> Self {
-        // `self` is integral and in range, so the conversion needs no NaN or overflow fix-ups.
-        let biased = self.fast_round_int() + i32x16::splat(127);
-        wide::bytemuck::cast(biased << 23u32)
-    }
-    #[inline(always)]
-    fn mask_bits(mask: Self) -> u32 {
-        mask.to_bitmask()
-    }
+    };
 }
+
+wide_lane!(f32x16, i32x16, WIDTH);
+wide_lane!(f32x8, i32x8, 8);
 
 /// `e^x` for `x ≤ 0`, to about 2 ulp; inputs below −87 give `e^−87` (no denormals).
 ///

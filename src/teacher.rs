@@ -49,7 +49,6 @@
 
 use crate::config::{Protocol, SignalChoice};
 use crate::domain::Domain;
-use crate::learner::contingency::NO_SIGNAL;
 use crate::rng::{below, chance, Stream};
 
 /// What the teacher does in a configuration.
@@ -83,16 +82,24 @@ pub struct Teacher {
     per_action: usize,
     /// `signal_of[a·C + c]`: the `c`-th signal that means action `a` (increasing in `c`).
     pub signal_of: Vec<u8>,
-    /// `action_of[i]`: the action signal `i` means.
-    pub action_of: Vec<u8>,
+    /// `action_of[i]`: the action signal `i` means; [`NO_ACTION`] for an id that is no
+    /// signal, [`NO_SIGNAL`](crate::learner::contingency::NO_SIGNAL) among them.
+    ///
+    /// PERF: one entry per `u8`, so that looking up what the model shows needs neither a
+    /// bounds check nor a test for `NO_SIGNAL` (`benches/instructions.sh`).
+    pub action_of: [u8; 256],
     /// Per learner state: the teacher may instruct here.
     pub instructable: Vec<bool>,
-    /// Per learner state-action pair: the teacher evaluates this action here.
-    pub evaluated: Vec<bool>,
+    /// Per learner state, as bits (bit `a` for action `a`): the teacher evaluates action `a`
+    /// here.
+    pub evaluated: Vec<u16>,
     /// Per state, under `signal-choice = favourite` with `C > 1`: which of an action's
     /// signals the teacher shows there; empty otherwise.
     pub favourite: Vec<u8>,
 }
+
+/// What [`Teacher::action_of`] holds for an id that is no signal.
+pub const NO_ACTION: u8 = u8::MAX;
 
 fn subset(out: &mut [bool], rate: f64, stream: &mut Stream) {
     if rate <= 0.0 || rate >= 1.0 {
@@ -101,6 +108,31 @@ fn subset(out: &mut [bool], rate: f64, stream: &mut Stream) {
         for slot in out {
             *slot = chance(stream.draw(), rate);
         }
+    }
+}
+
+/// [`subset`] of the pairs of `out.len()` states with `n_actions` actions each, drawn in
+/// pair order (`s·A + a`), each state's as bits.
+fn subset_bits(out: &mut [u16], n_actions: usize, rate: f64, stream: &mut Stream) {
+    if rate <= 0.0 || rate >= 1.0 {
+        let all = ((1u32 << n_actions) - 1) as u16;
+        out.fill(if rate >= 1.0 { all } else { 0 });
+    } else {
+        for slot in out {
+            *slot = (0..n_actions).fold(0, |bits, a| {
+                bits | u16::from(chance(stream.draw(), rate)) << a
+            });
+        }
+    }
+}
+
+/// The actions the teacher approves of in a state, as bits: the preferred action `π_T*(s)`,
+/// or under `any-optimal` every optimal one (`optimal`, the state's [`Domain::optimal`]).
+pub fn approved(rates: &Rates, preferred: u8, optimal: u16) -> u16 {
+    if rates.any_optimal {
+        optimal
+    } else {
+        1 << preferred
     }
 }
 
@@ -128,7 +160,7 @@ impl Teacher {
             n_actions: domain.n_actions,
             per_action: n_signals / domain.n_actions,
             signal_of: (0..n_signals as u8).collect(),
-            action_of: vec![0; n_signals],
+            action_of: [NO_ACTION; 256],
             instructable: vec![
                 false;
                 if rates.instructs {
@@ -138,9 +170,9 @@ impl Teacher {
                 }
             ],
             evaluated: vec![
-                false;
+                0;
                 if rates.evaluates {
-                    domain.n_learner_states * domain.n_actions
+                    domain.n_learner_states
                 } else {
                     0
                 }
@@ -185,14 +217,20 @@ impl Teacher {
             }
         }
         if rates.evaluates {
-            subset(&mut self.evaluated, rates.feedback_rate, stream);
+            subset_bits(
+                &mut self.evaluated,
+                self.n_actions,
+                rates.feedback_rate,
+                stream,
+            );
         }
     }
 
-    /// The instruction in learner state `state`, given the signal `shown` the model shows for
-    /// it, the preferred action and the state's optimal actions as bits: the signal the
-    /// learner perceives, or `None` when the teacher stays silent. Asked only of a teacher
-    /// whose rates instruct (its instructable subset is sized for them), and under protocol
+    /// The instruction in learner state `state`, given whether it is `instructable` (its entry
+    /// of [`Teacher::instructable`], which the caller reads in the table whose bounds it
+    /// knows), the signal `shown` the model shows for it, the preferred action and the
+    /// state's optimal actions as bits: the signal the learner perceives, or `None` when the
+    /// teacher stays silent. Asked only of a teacher whose rates instruct, and under protocol
     /// `ask` only when the learner asks.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
@@ -200,13 +238,14 @@ impl Teacher {
         &self,
         rates: &Rates,
         state: u32,
+        instructable: bool,
         preferred: u8,
         optimal: u16,
         shown: u8,
         stream: &mut Stream,
         variants: &mut Stream,
     ) -> Option<u8> {
-        if !self.instructable[state as usize] {
+        if !instructable {
             return None;
         }
         let target = if rates.any_optimal && optimal.count_ones() > 1 {
@@ -214,10 +253,8 @@ impl Teacher {
         } else {
             preferred
         };
-        if rates.protocol == Protocol::Transparent
-            && shown != NO_SIGNAL
-            && self.action_of[shown as usize] == target
-        {
+        // `action_of[NO_SIGNAL]` is no action: a state that shows nothing gets its signal.
+        if rates.protocol == Protocol::Transparent && self.action_of[shown as usize] == target {
             return None;
         }
         let c = match rates.signal_choice {
@@ -242,41 +279,42 @@ impl Teacher {
         }
         Some(right)
     }
+}
 
-    /// The feedback on `action` in learner state `state`: `+1` for the preferred action (any optimal action,
-    /// given as the bits `optimal`, under `any-optimal`), `−1` otherwise, possibly flipped;
-    /// `None` when the pair is not evaluated. Asked only of a teacher whose rates evaluate
-    /// (its evaluated subset is sized for them).
-    #[inline(always)]
-    pub fn feedback(
-        &self,
-        rates: &Rates,
-        state: u32,
-        action: u8,
-        preferred: u8,
-        optimal: u16,
-        stream: &mut Stream,
-    ) -> Option<f32> {
-        if !self.evaluated[state as usize * self.n_actions + action as usize] {
-            return None;
-        }
-        let approved = if rates.any_optimal {
-            optimal >> action & 1 == 1
-        } else {
-            action == preferred
-        };
-        let mut f = if approved { 1.0 } else { -1.0 };
-        if rates.feedback_error > 0.0 && chance(stream.draw(), rates.feedback_error) {
-            f = -f;
-        }
-        Some(f)
+/// The feedback on `action` in a state whose evaluated actions are the bits `evaluated` (its
+/// entry of [`Teacher::evaluated`]): `+1` for an action of `approved` (the state's
+/// [`approved`] actions), `−1` otherwise, possibly flipped; `None` when the pair is not
+/// evaluated.
+///
+/// PERF: bits and a select, not branches (`benches/instructions.sh`, maze FB); the caller
+/// reads `evaluated`, in the table whose bounds it knows.
+#[inline(always)]
+pub fn feedback(
+    rates: &Rates,
+    evaluated: u16,
+    action: u8,
+    approved: u16,
+    stream: &mut Stream,
+) -> Option<f32> {
+    if u32::from(evaluated) >> action & 1 == 0 {
+        return None;
     }
+    let mut f = if u32::from(approved) >> action & 1 == 1 {
+        1.0
+    } else {
+        -1.0
+    };
+    if rates.feedback_error > 0.0 && chance(stream.draw(), rates.feedback_error) {
+        f = -f;
+    }
+    Some(f)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::domain::sorting;
+    use crate::learner::contingency::NO_SIGNAL;
 
     fn rates(p_i: f64, e_i: f64, p_f: f64, e_f: f64) -> Rates {
         Rates {
@@ -310,8 +348,18 @@ mod tests {
         let rates = rates(1.0, 0.0, 1.0, 0.0);
         let (teacher, mut stream, mut variants) = begun(&domain, rates, 1, 0);
         let right = teacher.signal_of[3];
-        let mut say =
-            |shown| teacher.instruct(&rates, 0, 3, 1 << 3, shown, &mut stream, &mut variants);
+        let mut say = |shown| {
+            teacher.instruct(
+                &rates,
+                0,
+                teacher.instructable[0],
+                3,
+                1 << 3,
+                shown,
+                &mut stream,
+                &mut variants,
+            )
+        };
         assert_eq!(say(right), None);
         assert_eq!(say(NO_SIGNAL), Some(right));
         assert_eq!(say((right + 1) % 8), Some(right));
@@ -347,16 +395,32 @@ mod tests {
         for step in 0..1000u32 {
             let s = step % 240;
             let said = teacher
-                .instruct(&rates, s, 0, 1, NO_SIGNAL, &mut stream, &mut variants)
+                .instruct(
+                    &rates,
+                    s,
+                    teacher.instructable[s as usize],
+                    0,
+                    1,
+                    NO_SIGNAL,
+                    &mut stream,
+                    &mut variants,
+                )
                 .is_some();
             assert_eq!(said, instructable[s as usize]);
-            let evaluated_now = teacher.feedback(&rates, s, 1, 0, 1, &mut stream).is_some();
-            assert_eq!(evaluated_now, evaluated[s as usize * 8 + 1]);
+            let evaluated_now = feedback(
+                &rates,
+                teacher.evaluated[s as usize],
+                1,
+                approved(&rates, 0, 1),
+                &mut stream,
+            )
+            .is_some();
+            assert_eq!(evaluated_now, evaluated[s as usize] >> 1 & 1 == 1);
         }
         // 240 states at 0.3: sd = √(240·0.21) ≈ 7.1; 1920 pairs at 0.7: sd ≈ 20.1; ±5 sd.
         let k = instructable.iter().filter(|&&x| x).count() as f64;
         assert!((k - 72.0).abs() < 36.0, "{k}");
-        let k = evaluated.iter().filter(|&&x| x).count() as f64;
+        let k = evaluated.iter().map(|bits| bits.count_ones()).sum::<u32>() as f64;
         assert!((k - 1344.0).abs() < 101.0, "{k}");
     }
 
@@ -371,13 +435,29 @@ mod tests {
         let mut flips = 0;
         for _ in 0..n {
             let signal = teacher
-                .instruct(&rates, 0, 2, 1 << 2, NO_SIGNAL, &mut stream, &mut variants)
+                .instruct(
+                    &rates,
+                    0,
+                    teacher.instructable[0],
+                    2,
+                    1 << 2,
+                    NO_SIGNAL,
+                    &mut stream,
+                    &mut variants,
+                )
                 .unwrap();
             if signal != right {
                 wrong_signals[signal as usize] += 1;
             }
-            flips +=
-                u32::from(teacher.feedback(&rates, 0, 2, 2, 1 << 2, &mut stream) == Some(-1.0));
+            flips += u32::from(
+                feedback(
+                    &rates,
+                    teacher.evaluated[0],
+                    2,
+                    approved(&rates, 2, 1 << 2),
+                    &mut stream,
+                ) == Some(-1.0),
+            );
         }
         // Binomial(20 000, 0.3): sd ≈ 64.8; (…, 0.2): sd ≈ 56.6; ±5 sd.
         let wrong: u32 = wrong_signals.iter().sum();
@@ -408,7 +488,16 @@ mod tests {
         let mut seen = [0u32; 24];
         for _ in 0..20_000 {
             let signal = teacher
-                .instruct(&rates, 7, 4, 1 << 4, NO_SIGNAL, &mut stream, &mut variants)
+                .instruct(
+                    &rates,
+                    7,
+                    teacher.instructable[7],
+                    4,
+                    1 << 4,
+                    NO_SIGNAL,
+                    &mut stream,
+                    &mut variants,
+                )
                 .unwrap();
             seen[signal as usize] += 1;
         }
@@ -430,7 +519,16 @@ mod tests {
         // Under transparency any signal of the action silences the teacher.
         for &i in &teacher.signal_of[12..15] {
             assert_eq!(
-                teacher.instruct(&rates, 7, 4, 1 << 4, i, &mut stream, &mut variants),
+                teacher.instruct(
+                    &rates,
+                    7,
+                    teacher.instructable[7],
+                    4,
+                    1 << 4,
+                    i,
+                    &mut stream,
+                    &mut variants
+                ),
                 None
             );
         }
@@ -449,11 +547,28 @@ mod tests {
         let mut used = std::collections::HashSet::new();
         for s in 0..240u32 {
             let first = teacher
-                .instruct(&favourite, s, 1, 2, NO_SIGNAL, &mut stream, &mut variants)
+                .instruct(
+                    &favourite,
+                    s,
+                    teacher.instructable[s as usize],
+                    1,
+                    2,
+                    NO_SIGNAL,
+                    &mut stream,
+                    &mut variants,
+                )
                 .unwrap();
             for _ in 0..20 {
-                let again =
-                    teacher.instruct(&favourite, s, 1, 2, NO_SIGNAL, &mut stream, &mut variants);
+                let again = teacher.instruct(
+                    &favourite,
+                    s,
+                    teacher.instructable[s as usize],
+                    1,
+                    2,
+                    NO_SIGNAL,
+                    &mut stream,
+                    &mut variants,
+                );
                 assert_eq!(again, Some(first), "state {s}");
             }
             assert_eq!(teacher.action_of[first as usize], 1);
@@ -464,7 +579,16 @@ mod tests {
         let (teacher, mut stream, mut variants) = begun(&domain, uniform, 8, 1);
         let in_one_state: std::collections::HashSet<u8> = (0..200)
             .filter_map(|_| {
-                teacher.instruct(&uniform, 0, 1, 2, NO_SIGNAL, &mut stream, &mut variants)
+                teacher.instruct(
+                    &uniform,
+                    0,
+                    teacher.instructable[0],
+                    1,
+                    2,
+                    NO_SIGNAL,
+                    &mut stream,
+                    &mut variants,
+                )
             })
             .collect();
         assert_eq!(in_one_state.len(), 4);
@@ -484,7 +608,16 @@ mod tests {
         for _ in 0..4000 {
             let shown = teacher.signal_of[5];
             let signal = teacher
-                .instruct(&rates, 3, 5, optimal, shown, &mut stream, &mut variants)
+                .instruct(
+                    &rates,
+                    3,
+                    teacher.instructable[3 as usize],
+                    5,
+                    optimal,
+                    shown,
+                    &mut stream,
+                    &mut variants,
+                )
                 .expect("opaque instructs even when the right signal is shown");
             targets[teacher.action_of[signal as usize] as usize] += 1;
         }
@@ -492,7 +625,13 @@ mod tests {
         assert_eq!(targets[5] + targets[7], 4000, "{targets:?}");
         assert!((targets[5] as f64 - 2000.0).abs() < 190.0, "{targets:?}");
         for action in 0..8u8 {
-            let f = teacher.feedback(&rates, 3, action, 5, optimal, &mut stream);
+            let f = feedback(
+                &rates,
+                teacher.evaluated[3 as usize],
+                action,
+                approved(&rates, 5, optimal),
+                &mut stream,
+            );
             assert_eq!(
                 f,
                 Some(if optimal >> action & 1 == 1 {
@@ -511,8 +650,23 @@ mod tests {
         let (teacher, mut stream, mut variants) = begun(&domain, rates, 4, 0);
         let untouched = Stream::for_session(4, 0).variants().draw();
         for s in 0..240 {
-            teacher.instruct(&rates, s, 0, 0b11, NO_SIGNAL, &mut stream, &mut variants);
-            teacher.feedback(&rates, s, 1, 0, 0b11, &mut stream);
+            teacher.instruct(
+                &rates,
+                s,
+                teacher.instructable[s as usize],
+                0,
+                0b11,
+                NO_SIGNAL,
+                &mut stream,
+                &mut variants,
+            );
+            feedback(
+                &rates,
+                teacher.evaluated[s as usize],
+                1,
+                approved(&rates, 0, 0b11),
+                &mut stream,
+            );
         }
         assert_eq!(variants.draw(), untouched);
     }

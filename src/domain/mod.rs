@@ -26,9 +26,11 @@ pub mod sorting;
 
 use std::collections::VecDeque;
 
-/// The most actions a domain may have (the engines keep one lane vector per action):
-/// the robot's nine ([`robot`]).
-pub const MAX_ACTIONS: usize = 9;
+/// The most actions a domain may have: a state's actions are bits of a `u16` (its optimal
+/// actions, the teacher's evaluated ones). The engines keep one lane vector per action, in
+/// arrays of the domain's own width for the shipped domains (4, 8 and the robot's 9) and of
+/// this one for any other.
+pub const MAX_ACTIONS: usize = 16;
 
 /// How a step, or an episode, ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]

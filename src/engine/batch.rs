@@ -1,17 +1,16 @@
 //! The batch engine: [`WIDTH`] sessions stepped in lockstep, one per SIMD lane.
 //!
-//! Each lane owns a [`Session`] (its tables and stream). A step runs the scalar phases lane by
-//! lane and the arithmetic phases once for all lanes: preferences are gathered into one
-//! vector per action, the same generic kernels as the reference engine's run on [`Wide`]
-//! values, and results are scattered back. Lanes without a session are masked out of every
-//! scatter; when a lane's session ends, it takes the next pending session from the queue at
-//! once, so lanes stay busy until the queue runs dry.
+//! Each lane owns a [`Session`] (its tables and stream). A step decides for all lanes at once,
+//! 8 lanes to a vector: the policy rows are gathered into one vector per action, the same
+//! generic kernels as the reference engine's run on them, and each lane's greedy candidates
+//! go back to its own pass. Lanes without a session are left out of every pass; when a lane's session
+//! ends, it takes the next pending session from the queue at once, so lanes stay busy until
+//! the queue runs dry.
 //!
-//! A lane's scalar work for a step is done in one visit: it acts, reads what learning needs,
-//! finishes the step and already observes its next state (phase 1 of the following step).
-//! Then the learning arithmetic — the TD error and what follows from it — runs over all lanes
-//! and a short pass writes it back; a learner without a critic, whose learning is one
-//! addition, learns in its lane's visit instead.
+//! A lane's scalar work for a step is done in one visit: it acts, learns, finishes the step
+//! and already observes its next state (phase 1 of the following step), in the reference
+//! engine's order and with its kernels over `f32`. Only the decision — the gathers of the
+//! policy rows, the greedy candidates and the confidences — runs over all lanes at once.
 //!
 //! Every step is generic over the [`Learner`]: each model gets its own copy, with no test of
 //! its components left in it.
@@ -20,17 +19,19 @@ use super::episodes::{Recording, SessionEpisodes};
 use super::plan::{at, at_mut};
 use super::{reference, Plan, Progress, Queue, Session, WorkerOutput};
 use crate::domain::MAX_ACTIONS;
-use crate::lane::{Wide, WIDTH};
+use crate::lane::WIDTH;
 use crate::learner::contingency::NO_SIGNAL;
 use crate::learner::instruction::pu;
 use crate::learner::q_robot::towards;
-use crate::learner::shaping::{candidates, confidence, greedy_value, instruction_model_acts};
+use crate::learner::shaping::{
+    candidates, confidence, greedy_value, instruction_model_acts, instruction_model_acts_at_ties,
+};
 use crate::learner::task_model::{actor_change, critic, td_error};
 use crate::learner::Learner;
 use crate::measure::{CurveAccumulator, SessionResult};
 use std::time::Instant;
 
-use wide::{f32x8, i32x16, u8x16};
+use wide::{f32x8, i32x8, u8x16};
 
 /// A bit per lane.
 type LaneSet = u32;
@@ -42,70 +43,73 @@ type LaneSet = u32;
 /// sessions otherwise keep a worker stepping nearly empty vectors.
 const TAIL_LANES: u32 = 3;
 
-// The gather transposes 8×8 blocks: two per vector, one row per action, for up to 8 actions
-// (a ninth, the robot's, is gathered lane by lane); `signalled` compares the lanes' signals as
-// one vector of 16 bytes.
-const _: () = assert!(WIDTH == 16 && MAX_ACTIONS == 9);
+// The lanes decide in two halves of 8, one AVX2 register per action; `signalled` compares
+// the lanes' signals as one vector of 16 bytes.
+const _: () = assert!(WIDTH == 2 * HALF && MAX_ACTIONS <= 2 * BLOCK);
+
+/// The lanes one decision vector carries.
+const HALF: usize = 8;
+
+/// Half the lanes, as the decision sees them.
+///
+/// PERF: with one register per action, a policy row of 8 actions fits the 16 AVX2 registers;
+/// in vectors of all 16 lanes (two registers each), the decision spilled every row to the
+/// stack (`benches/instructions.sh`, sorting FB+PU).
+type Half = f32x8;
 
 /// The actions an 8×8 transpose gathers.
 const BLOCK: usize = 8;
 
-/// Turns `WIDTH` rows of `N ≤ 8` values into `MAX_ACTIONS` lane vectors (zeros beyond `N`).
+/// Turns [`HALF`] rows of `N` values into one lane vector per action.
 ///
-/// PERF: a row is one short load and each half of the lanes one 8×8 transpose, in place of
-/// `WIDTH × N` scalar moves; the row length is a constant so the loads are not `memcpy`
-/// calls (`cargo bench`, group `sorting FB+PU`).
+/// PERF: a row is a few short loads and each block of 8 actions one 8×8 transpose, in place
+/// of `HALF × N` scalar moves; `N` is a constant, so the loads are not `memcpy` calls
+/// (`benches/instructions.sh`).
 ///
 /// # Safety
 /// Each of `rows` points at `N` readable values.
 #[inline(always)]
-unsafe fn transpose_rows<const N: usize>(rows: &[*const f32; WIDTH]) -> [Wide; MAX_ACTIONS] {
-    let load = |row: *const f32| {
-        let mut values = [0.0f32; BLOCK];
-        // SAFETY: the caller's.
-        values[..N].copy_from_slice(unsafe { &*row.cast::<[f32; N]>() });
-        f32x8::new(values)
-    };
-    let low = f32x8::transpose(std::array::from_fn(|l| load(rows[l])));
-    let high = f32x8::transpose(std::array::from_fn(|l| load(rows[l + WIDTH / 2])));
+unsafe fn transpose_rows<const N: usize>(rows: &[*const f32; HALF]) -> [Half; N] {
+    let mut out = [Half::splat(0.0); N];
+    for block in (0..N).step_by(BLOCK) {
+        let width = (N - block).min(BLOCK);
+        let load = |row: *const f32| {
+            let mut values = [0.0f32; BLOCK];
+            // SAFETY: the caller's; `block + width ≤ N`.
+            values[..width]
+                .copy_from_slice(unsafe { std::slice::from_raw_parts(row.add(block), width) });
+            Half::new(values)
+        };
+        let columns = Half::transpose(std::array::from_fn(|l| load(rows[l])));
+        out[block..block + width].copy_from_slice(&columns[..width]);
+    }
+    out
+}
+
+/// [`transpose_rows`] for `n ≤ N` values a row, read one by one (zeros beyond `n`): the
+/// numbers of actions without a copy of their own.
+///
+/// # Safety
+/// Each of `rows` points at `n` readable values.
+#[inline(always)]
+unsafe fn load_rows<const N: usize>(rows: &[*const f32; HALF], n: usize) -> [Half; N] {
     std::array::from_fn(|a| {
-        if a < BLOCK {
-            wide::bytemuck::cast([low[a], high[a]])
-        } else {
-            Wide::splat(0.0)
-        }
+        Half::new(std::array::from_fn(|l| {
+            if a < n {
+                // SAFETY: the caller's.
+                unsafe { *rows[l].add(a) }
+            } else {
+                0.0
+            }
+        }))
     })
 }
 
-/// One row of `n` values per lane, as one vector per action (see [`transpose_rows`]).
-///
-/// # Safety
-/// Each of `rows` points at `n ≤ MAX_ACTIONS` readable values.
+/// The lanes of `set`, bits `0..8`, as an all-ones/all-zeros mask vector.
 #[inline(always)]
-unsafe fn gather_rows(rows: &[*const f32; WIDTH], n: usize) -> [Wide; MAX_ACTIONS] {
-    // SAFETY: the caller's, for every branch.
-    unsafe {
-        match n {
-            BLOCK => transpose_rows::<BLOCK>(rows),
-            4 => transpose_rows::<4>(rows),
-            _ => std::array::from_fn(|a| {
-                Wide::new(std::array::from_fn(|l| {
-                    if a < n {
-                        *rows[l].add(a)
-                    } else {
-                        0.0
-                    }
-                }))
-            }),
-        }
-    }
-}
-
-/// The lanes of `set` as an all-ones/all-zeros mask vector.
-#[inline(always)]
-fn mask_of(set: LaneSet) -> Wide {
-    let bits = i32x16::new(std::array::from_fn(|l| 1 << l));
-    let on = (i32x16::splat(set as i32) & bits).simd_eq(bits);
+fn half_mask(set: LaneSet) -> Half {
+    let bits = i32x8::new(std::array::from_fn(|l| 1 << l));
+    let on = (i32x8::splat(set as i32) & bits).simd_eq(bits);
     wide::bytemuck::cast(on)
 }
 
@@ -115,6 +119,65 @@ fn mask_bytes(set: LaneSet) -> u8x16 {
     let bits = u8x16::new(std::array::from_fn(|l| 1 << (l % 8)));
     let halves = u8x16::new(std::array::from_fn(|l| (set >> (l / 8 * 8)) as u8));
     (halves & bits).simd_eq(bits)
+}
+
+/// A half of lanes whose two models' candidates differ in some signalled lane: what SPEC
+/// §4.4's arbitration reads there.
+#[derive(Clone, Copy)]
+struct Disagreement<const N: usize> {
+    task: [Half; N],
+    task_ties: Half,
+    signal: [Half; N],
+    signal_ties: Half,
+    has_signal: Half,
+    /// The signalled lanes where the candidates differ.
+    disagree: Half,
+}
+
+/// SPEC §4.4's arbitration in the halves of lanes that `halves` holds: whether the
+/// instruction model acts, per half (meaningful in its disagreeing lanes).
+///
+/// PERF (`benches/instructions.sh`, maze RL+PU): out of line, so that the common step, where
+/// the models agree, keeps no values for it. Where one policy of a disagreeing lane is tied
+/// at its top, as a row is until it is learned, one exponential decides; a half with lanes
+/// left computes both confidences. (Moving the lanes left in both halves into one vector, so
+/// that the confidences ran once, cost more in the moves than it saved: maze RL+PU 178 →
+/// 198 instructions per step.)
+#[inline(never)]
+fn arbitrate<const N: usize, const EXACT: bool>(
+    halves: &[Option<Disagreement<N>>; WIDTH / HALF],
+    n: usize,
+) -> [Half; WIDTH / HALF] {
+    let n = if EXACT { N } else { n };
+    // A lane's candidates are tied when their bits are not a power of two (nor 0): the
+    // mantissa of their sum holds a bit.
+    let tied = |ties: Half| {
+        let mantissa = wide::bytemuck::cast::<Half, i32x8>(ties) & i32x8::splat(0x7f_ffff);
+        !wide::bytemuck::cast::<i32x8, Half>(mantissa.simd_eq(i32x8::splat(0)))
+    };
+    let mut acts = [Half::splat(0.0); WIDTH / HALF];
+    // Per half, the lanes that need both confidences.
+    let mut left = [0u32; WIDTH / HALF];
+    for (h, half) in halves.iter().enumerate() {
+        let Some(d) = half else { continue };
+        left[h] = d.disagree.to_bitmask();
+        let untied = d.disagree & !(tied(d.task_ties) | tied(d.signal_ties));
+        if untied.to_bitmask() != left[h] {
+            let (known, at_ties) = instruction_model_acts_at_ties(&d.task[..n], &d.signal[..n]);
+            acts[h] = d.has_signal & at_ties;
+            left[h] &= !known.to_bitmask();
+        }
+    }
+    let confident = |task: &[Half], signal: &[Half], has_signal: Half| {
+        instruction_model_acts(false, has_signal, confidence(task), confidence(signal))
+    };
+    for (h, half) in halves.iter().enumerate() {
+        if let Some(d) = half.as_ref().filter(|_| left[h] != 0) {
+            let both = confident(&d.task[..n], &d.signal[..n], d.has_signal);
+            acts[h] = half_mask(left[h]).select(both, acts[h]);
+        }
+    }
+    acts
 }
 
 /// `WIDTH` sessions and the lane registers of the step in flight.
@@ -174,64 +237,144 @@ impl Lanes {
     }
 
     /// Phase 2, over lanes: the greedy candidates of the model that acts, as action bits.
+    /// `INSTRUCTED`: the model decides between its Task and Instruction Models.
     #[inline(always)]
-    fn decide<L: Learner>(&self, plan: &Plan, signalled: LaneSet) -> [i32; WIDTH] {
+    fn decide<const INSTRUCTED: bool>(&self, plan: &Plan, signalled: LaneSet) -> [i32; WIDTH] {
         // PERF: the shipped domains' numbers of actions get a copy of the phase each, with
-        // `n` a constant, so the loops over actions unroll and their bit values fold
-        // (`benches/instructions.sh`); any other number takes the general copy.
+        // arrays of their own width, so the loops over actions unroll and their bit values
+        // fold; any other number takes the general copy (`benches/instructions.sh`).
         match plan.domain.n_actions {
-            BLOCK => self.decide_among::<L>(plan, signalled, BLOCK),
-            4 => self.decide_among::<L>(plan, signalled, 4),
-            n => self.decide_among::<L>(plan, signalled, n),
+            4 => self.decide_among::<4, true, INSTRUCTED>(plan, signalled),
+            8 => self.decide_among::<8, true, INSTRUCTED>(plan, signalled),
+            9 => self.decide_among::<9, true, INSTRUCTED>(plan, signalled),
+            _ => self.decide_among::<MAX_ACTIONS, false, INSTRUCTED>(plan, signalled),
         }
     }
 
-    /// [`Lanes::decide`] for a domain of `n` actions.
+    /// The task model's rows `p(o_t,·)` of lanes `h·8..h·8+8`, `N` actions each (`n` when
+    /// not `EXACT`). An idle lane reads the row of the last state its session was in: it
+    /// exists, and the lane's result is never used.
     #[inline(always)]
-    fn decide_among<L: Learner>(&self, plan: &Plan, signalled: LaneSet, n: usize) -> [i32; WIDTH] {
-        // An idle lane reads the row of the last state its session was in: it exists, and the
-        // lane's result is never used.
-        let task_rows = std::array::from_fn(|l| {
-            let s = &self.sessions[l];
+    fn task_rows<const N: usize, const EXACT: bool>(&self, h: usize, n: usize) -> [Half; N] {
+        let rows = std::array::from_fn(|l| {
+            let s = &self.sessions[h * HALF + l];
             s.p.as_ptr().wrapping_add(s.learner as usize * n)
         });
         // SAFETY: row `o_t` of `p` is `n` values of the table (see `super::at`).
-        let task = unsafe { gather_rows(&task_rows, n) };
-        let task_ties = candidates(&task[..n], greedy_value(&task[..n]));
-        // q-robot's Task Model acts alone.
-        if L::Q || !L::INSTRUCTED || signalled == 0 {
-            return task_ties.round_int().to_array();
+        unsafe {
+            if EXACT {
+                transpose_rows(&rows)
+            } else {
+                load_rows(&rows, n)
+            }
         }
-        // A lane without a signal reads row 0, and its values are not selected.
+    }
+
+    /// The instruction model's rows `p_I(i*(s_t),·)` of lanes `h·8..h·8+8`; a lane of
+    /// `keep`'s zero bytes reads row 0, whose values are not used.
+    #[inline(always)]
+    fn signal_rows<const N: usize, const EXACT: bool>(
+        &self,
+        h: usize,
+        n: usize,
+        keep: u8x16,
+    ) -> [Half; N] {
         // PERF: the rows are chosen for all lanes at once, without a branch per lane.
-        let keep = mask_bytes(signalled);
-        let rows = (u8x16::new(self.shown) & keep).to_array();
-        let signal_rows = std::array::from_fn(|l| {
-            self.sessions[l]
-                .p_signal
+        let shown = (u8x16::new(self.shown) & keep).to_array();
+        let rows = std::array::from_fn(|l| {
+            let s = &self.sessions[h * HALF + l];
+            s.p_signal
                 .as_ptr()
-                .wrapping_add(rows[l] as usize * n)
+                .wrapping_add(shown[h * HALF + l] as usize * n)
         });
         // SAFETY: a shown signal is below `|I|`, so its row of `p_I` is `n` values of the
         // table, which has `|I|` rows whenever signals are shown (see `super::at`).
-        let signal = unsafe { gather_rows(&signal_rows, n) };
+        unsafe {
+            if EXACT {
+                transpose_rows(&rows)
+            } else {
+                load_rows(&rows, n)
+            }
+        }
+    }
+
+    /// Phase 2 for lanes `h·8..h·8+8`: the task model's candidates, or those of the model
+    /// that acts where only one is signalled or both agree; and, where they differ and the
+    /// rule arbitrates, what the arbitration reads.
+    #[inline(always)]
+    fn decide_half<const N: usize, const EXACT: bool, const INSTRUCTED: bool>(
+        &self,
+        plan: &Plan,
+        h: usize,
+        n: usize,
+        signalled: LaneSet,
+        keep: u8x16,
+    ) -> (Half, Option<Disagreement<N>>) {
+        let task = self.task_rows::<N, EXACT>(h, n);
+        let task_ties = candidates(&task[..n], greedy_value(&task[..n]));
+        let here = signalled >> (h * HALF) & 0xff;
+        if !INSTRUCTED || here == 0 {
+            return (task_ties, None);
+        }
+        let signal = self.signal_rows::<N, EXACT>(h, n, keep);
         let signal_ties = candidates(&signal[..n], greedy_value(&signal[..n]));
-        let has_signal = mask_of(signalled);
+        let has_signal = half_mask(here);
         // The choice of model only matters through its candidates: where both models have
         // the same ones, either gives the same action and the same draws.
         // PERF: so when they agree in every signalled lane, the confidences (2·|A|
         // exponentials per lane) are not computed (`tics bench`, sorting FB+PU).
         let disagree = has_signal & !signal_ties.simd_eq(task_ties);
         if disagree.to_bitmask() == 0 {
-            return task_ties.round_int().to_array();
-        }
-        let (kappa_task, kappa_im) = if plan.im_only {
-            (Wide::splat(0.0), Wide::splat(0.0))
+            (task_ties, None)
+        } else if plan.im_only {
+            (has_signal.select(signal_ties, task_ties), None)
         } else {
-            (confidence(&task[..n]), confidence(&signal[..n]))
-        };
-        let use_im = instruction_model_acts(plan.im_only, has_signal, kappa_task, kappa_im);
-        use_im.select(signal_ties, task_ties).round_int().to_array()
+            let disagreement = Disagreement {
+                task,
+                task_ties,
+                signal,
+                signal_ties,
+                has_signal,
+                disagree,
+            };
+            (task_ties, Some(disagreement))
+        }
+    }
+
+    /// [`Lanes::decide`] for a domain of `N` actions (`EXACT`), or of at most `N`.
+    ///
+    /// PERF: out of line and generic over the width only, so the eleven models' steps share
+    /// a handful of copies (compile time).
+    #[inline(never)]
+    fn decide_among<const N: usize, const EXACT: bool, const INSTRUCTED: bool>(
+        &self,
+        plan: &Plan,
+        signalled: LaneSet,
+    ) -> [i32; WIDTH] {
+        let n = if EXACT { N } else { plan.domain.n_actions };
+        let keep = mask_bytes(signalled);
+        // PERF: the halves spelled out rather than looped over, so that each lane's place in
+        // `sessions` is a constant (`benches/instructions.sh`).
+        let (low, low_disagreement) =
+            self.decide_half::<N, EXACT, INSTRUCTED>(plan, 0, n, signalled, keep);
+        let (high, high_disagreement) =
+            self.decide_half::<N, EXACT, INSTRUCTED>(plan, 1, n, signalled, keep);
+        let mut chosen = [low, high];
+        let disagreements = [low_disagreement, high_disagreement];
+        if disagreements.iter().any(Option::is_some) {
+            let acts = arbitrate::<N, EXACT>(&disagreements, n);
+            for (h, d) in disagreements.iter().enumerate() {
+                if let Some(d) = d {
+                    chosen[h] = acts[h].select(d.signal_ties, d.task_ties);
+                }
+            }
+        }
+        let mut ties = [0i32; WIDTH];
+        for (h, half) in chosen.iter().enumerate() {
+            // The candidates are sums of distinct powers of two below 2^16, exact integers.
+            ties[h * HALF..(h + 1) * HALF].copy_from_slice(&half.fast_round_int().to_array());
+        }
+        ties
     }
 
     /// Runs the sessions still in lanes to their ends one at a time, as the reference engine
@@ -276,7 +419,12 @@ impl Lanes {
     ) {
         let n = plan.domain.n_actions;
         let signalled = if L::INSTRUCTED { self.signalled() } else { 0 };
-        let mut ties = self.decide::<L>(plan, signalled);
+        // q-robot's Task Model acts alone.
+        let mut ties = if L::INSTRUCTED && !L::Q {
+            self.decide::<true>(plan, signalled)
+        } else {
+            self.decide::<false>(plan, signalled)
+        };
         // Under `contingency = weighted`, the lanes whose state has seen several signals
         // decide in their own pass, by the kernels over `f32`: the mixture's signals and
         // weights differ from lane to lane.
@@ -291,54 +439,36 @@ impl Lanes {
             }
         }
 
-        // Phases 3, 4 and 6, per lane: the action, the domain's response, the feedback, what
-        // phase 5 reads and where it writes; the step's bookkeeping; and phase 1 of the
-        // lane's next step. None of these reads or writes what phase 5 writes (`V`, `p`, and
-        // `p_I` under PU), so running them first changes nothing.
-        //
-        // A learner without a critic has no TD error (δ = 0): its phase 5 is one addition per
-        // lane (q-robot's, one step towards the feedback per table), done in the lane's pass
-        // with the same kernels over `f32` — the same arithmetic, so the same bits.
-        // PERF: gathering and scattering for it cost more than the addition
-        // (`benches/instructions.sh`, sorting FB+PU).
-        let mut reward = [0.0f32; WIDTH];
-        let mut continues = [0.0f32; WIDTH];
-        let mut feedback = [0.0f32; WIDTH];
-        let mut v_here = [0.0f32; WIDTH];
-        let mut v_next = [0.0f32; WIDTH];
-        let mut p_old = [0.0f32; WIDTH];
-        let mut p_signal_old = [0.0f32; WIDTH];
-        let mut here = [0usize; WIDTH];
-        let mut pair = [0usize; WIDTH];
-        let mut signal_pair = [0usize; WIDTH];
+        // Phases 3 to 6, per lane: the action, the domain's response, the feedback, the
+        // learning, the step's bookkeeping, and phase 1 of the lane's next step — the
+        // reference engine's order, with the learning arithmetic over `f32`, so the same bits.
+        // PERF: gathering the TD error's inputs into lanes and scattering its results back
+        // cost more than the few scalar operations it saves (`benches/instructions.sh`, maze
+        // RL+PU).
         let pu_lanes = if L::PU { signalled & !mixed } else { 0 };
         let pu_mixed = if L::PU { mixed } else { 0 };
         let mut finished: LaneSet = 0;
-        // A learner that asks reads in phase 1 the preferences phase 5 writes (its decision
-        // confidence at `s_{t+1}`, which may be `s_t`), so with a critic its lanes observe
-        // after phase 5's scatter.
-        let defer = plan.asks && L::RL;
-        let mut deferred: LaneSet = 0;
         for l in lanes(self.active) {
             let session = &mut self.sessions[l];
+            let shown = self.shown[l];
             let action = session.act::<L>(plan, ties[l] as u32);
             let out = session.outcome::<L>(plan, action);
             if has(pu_mixed, l) {
                 // The weights of `s_t` before this lane observes its next state, which may
                 // be `s_t` again with one more count.
-                session.fill_credit(self.shown[l]);
+                session.fill_credit(shown);
             }
             // COACH changes the rest of the row here, from the row as it was, and leaves its
             // term for `a_t` to the actor change below: phase 5 writes only `p(s_t, a_t)`.
             let feedback_term = if L::FB && VARIANTS && plan.coach && out.feedback_given {
-                let mirror = if L::PU { self.shown[l] } else { NO_SIGNAL };
+                let mirror = if L::PU { shown } else { NO_SIGNAL };
                 session.coach(plan, action, out.feedback, mirror, has(pu_mixed, l))
             } else {
                 out.feedback
             };
             let s = session.learner as usize;
             let sa = s * n + action as usize;
-            let ia = self.shown[l] as usize * n + action as usize;
+            let ia = shown as usize * n + action as usize;
             // SAFETY (all reads and writes): `s` and `out.next_learner` are learner states,
             // `action` an action of the plan's domain and a shown signal below `|I|` (see
             // `super::at`); `V` is read with RL only and `p_I` with PU or RU only, the models
@@ -348,78 +478,41 @@ impl Lanes {
                     if out.feedback_given {
                         let q = at_mut(&mut session.p, sa);
                         *q = towards(*q, out.feedback, plan.q_rate);
-                        if L::RU && self.shown[l] != NO_SIGNAL {
+                        if L::RU && shown != NO_SIGNAL {
                             let q_signal = at_mut(&mut session.p_signal, ia);
                             *q_signal = towards(*q_signal, out.feedback, plan.q_rate);
                         }
                     }
-                } else if L::RL {
-                    here[l] = s;
-                    pair[l] = sa;
-                    signal_pair[l] = ia;
-                    reward[l] = out.reward;
-                    continues[l] = if out.outcome.is_terminal() { 0.0 } else { 1.0 };
-                    feedback[l] = feedback_term;
-                    v_here[l] = at(&session.v, s);
-                    v_next[l] = at(&session.v, out.next_learner as usize);
-                    p_old[l] = at(&session.p, sa);
-                    if has(pu_lanes, l) {
-                        p_signal_old[l] = at(&session.p_signal, ia);
-                    }
                 } else {
-                    let change = actor_change(0.0, feedback_term, plan.params.beta);
+                    let delta = if L::RL {
+                        let v_here = at(&session.v, s);
+                        let continues = if out.outcome.is_terminal() { 0.0 } else { 1.0 };
+                        let delta = td_error(
+                            out.reward,
+                            at(&session.v, out.next_learner as usize),
+                            v_here,
+                            continues,
+                            plan.params.gamma,
+                        );
+                        *at_mut(&mut session.v, s) = critic(v_here, delta, plan.params.alpha);
+                        delta
+                    } else {
+                        0.0
+                    };
+                    let change = actor_change(delta, feedback_term, plan.params.beta);
                     *at_mut(&mut session.p, sa) += change;
                     if has(pu_lanes, l) {
                         let p_signal = at_mut(&mut session.p_signal, ia);
                         *p_signal = pu(*p_signal, change);
+                    } else if has(pu_mixed, l) {
+                        session.pu_credited(plan, action, change);
                     }
                 }
             }
-            if has(pu_mixed, l) && !L::RL {
-                let change = actor_change(0.0, feedback_term, plan.params.beta);
-                session.pu_credited(plan, action, change);
-            }
-            match session.finish_step::<L, R>(plan, self.shown[l], &out, curves) {
+            match session.finish_step::<L, R>(plan, shown, &out, curves) {
                 Progress::Finished(_) => finished |= 1 << l,
-                _ if defer => deferred |= 1 << l,
                 _ => self.observe::<L>(plan, l),
             }
-        }
-
-        if L::RL {
-            // Phase 5, over lanes: TD error, critic, actor change, PU.
-            let v_here = Wide::new(v_here);
-            let delta = td_error(
-                Wide::new(reward),
-                Wide::new(v_next),
-                v_here,
-                Wide::new(continues),
-                Wide::splat(plan.params.gamma),
-            );
-            let v_new = critic(v_here, delta, Wide::splat(plan.params.alpha)).to_array();
-            let change = actor_change(delta, Wide::new(feedback), Wide::splat(plan.params.beta));
-            let p_new = (Wide::new(p_old) + change).to_array();
-            let p_signal_new = pu(Wide::new(p_signal_old), change).to_array();
-            let change = change.to_array();
-            // Phase 5's scatter.
-            for l in lanes(self.active) {
-                let session = &mut self.sessions[l];
-                // SAFETY (all writes): the entries read above.
-                unsafe {
-                    *at_mut(&mut session.v, here[l]) = v_new[l];
-                    *at_mut(&mut session.p, pair[l]) = p_new[l];
-                    if has(pu_lanes, l) {
-                        *at_mut(&mut session.p_signal, signal_pair[l]) = p_signal_new[l];
-                    }
-                }
-                if has(pu_mixed, l) {
-                    let action = (pair[l] - here[l] * n) as u8;
-                    session.pu_credited(plan, action, change[l]);
-                }
-            }
-        }
-        for l in lanes(deferred) {
-            self.observe::<L>(plan, l);
         }
         // A finished lane takes the next session.
         for l in lanes(finished) {
@@ -483,4 +576,93 @@ pub(crate) fn work<L: Learner, R: Recording>(
         lane_steps,
         started,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use crate::domain::{Criterion, Domain, Outcome};
+    use crate::engine::episodes::Off;
+    use crate::engine::SessionRange;
+    use crate::learner::with_learner;
+
+    /// A line of 30 cells walked by `n` actions — action `a` moves `a − n/2` cells, the
+    /// goal at the right end — with the maze's step reward.
+    fn line(n: usize) -> Domain {
+        const NAMES: [&str; MAX_ACTIONS] = [
+            "a0", "a1", "a2", "a3", "a4", "a5", "a6", "a7", "a8", "a9", "a10", "a11", "a12", "a13",
+            "a14", "a15",
+        ];
+        let cells = 30i64;
+        let mut next = Vec::new();
+        let mut reward = Vec::new();
+        let mut outcome = Vec::new();
+        for s in 0..cells {
+            for a in 0..n as i64 {
+                let to = (s + a - n as i64 / 2).clamp(0, cells - 1);
+                let goal = to == cells - 1;
+                next.push(to as u32);
+                reward.push(if goal { 1.0 } else { -0.01 });
+                outcome.push(if goal {
+                    Outcome::Goal
+                } else {
+                    Outcome::Continue
+                });
+            }
+        }
+        Domain::from_tables(
+            format!("line-{n}"),
+            &NAMES[..n],
+            next,
+            reward,
+            outcome,
+            vec![0, 3, 7],
+            Outcome::Goal,
+            |horizon| {
+                vec![Criterion {
+                    name: "goal".into(),
+                    outcome: Outcome::Goal,
+                    max_steps: horizon,
+                }]
+            },
+            "test".into(),
+        )
+    }
+
+    /// Numbers of actions without a copy of their own take the general one, and the
+    /// shipped ones theirs: every model's sessions are the reference engine's, bit for bit.
+    #[test]
+    fn every_width_decides_as_the_reference_engine() {
+        for n in [2, 4, 5, 8, 9, 12, 16] {
+            let domain = line(n);
+            for model in crate::config::Model::ALL {
+                let config = Config {
+                    model: model.parse().unwrap(),
+                    sessions: 40,
+                    episodes: 40,
+                    max_steps: 200,
+                    stable_episodes: 5,
+                    instruction_rate: 0.8,
+                    feedback_rate: 0.9,
+                    ..Config::default()
+                };
+                let plan = Plan::new(&config, &domain);
+                let run = |batch: bool| {
+                    let queue = Queue::new(SessionRange::all(config.sessions));
+                    let output = with_learner!(plan.model, L => if batch {
+                        work::<L, Off>(&plan, &queue, None)
+                    } else {
+                        reference::work::<L, Off>(&plan, &queue, None)
+                    });
+                    let mut sessions = output.unwrap().sessions;
+                    sessions.sort_unstable_by_key(|s| s.session);
+                    sessions
+                };
+                let (reference, batch) = (run(false), run(true));
+                assert_eq!(reference, batch, "{n} actions, {model}");
+                assert!(reference.iter().any(|s| s.steps_total > 40), "{n} {model}");
+            }
+        }
+    }
 }

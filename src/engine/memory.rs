@@ -182,7 +182,7 @@ fn session_bytes(config: &Config, domain: &Domain) -> u64 {
         + s.p_signal.capacity() * size_of::<f32>()
         + s.teacher.signal_of.capacity()
         + s.teacher.instructable.capacity() * size_of::<bool>()
-        + s.teacher.evaluated.capacity() * size_of::<bool>()
+        + s.teacher.evaluated.capacity() * size_of::<u16>()
         + s.visits.capacity() * size_of::<u32>()
         + domain.criteria.len() * size_of::<Tracker>()
         + plan.measure.window_bytes();
@@ -259,9 +259,9 @@ mod tests {
         let domain = config(1, 1, 1).build_domain(None).unwrap();
         let per_worker = one.tables - domain_bytes(&domain);
         assert_eq!(four.tables - domain_bytes(&domain), 4 * per_worker);
-        // The maze: 43 cells × 4 actions, in `p`, `counts`, the evaluated subset; `V`, `V_I`,
-        // `p_I` with RL and RU; 16 lanes.
-        assert!(per_worker > 16 * 43 * 4 * (4 + 4 + 1), "{per_worker}");
+        // The maze: 43 cells × 4 actions, in `p` and `counts`, and a cell's evaluated
+        // actions as 2 bytes of bits; `V`, `V_I`, `p_I` with RL and RU; 16 lanes.
+        assert!(per_worker > 16 * 43 * (4 * (4 + 4) + 2), "{per_worker}");
         assert_eq!(of(&config(7, 3, 5), 1).tables, one.tables);
         let reference = estimate(
             &[Job::new(&config(1000, 1000, 1000), &domain)],

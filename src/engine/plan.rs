@@ -10,7 +10,7 @@ use crate::domain::{Domain, MAX_ACTIONS};
 use crate::learner::shaping::epsilon_at;
 use crate::learner::task_model::Params;
 use crate::measure::Measure;
-use crate::teacher::Rates;
+use crate::teacher::{approved, Rates};
 
 /// A configuration compiled for stepping: everything the step reads, in the types it uses.
 ///
@@ -72,6 +72,8 @@ pub struct Plan<'a> {
     /// PERF: the stream's jump costs some 3 700 instructions per session, 3 % of a sorting
     /// FB+PU step (`benches/instructions.sh`), so sessions that never draw from it skip it.
     pub(crate) variant_draws: bool,
+    /// Per state, the actions the teacher approves of, as bits ([`crate::teacher::approved`]).
+    pub(crate) approved: Vec<u16>,
 }
 
 impl<'a> Plan<'a> {
@@ -90,6 +92,19 @@ impl<'a> Plan<'a> {
             domain.presentations as usize * domain.starts.len(),
             config.episodes
         );
+        let rates = Rates {
+            instructs: config.model.interprets(),
+            evaluates: config.model.fb,
+            instruction_rate: config.instruction_rate,
+            instruction_error: config.instruction_error,
+            feedback_rate: config.feedback_rate,
+            feedback_error: config.feedback_error,
+            protocol: config.protocol,
+            ask_below: config.ask_below as f32,
+            signals_per_action: config.signals_per_action as usize,
+            signal_choice: config.signal_choice,
+            any_optimal: config.teacher_policy == TeacherPolicy::AnyOptimal,
+        };
         Plan {
             domain,
             params: Params {
@@ -103,19 +118,7 @@ impl<'a> Plan<'a> {
             shaping_rate: config.shaping_rate as f32,
             ties_first: config.ties == Ties::First,
             im_only: config.decision == Decision::ImOnly,
-            rates: Rates {
-                instructs: config.model.interprets(),
-                evaluates: config.model.fb,
-                instruction_rate: config.instruction_rate,
-                instruction_error: config.instruction_error,
-                feedback_rate: config.feedback_rate,
-                feedback_error: config.feedback_error,
-                protocol: config.protocol,
-                ask_below: config.ask_below as f32,
-                signals_per_action: config.signals_per_action as usize,
-                signal_choice: config.signal_choice,
-                any_optimal: config.teacher_policy == TeacherPolicy::AnyOptimal,
-            },
+            rates,
             asks: config.model.interprets() && config.protocol == Protocol::Ask,
             weighted: config.model.interprets() && config.contingency == Contingency::Weighted,
             coach: config.model.fb && config.feedback_update == FeedbackUpdate::Coach,
@@ -133,6 +136,12 @@ impl<'a> Plan<'a> {
                 || (config.model.interprets()
                     && (config.teacher_policy == TeacherPolicy::AnyOptimal
                         || config.signals_per_action > 1)),
+            approved: domain
+                .teacher
+                .iter()
+                .zip(&domain.optimal)
+                .map(|(&preferred, &optimal)| approved(&rates, preferred, optimal))
+                .collect(),
             successors: domain
                 .next
                 .iter()

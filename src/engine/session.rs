@@ -16,7 +16,7 @@ use crate::learner::shaping::{
 use crate::learner::{task_model, Learner};
 use crate::measure::{Behaviour, CurveAccumulator, EpisodeRecord, SessionRecorder, SessionResult};
 use crate::rng::{below, Stream};
-use crate::teacher::Teacher;
+use crate::teacher::{feedback, Teacher};
 
 /// What the environment and the teacher made of an action.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -232,6 +232,8 @@ impl Session {
             self.teacher.instruct(
                 &plan.rates,
                 self.learner,
+                // SAFETY: a teacher that instructs has an entry for each learner state.
+                unsafe { at(&self.teacher.instructable, o) },
                 preferred,
                 optimal,
                 shown,
@@ -464,28 +466,26 @@ impl Session {
         let s = self.state as usize;
         let sa = s * d.n_actions + action as usize;
         // SAFETY: `s` is a state and `action` an action of the plan's domain (see `at`).
-        let (successor, reward, outcome, preferred, optimal) = unsafe {
+        let (successor, reward, outcome, approved) = unsafe {
             (
                 at(&plan.successors, sa),
                 at(&d.reward, sa),
                 at(&d.outcome, sa),
-                at(&d.teacher, s),
-                at(&d.optimal, s),
+                at(&plan.approved, s),
             )
         };
         let (next, next_learner) = (successor as u32, (successor >> 32) as u32);
         let feedback = if L::FB {
-            self.teacher.feedback(
-                &plan.rates,
-                self.learner,
-                action,
-                preferred,
-                optimal,
-                &mut self.stream,
-            )
+            // SAFETY: the teacher of a model with FB evaluates, so it has a learner state's
+            // evaluated actions for each.
+            let evaluated = unsafe { at(&self.teacher.evaluated, self.learner as usize) };
+            feedback(&plan.rates, evaluated, action, approved, &mut self.stream)
         } else {
             None
         };
+        // Counted here rather than with the step's other counts, which the compiler would
+        // pair into a vector addition that costs more than the two (`benches/instructions.sh`).
+        self.episode_feedback += u32::from(feedback.is_some());
         StepOutcome {
             action,
             next,
@@ -544,7 +544,6 @@ impl Session {
         }
         self.episode_steps += 1;
         self.session_steps += 1;
-        self.episode_feedback += u32::from(step.feedback_given);
         // What the session did on its way ([`crate::measure::behaviour`]): one count per
         // step, and one more for a learner that is given feedback.
         // PERF: in the copies that count only; the counts cost up to a tenth of a maze FB

@@ -41,6 +41,50 @@ pub fn confidence<L: Lane>(prefs: &[L]) -> L {
     (L::splat(1.0) - second) / sum
 }
 
+/// The two largest preferences as [`confidence`] finds them, and whether they are the whole
+/// story of its `κ`: the row holds no NaN and its largest value is finite.
+#[inline(always)]
+fn tops<L: Lane>(prefs: &[L]) -> (L, L, L::Mask) {
+    let mut top1 = prefs[0];
+    let mut top2 = L::splat(f32::NEG_INFINITY);
+    let mut ordered = prefs[0].eq(prefs[0]);
+    for &x in &prefs[1..] {
+        top2 = L::select(x.gt(top1), top1, top2.max(x));
+        top1 = top1.max(x);
+        ordered = ordered & x.eq(x);
+    }
+    let finite = top1.lt(L::splat(f32::INFINITY)) & top1.gt(L::splat(f32::NEG_INFINITY));
+    (top1, top2, ordered & finite)
+}
+
+/// [`instruction_model_acts`] under `arbitrate`, in the lanes where one of the two policies
+/// has its largest preference held twice: there the rule needs one exponential instead of
+/// [`confidence`]'s 2·|A|. Returns `(known, acts)`: `acts` is the rule's outcome in the lanes
+/// of `known` (where a signal is shown), and means nothing elsewhere.
+///
+/// Why it is the rule's outcome, bit for bit. In a row with no NaN whose largest value `p₁`
+/// is finite, every exponent of [`confidence`] is `x − p₁ ∈ [−∞, 0]`, so every term is in
+/// `[e^−87, 1]` and the sum is positive and finite; `p₂` is one of the row's values, so
+/// the term it selects is `e^(p₂−p₁)`, computed from the same operands. When such a row
+/// holds `p₁` twice, `p₂ = p₁`, the term is `e^0 = 1` exactly and `κ = (1 − 1)/Σ = +0`. So
+/// with `κ_task = +0` the instruction model acts iff `κ_IM > 0`, iff `e^(p₂−p₁) < 1` for its
+/// row (`1 − e` is then at least 2^−24 and the quotient is no smaller than 2^−28, never
+/// rounded to 0); with `κ_IM = +0`, iff `κ_task < 0`, iff `e^(p₂−p₁) > 1` for the task's
+/// row; with both `+0`, never.
+#[inline(always)]
+pub fn instruction_model_acts_at_ties<L: Lane>(task: &[L], signal: &[L]) -> (L::Mask, L::Mask) {
+    let (t1, t2, t_whole) = tops(task);
+    let (i1, i2, i_whole) = tops(signal);
+    let task_zero = t_whole & t2.eq(t1);
+    let im_zero = i_whole & i2.eq(i1);
+    let known = (task_zero & i_whole) | (im_zero & t_whole);
+    // The other policy's `e^(p₂−p₁)`: the instruction model's where the task's κ is 0.
+    let e = exp(L::select(task_zero, i2 - i1, t2 - t1));
+    let one = L::splat(1.0);
+    let acts = (task_zero & !im_zero & e.lt(one)) | (im_zero & !task_zero & e.gt(one));
+    (known, acts)
+}
+
 /// `top1 − top2` of `values` (0 when the largest is held twice).
 #[inline(always)]
 pub fn gap<L: Lane>(values: &[L]) -> L {
@@ -184,6 +228,75 @@ mod tests {
         assert!(kappa.is_finite() && (kappa - 1.0).abs() < 1e-6, "{kappa}");
         let kappa = confidence(&[f32::MAX, f32::MAX * 0.5, -f32::MAX, 0.0]);
         assert!(kappa.is_finite(), "{kappa}");
+    }
+
+    /// Rows from a few values, with ties, signed zeros, infinities and NaN: wherever the
+    /// shortcut claims to know the arbitration, it is the rule's outcome through both
+    /// confidences, in `f32` and in 16 lanes alike; and it knows it often.
+    #[test]
+    fn arbitration_at_ties_is_the_rule_bit_for_bit() {
+        use crate::lane::{Wide, WIDTH};
+        const VALUES: [f32; 12] = [
+            0.0,
+            -0.0,
+            0.1,
+            -0.1,
+            1.0e-8,
+            5.0,
+            -5.0,
+            90.0,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            1.0e30,
+        ];
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut pick = |n: usize| {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1);
+            (state >> 33) as usize % n
+        };
+        let (mut known_lanes, mut acting) = (0, 0);
+        for n in [2usize, 4, 8, 9] {
+            for _ in 0..2000 {
+                // Mostly small alphabets, so that ties are common.
+                let rows: Vec<[Vec<f32>; 2]> = (0..WIDTH)
+                    .map(|_| {
+                        let alphabet = 2 + pick(VALUES.len() - 1);
+                        std::array::from_fn(|_| (0..n).map(|_| VALUES[pick(alphabet)]).collect())
+                    })
+                    .collect();
+                let mut want_bits = 0u32;
+                let mut known_bits = 0u32;
+                for (l, [task, signal]) in rows.iter().enumerate() {
+                    let rule =
+                        instruction_model_acts(false, true, confidence(task), confidence(signal));
+                    let (known, acts) = instruction_model_acts_at_ties(task, signal);
+                    if known {
+                        assert_eq!(acts, rule, "{task:?} {signal:?}");
+                        known_lanes += 1;
+                        acting += usize::from(rule);
+                        known_bits |= 1 << l;
+                        want_bits |= u32::from(rule) << l;
+                    }
+                }
+                let lanes = |k: usize| -> Vec<Wide> {
+                    (0..n)
+                        .map(|a| Wide::new(std::array::from_fn(|l| rows[l][k][a])))
+                        .collect()
+                };
+                let (known, acts) = instruction_model_acts_at_ties(&lanes(0), &lanes(1));
+                assert_eq!(Wide::mask_bits(known), known_bits);
+                assert_eq!(Wide::mask_bits(acts) & known_bits, want_bits);
+            }
+        }
+        // 4 × 2000 × 16 lanes: the shortcut covers a good share, both ways.
+        assert!(known_lanes > 20_000, "{known_lanes}");
+        assert!(
+            acting > 2_000 && acting < known_lanes - 2_000,
+            "{acting} of {known_lanes}"
+        );
     }
 
     #[test]
