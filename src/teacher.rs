@@ -62,6 +62,11 @@ pub struct Rates {
     pub instruction_error: f64,
     pub feedback_rate: f64,
     pub feedback_error: f64,
+    /// `feedback_error > 0`: a feedback may be flipped.
+    ///
+    /// PERF: a flag the step tests, where the rate took a load, a zero and a comparison of
+    /// doubles (`benches/instructions.sh`, maze FB).
+    pub feedback_flips: bool,
     pub protocol: Protocol,
     /// Under [`Protocol::Ask`]: the decision confidence below which the learner asks.
     pub ask_below: f32,
@@ -304,7 +309,7 @@ pub fn feedback(
     } else {
         -1.0
     };
-    if rates.feedback_error > 0.0 && chance(stream.draw(), rates.feedback_error) {
+    if rates.feedback_flips && chance(stream.draw(), rates.feedback_error) {
         f = -f;
     }
     Some(f)
@@ -324,6 +329,7 @@ mod tests {
             instruction_error: e_i,
             feedback_rate: p_f,
             feedback_error: e_f,
+            feedback_flips: e_f > 0.0,
             protocol: Protocol::Transparent,
             ask_below: 0.5,
             signals_per_action: 1,
@@ -611,7 +617,7 @@ mod tests {
                 .instruct(
                     &rates,
                     3,
-                    teacher.instructable[3 as usize],
+                    teacher.instructable[3],
                     5,
                     optimal,
                     shown,
@@ -627,7 +633,7 @@ mod tests {
         for action in 0..8u8 {
             let f = feedback(
                 &rates,
-                teacher.evaluated[3 as usize],
+                teacher.evaluated[3],
                 action,
                 approved(&rates, 5, optimal),
                 &mut stream,

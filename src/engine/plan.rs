@@ -99,6 +99,7 @@ impl<'a> Plan<'a> {
             instruction_error: config.instruction_error,
             feedback_rate: config.feedback_rate,
             feedback_error: config.feedback_error,
+            feedback_flips: config.feedback_error > 0.0,
             protocol: config.protocol,
             ask_below: config.ask_below as f32,
             signals_per_action: config.signals_per_action as usize,
