@@ -138,9 +138,9 @@ struct Disagreement<const N: usize> {
 /// instruction model acts, per half (meaningful in its disagreeing lanes).
 ///
 /// PERF (`benches/instructions.sh`, maze RL+PU): out of line, so that the common step, where
-/// the models agree, keeps no values for it. Where one policy of a disagreeing lane is tied
-/// at its top, as a row is until it is learned, one exponential decides; a half with lanes
-/// left computes both confidences. (Moving the lanes left in both halves into one vector, so
+/// the models agree, keeps no values for it. Where one policy of each disagreeing lane of a
+/// half is tied at its top, as a row is until it is learned, one exponential decides; any
+/// other half computes both confidences. (Moving the lanes left in both halves into one vector, so
 /// that the confidences ran once, cost more in the moves than it saved: maze RL+PU 178 →
 /// 198 instructions per step.)
 #[inline(never)]
@@ -161,11 +161,14 @@ fn arbitrate<const N: usize, const EXACT: bool>(
     for (h, half) in halves.iter().enumerate() {
         let Some(d) = half else { continue };
         left[h] = d.disagree.to_bitmask();
+        // Only when it may spare the half its confidences: every disagreeing lane tied.
         let untied = d.disagree & !(tied(d.task_ties) | tied(d.signal_ties));
-        if untied.to_bitmask() != left[h] {
+        if untied.to_bitmask() == 0 {
             let (known, at_ties) = instruction_model_acts_at_ties(&d.task[..n], &d.signal[..n]);
-            acts[h] = d.has_signal & at_ties;
-            left[h] &= !known.to_bitmask();
+            if (d.disagree & !known).to_bitmask() == 0 {
+                acts[h] = d.has_signal & at_ties;
+                left[h] = 0;
+            }
         }
     }
     let confident = |task: &[Half], signal: &[Half], has_signal: Half| {
