@@ -627,6 +627,7 @@ mod tests {
                     name: "goal".into(),
                     outcome: Outcome::Goal,
                     max_steps: horizon,
+                    per_start: false,
                 }]
             },
             "test".into(),
