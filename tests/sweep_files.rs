@@ -387,3 +387,22 @@ fn a_run_recorded_as_a_sweep_reads_back_as_its_configuration() {
         assert!(sweep.points[0].record_episodes);
     }
 }
+
+/// Every sweep file the repository ships loads — its maps and task files found and checked —
+/// so that a file a README tells users to run cannot rot unnoticed.
+#[test]
+fn every_shipped_sweep_file_loads() {
+    let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/sweeps"));
+    let mut loaded = Vec::new();
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let sweep = Sweep::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            assert!(!sweep.points.is_empty(), "{}", path.display());
+            loaded.push(path.file_name().unwrap().to_string_lossy().into_owned());
+        }
+    }
+    loaded.sort();
+    assert!(loaded.contains(&"gymnasium.toml".to_string()), "{loaded:?}");
+    assert!(loaded.len() >= 10, "{loaded:?}");
+}

@@ -6,6 +6,7 @@ import json
 import subprocess
 import sys
 import tomllib
+from pathlib import Path
 
 import gymnasium
 import pytest
@@ -75,3 +76,12 @@ def test_the_converted_tasks_run(tmp_path):
                                  "--stable-episodes", "5", "--json"))
         assert [c["criterion"] for c in figures["criteria"]] == ["optimal", "slack2"]
         assert figures["session_steps"] > 0
+
+
+@pytest.mark.parametrize("env_id,file", [("Taxi-v4", "taxi-v4.toml"),
+                                         ("CliffWalking-v1", "cliffwalking-v1.toml")])
+def test_the_shipped_task_files_are_the_converters(env_id, file):
+    """sweeps/gymnasium.toml runs the files of sweeps/tasks/: they are what the converter
+    writes from the locked Gymnasium, so the README's table is Gymnasium's tasks."""
+    shipped = (Path(__file__).parents[2] / "sweeps" / "tasks" / file).read_text()
+    assert shipped == convert.convert(env_id)
