@@ -642,9 +642,10 @@ impl Field for Model {
     }
 }
 
-/// The named enums: each is a text from its fixed list of names.
+/// The named enums: each is a text from its fixed list of names, `ALL` unless another list
+/// is given (`DomainKind`'s `CHOICES`: the built-in domains and `task`).
 macro_rules! named_field {
-    ($($ty:ty),* $(,)?) => {$(
+    (@list $ty:ty, $list:ident) => {
         impl Field for $ty {
             const KIND: ValueKind = ValueKind::Text;
 
@@ -657,29 +658,16 @@ macro_rules! named_field {
             }
 
             fn choices() -> Vec<&'static str> {
-                <$ty>::ALL.iter().map(|d| d.name()).collect()
+                <$ty>::$list.iter().map(|d| d.name()).collect()
             }
         }
+    };
+    ($($ty:ty),* $(,)?) => {$(
+        named_field!(@list $ty, ALL);
     )*};
 }
 
-impl Field for DomainKind {
-    const KIND: ValueKind = ValueKind::Text;
-
-    fn to_value(&self) -> Option<Value> {
-        Some(Value::Text(self.name().to_string()))
-    }
-
-    fn from_value(name: &str, value: Value) -> Result<Self, Error> {
-        text(name, value)?.parse()
-    }
-
-    /// The built-in domains and `task`.
-    fn choices() -> Vec<&'static str> {
-        DomainKind::CHOICES.iter().map(|d| d.name()).collect()
-    }
-}
-
+named_field!(@list DomainKind, CHOICES);
 named_field!(
     Decision,
     ConvergenceRule,
