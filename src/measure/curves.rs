@@ -7,8 +7,6 @@
 //! and instructions; accumulators add up exactly, in any order. Their memory enters the
 //! estimate of [`crate::engine::memory`].
 
-use ndarray::Array2;
-
 use super::EpisodeRecord;
 
 /// Episode lengths up to here have a histogram bin each, so the curves are exact for them.
@@ -81,8 +79,13 @@ fn bins(max_steps: u32) -> usize {
 /// order of merging never changes a bit.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CurveAccumulator {
-    /// `counts[[episode, bin]]`: how many sessions took a length of `bin` in `episode`.
-    counts: Array2<u32>,
+    /// `counts[episode][bin]`: how many sessions took a length of `bin` in `episode`. A row
+    /// ends at its longest length's bin, so an accumulator holds and touches only the bins
+    /// its lengths reached — a few hundred bytes an episode where most episodes are short —
+    /// and merging adds only those; the histogram is still one of [`bins`] bins an episode.
+    counts: Vec<Vec<u32>>,
+    /// [`bins`] of the `max_steps` it was made for.
+    bins: usize,
     /// Per episode over sessions.
     sums: Vec<EpisodeSums>,
 }
@@ -122,12 +125,14 @@ impl CurveAccumulator {
     pub fn new(episodes: u32, max_steps: u32) -> Self {
         let episodes = episodes as usize;
         CurveAccumulator {
-            counts: Array2::zeros((episodes, bins(max_steps))),
+            counts: vec![Vec::new(); episodes],
+            bins: bins(max_steps),
             sums: vec![EpisodeSums::EMPTY; episodes],
         }
     }
 
-    /// The bytes [`CurveAccumulator::new`] allocates, for memory estimates.
+    /// The most bytes an accumulator takes (every episode reaching `max_steps`), for memory
+    /// estimates.
     pub fn footprint(episodes: u32, max_steps: u32) -> u64 {
         use std::mem::size_of;
         let per_episode = bins(max_steps) * size_of::<u32>() + size_of::<EpisodeSums>();
@@ -138,7 +143,11 @@ impl CurveAccumulator {
     #[inline]
     pub fn push(&mut self, episode: u32, record: &EpisodeRecord) {
         let e = episode as usize;
-        self.counts[[e, bin_of(record.steps)]] += 1;
+        let (row, bin) = (&mut self.counts[e], bin_of(record.steps));
+        if bin >= row.len() {
+            row.resize(bin + 1, 0);
+        }
+        row[bin] += 1;
         self.sums[e].merge(&EpisodeSums {
             steps: u64::from(record.steps),
             feedback: u64::from(record.feedback),
@@ -153,12 +162,15 @@ impl CurveAccumulator {
     /// # Panics
     /// When `other` was made for other `episodes` or `max_steps`.
     pub fn merge(&mut self, other: &CurveAccumulator) {
-        assert_eq!(
-            self.counts.dim(),
-            other.counts.dim(),
-            "curves of different shapes"
-        );
-        self.counts += &other.counts;
+        assert!(self.same_shape(other), "curves of different shapes");
+        for (row, theirs) in self.counts.iter_mut().zip(&other.counts) {
+            if theirs.len() > row.len() {
+                row.resize(theirs.len(), 0);
+            }
+            for (count, &c) in row.iter_mut().zip(theirs) {
+                *count += c;
+            }
+        }
         for (a, b) in self.sums.iter_mut().zip(&other.sums) {
             a.merge(b);
         }
@@ -171,9 +183,8 @@ impl CurveAccumulator {
     /// [`CurveAccumulator::merge`]).
     pub fn encode(&self) -> String {
         use std::fmt::Write as _;
-        let (episodes, bins) = self.counts.dim();
-        let mut out = format!("{episodes} {bins}\n");
-        for (row, sums) in self.counts.outer_iter().zip(&self.sums) {
+        let mut out = format!("{} {}\n", self.counts.len(), self.bins);
+        for (row, sums) in self.counts.iter().zip(&self.sums) {
             let _ = write!(
                 out,
                 "{} {} {} {} {}",
@@ -193,7 +204,7 @@ impl CurveAccumulator {
         let mut shape = lines.next()?.split(' ');
         let episodes: usize = shape.next()?.parse().ok()?;
         let bins: usize = shape.next()?.parse().ok()?;
-        let mut counts = Array2::zeros((episodes, bins));
+        let mut counts = vec![Vec::<u32>::new(); episodes];
         let mut sums = Vec::with_capacity(episodes);
         for e in 0..episodes {
             let mut words = lines.next()?.split(' ');
@@ -208,21 +219,28 @@ impl CurveAccumulator {
             for word in words {
                 let (bin, count) = word.split_once(':')?;
                 let bin: usize = bin.parse().ok()?;
+                let count: u32 = count.parse().ok()?;
                 if bin >= bins {
                     return None;
                 }
-                counts[[e, bin]] = count.parse().ok()?;
+                let row = &mut counts[e];
+                if count > 0 && bin >= row.len() {
+                    row.resize(bin + 1, 0);
+                }
+                if let Some(slot) = row.get_mut(bin) {
+                    *slot = count;
+                }
             }
         }
         lines
             .next()
             .is_none()
-            .then_some(CurveAccumulator { counts, sums })
+            .then_some(CurveAccumulator { counts, bins, sums })
     }
 
     /// Whether `other` was made for the same episodes and `max_steps`, so that it merges.
     pub fn same_shape(&self, other: &CurveAccumulator) -> bool {
-        self.counts.dim() == other.counts.dim()
+        (self.counts.len(), self.bins) == (other.counts.len(), other.bins)
     }
 
     /// The learning curves over the sessions that were accumulated.
@@ -234,10 +252,9 @@ impl CurveAccumulator {
     /// [`CURVE_RELATIVE_ERROR`] of the true value, and so is the interpolated percentile.
     pub fn curves(&self) -> Vec<CurvePoint> {
         self.counts
-            .outer_iter()
+            .iter()
             .enumerate()
-            .map(|(e, row)| {
-                let counts = row.as_slice().unwrap_or(&[]);
+            .map(|(e, counts)| {
                 let n: u64 = counts.iter().map(|&c| u64::from(c)).sum();
                 let per = |x: u64| if n == 0 { 0.0 } else { x as f64 / n as f64 };
                 let sums = &self.sums[e];
