@@ -388,6 +388,7 @@ fn run<'py>(
         swept: Vec::new(),
         map: config.map.as_ref().map(|path| path.display().to_string()),
         record_episodes: false,
+        snapshot: None,
     };
     let started = Instant::now();
     let progress = progress.map(|callback| Progress {

@@ -42,6 +42,7 @@ pub mod reference;
 mod scenarios;
 mod schedule;
 mod session;
+pub mod snapshot;
 
 use std::sync::atomic::AtomicBool;
 

@@ -33,28 +33,11 @@ pub(crate) fn step_observed<L: Learner, R: Recording>(
 ) -> Progress {
     let n = plan.domain.n_actions;
     let o = session.learner as usize;
-
-    let task = &session.p[o * n..(o + 1) * n];
     let mixed = L::INSTRUCTED && session.mixed(plan, shown);
-    let prefs = if L::Q || shown == NO_SIGNAL || mixed {
-        task
-    } else {
-        let signal = &session.p_signal[shown as usize * n..][..n];
-        let (kappa_task, kappa_im) = if plan.im_only {
-            (0.0, 0.0)
-        } else {
-            (confidence(task), confidence(signal))
-        };
-        if instruction_model_acts(plan.im_only, true, kappa_task, kappa_im) {
-            signal
-        } else {
-            task
-        }
-    };
     let ties = if mixed {
         session.decide_mixed(plan)
     } else {
-        candidates(prefs, greedy_value(prefs)) as u32
+        unmixed::<L>(plan, session, shown).0
     };
 
     let action = session.act::<L>(plan, ties);
@@ -106,6 +89,44 @@ pub(crate) fn step_observed<L: Learner, R: Recording>(
     }
 
     session.finish_step::<L, R>(plan, shown, &out, curves)
+}
+
+/// Phase 2: the greedy candidates of the model that acts in `s_t` with `shown` as `i*(s_t)`,
+/// as action bits, and whether that model is the Instruction Model (SPEC §4.4). It reads the
+/// session and changes nothing, so a caller may ask before the step what the step will do
+/// (the snapshots' arbitration share, [`super::snapshot`]).
+#[inline(always)]
+pub(crate) fn decide<L: Learner>(plan: &Plan, session: &Session, shown: u8) -> (u32, bool) {
+    if L::INSTRUCTED && session.mixed(plan, shown) {
+        session.decide_mixed_by(plan)
+    } else {
+        unmixed::<L>(plan, session, shown)
+    }
+}
+
+/// [`decide`] where `s_t` is not [`Session::mixed`]: the task model, or the shown signal's
+/// policy when it is the more confident (or `im-only`).
+#[inline(always)]
+fn unmixed<L: Learner>(plan: &Plan, session: &Session, shown: u8) -> (u32, bool) {
+    let n = plan.domain.n_actions;
+    let o = session.learner as usize;
+    let task = &session.p[o * n..(o + 1) * n];
+    let (prefs, from_im) = if L::Q || shown == NO_SIGNAL {
+        (task, false)
+    } else {
+        let signal = &session.p_signal[shown as usize * n..][..n];
+        let (kappa_task, kappa_im) = if plan.im_only {
+            (0.0, 0.0)
+        } else {
+            (confidence(task), confidence(signal))
+        };
+        if instruction_model_acts(plan.im_only, true, kappa_task, kappa_im) {
+            (signal, true)
+        } else {
+            (task, false)
+        }
+    };
+    (candidates(prefs, greedy_value(prefs)) as u32, from_im)
 }
 
 /// A worker: takes sessions from the queue and runs each to its end; `None` when it found

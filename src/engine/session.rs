@@ -365,15 +365,21 @@ impl Session {
     /// the mixture standing for the Instruction Model (SPEC §4.4 with the mixture's `κ_IM`).
     #[inline(never)]
     pub(crate) fn decide_mixed(&self, plan: &Plan) -> u32 {
+        self.decide_mixed_by(plan).0
+    }
+
+    /// [`Session::decide_mixed`], and whether the Instruction Model's mixture acts.
+    #[inline(always)]
+    pub(crate) fn decide_mixed_by(&self, plan: &Plan) -> (u32, bool) {
         let n = plan.domain.n_actions;
         let s = self.learner as usize;
         let task = &self.p[s * n..(s + 1) * n];
         let (kappa_im, im_ties) = self.mixture_policy(plan);
         let kappa_task = if plan.im_only { 0.0 } else { confidence(task) };
         if instruction_model_acts(plan.im_only, true, kappa_task, kappa_im) {
-            im_ties
+            (im_ties, true)
         } else {
-            candidates(task, greedy_value(task)) as u32
+            (candidates(task, greedy_value(task)) as u32, false)
         }
     }
 

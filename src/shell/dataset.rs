@@ -7,6 +7,9 @@
 //! DIR/curves/experiment=NAME/config-0007.parquet        a row per episode
 //! DIR/episodes/experiment=NAME/config-0007.parquet      a row per (session, episode), when
 //!                                                       the experiment records episodes
+//! DIR/snapshots/experiment=NAME/config-0007.parquet     a row per entry of the snapshotted
+//!                                                       sessions' tables (SPEC §5.1), when
+//!                                                       the experiment snapshots them
 //! ```
 //!
 //! The layout is Hive-partitioned: the `experiment` column comes from the path and is not
@@ -24,6 +27,7 @@ use arrow_schema::{DataType, Field, Schema, SchemaRef};
 
 use crate::config::{Column, Config, Parameter, Relevance, Value, ValueKind, PARAMETERS};
 use crate::domain::Domain;
+use crate::engine::snapshot::{self, SessionSnapshot, SnapshotSpec};
 use crate::engine::{Experiment, SessionEpisodes};
 use crate::measure::CurveAccumulator;
 use crate::shell::sweep::Point;
@@ -364,20 +368,25 @@ pub enum Kind {
     Curves,
     /// `DIR/episodes`: a row per (session, episode), only for experiments that record them.
     Episodes,
+    /// `DIR/snapshots`: a row per entry of the snapshotted sessions' tables, only for
+    /// experiments that snapshot them (SPEC §5.1).
+    Snapshots,
 }
 
 impl Kind {
     /// The files every configuration has.
     pub const BOTH: [Kind; 2] = [Kind::Sessions, Kind::Curves];
 
-    pub const ALL: [Kind; 3] = [Kind::Sessions, Kind::Curves, Kind::Episodes];
+    pub const ALL: [Kind; 4] = [Kind::Sessions, Kind::Curves, Kind::Episodes, Kind::Snapshots];
 
-    /// The files `point` has: the episodes too when its experiment records them.
+    /// The files `point` has: the episodes too when its experiment records them, the
+    /// snapshots when it snapshots.
     pub fn of(point: &Point) -> &'static [Kind] {
-        if point.record_episodes {
-            &Kind::ALL
-        } else {
-            &Kind::BOTH
+        match (point.record_episodes, point.snapshot.is_some()) {
+            (false, false) => &Kind::BOTH,
+            (true, false) => &[Kind::Sessions, Kind::Curves, Kind::Episodes],
+            (false, true) => &[Kind::Sessions, Kind::Curves, Kind::Snapshots],
+            (true, true) => &Kind::ALL,
         }
     }
 
@@ -387,6 +396,7 @@ impl Kind {
             Kind::Sessions => "sessions",
             Kind::Curves => "curves",
             Kind::Episodes => "episodes",
+            Kind::Snapshots => "snapshots",
         }
     }
 
@@ -395,6 +405,269 @@ impl Kind {
             Kind::Sessions => sessions_schema(),
             Kind::Curves => curves_schema(),
             Kind::Episodes => episodes_schema(),
+            Kind::Snapshots => snapshots_schema(),
         }
     }
+}
+
+/// The schema of `DIR/snapshots` (SPEC §5.1): long, one row per entry of a table, so that a
+/// dataframe filters a table out by name and pivots it by `index` and `action`.
+///
+/// `table` is one of [`SNAPSHOT_TABLES`]; `index` is a learner state (`preference`,
+/// `value`), a signal (`signal_preference`, `signal_value`, `meaning`) or an environment
+/// state (`teacher`); `episode` is 0-based as in the episodes dataset, null for the rows that
+/// hold for the whole session (`teacher`, `meaning`).
+pub fn snapshots_schema() -> SchemaRef {
+    let mut fields = config_fields();
+    fields.extend(measure_parameters().map(parameter_field));
+    fields.extend([
+        Field::new("session", DataType::UInt32, false),
+        Field::new("episode", DataType::UInt32, true),
+        Field::new("table", DataType::Utf8, false),
+        Field::new("index", DataType::UInt32, true),
+        Field::new("action", DataType::UInt32, true),
+        Field::new("value", DataType::Float64, true),
+    ]);
+    Arc::new(Schema::new(fields))
+}
+
+/// The tables of a snapshots file, in the order a session's rows give them.
+pub const SNAPSHOT_TABLES: [&str; 7] = [
+    "teacher",
+    "meaning",
+    "im_share",
+    "preference",
+    "value",
+    "signal_preference",
+    "signal_value",
+];
+
+/// The footer key of a snapshots file's [`SnapshotSpec::label`]: what it was made with.
+pub const SNAPSHOT_SPEC: &str = "tics.snapshot";
+
+/// The footer key of a snapshots file's grid (JSON), for tasks drawn on one ([`grid`]).
+pub const SNAPSHOT_GRID: &str = "tics.grid";
+
+/// The footer key of a snapshots file's action names (a JSON list).
+pub const SNAPSHOT_ACTIONS: &str = "tics.actions";
+
+/// The rows a snapshots file of `config` on `domain` has per snapshotted session: a
+/// `teacher` row per state, a `meaning` row per signal (models with PU or RU), an `im_share`
+/// row per episode, and each snapshot's tables entry by entry.
+pub fn snapshot_rows_per_session(config: &Config, domain: &Domain, spec: &SnapshotSpec) -> u64 {
+    let config = config.normalized();
+    let tables: usize = snapshot::table_sizes(&config, domain).iter().sum();
+    let meaning = if config.model.interprets() {
+        snapshot::n_signals(&config, domain)
+    } else {
+        0
+    };
+    domain.n_states as u64
+        + meaning as u64
+        + u64::from(config.episodes)
+        + (spec.episodes.len() * tables) as u64
+}
+
+/// The snapshots of one configuration as batches, one per session, in session order.
+pub fn snapshots_batches<'a>(
+    point: &'a Point,
+    domain: &'a Domain,
+    snapshots: &'a [SessionSnapshot],
+) -> impl Iterator<Item = Result<RecordBatch, Error>> + 'a {
+    let recorded = point.recorded_config();
+    snapshots
+        .iter()
+        .map(move |s| snapshot_batch(point, &recorded, domain, s))
+}
+
+/// The rows of one snapshotted session, in [`SNAPSHOT_TABLES`] order.
+fn snapshot_batch(
+    point: &Point,
+    recorded: &Config,
+    domain: &Domain,
+    s: &SessionSnapshot,
+) -> Result<RecordBatch, Error> {
+    let n = domain.n_actions;
+    let mut episode: Vec<Option<u32>> = Vec::new();
+    let mut table: Vec<&str> = Vec::new();
+    let mut index: Vec<Option<u32>> = Vec::new();
+    let mut action: Vec<Option<u32>> = Vec::new();
+    let mut value: Vec<Option<f64>> = Vec::new();
+    let mut push = |e: Option<u32>, t: &'static str, i: Option<u32>, a: Option<u32>, v: Option<f64>| {
+        episode.push(e);
+        table.push(t);
+        index.push(i);
+        action.push(a);
+        value.push(v);
+    };
+    for (state, &a) in domain.teacher.iter().enumerate() {
+        push(None, "teacher", Some(state as u32), Some(u32::from(a)), None);
+    }
+    if recorded.model.interprets() {
+        for (signal, &a) in s.signal_action.iter().enumerate() {
+            push(None, "meaning", Some(signal as u32), Some(u32::from(a)), None);
+        }
+    }
+    for k in 0..s.im_steps.len() {
+        push(Some(k as u32), "im_share", None, None, Some(s.im_share(k)));
+    }
+    for t in &s.tables {
+        let e = Some(t.episode);
+        let matrix = |push: &mut dyn FnMut(Option<u32>, &'static str, Option<u32>, Option<u32>, Option<f64>), name: &'static str, values: &[f32]| {
+            for (j, &x) in values.iter().enumerate() {
+                push(e, name, Some((j / n) as u32), Some((j % n) as u32), Some(f64::from(x)));
+            }
+        };
+        matrix(&mut push, "preference", &t.p);
+        for (j, &x) in t.v.iter().enumerate() {
+            push(e, "value", Some(j as u32), None, Some(f64::from(x)));
+        }
+        matrix(&mut push, "signal_preference", &t.p_signal);
+        for (j, &x) in t.v_signal.iter().enumerate() {
+            push(e, "signal_value", Some(j as u32), None, Some(f64::from(x)));
+        }
+    }
+    let rows = table.len();
+    let mut columns = config_columns(point, rows);
+    columns.extend(measure_parameters().map(|p| parameter_column(p, recorded, rows)));
+    columns.push(Arc::new(UInt32Array::from(vec![s.session; rows])));
+    columns.push(Arc::new(UInt32Array::from(episode)));
+    columns.push(Arc::new(StringArray::from(table)));
+    columns.push(Arc::new(UInt32Array::from(index)));
+    columns.push(Arc::new(UInt32Array::from(action)));
+    columns.push(Arc::new(Float64Array::from(value)));
+    RecordBatch::try_new(snapshots_schema(), columns).map_err(|e| arrow_error(Path::new(""), e))
+}
+
+/// A task drawn on a grid: its shape and each environment state's cell, `(row, column)`.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct Grid {
+    pub rows: u32,
+    pub cols: u32,
+    /// Per environment state, its cell.
+    pub cells: Vec<(u32, u32)>,
+    /// Cells that are no state (a maze's walls), for the picture.
+    pub walls: Vec<(u32, u32)>,
+    /// The states a step enters when it ends the episode with the domain's target (a maze's
+    /// goal, FrozenLake's and CliffWalking's goal), and when it ends it in failure
+    /// (FrozenLake's holes).
+    pub goals: Vec<u32>,
+    pub failures: Vec<u32>,
+}
+
+impl Grid {
+    /// The grid with its goals and failures read from `domain`'s tables.
+    fn marked(mut self, domain: &Domain) -> Grid {
+        let entered = |want: &dyn Fn(crate::domain::Outcome) -> bool| {
+            let mut states: Vec<u32> = domain
+                .outcome
+                .iter()
+                .zip(&domain.next)
+                .filter(|(&o, _)| want(o))
+                .map(|(_, &to)| to)
+                .collect();
+            states.sort_unstable();
+            states.dedup();
+            states
+        };
+        self.goals = entered(&|o| o == domain.target);
+        // An absorbing goal's own steps fail (a Gymnasium goal's, SPEC §10): it is a goal.
+        let goals = self.goals.clone();
+        self.failures = entered(&|o| o == crate::domain::Outcome::Failure);
+        self.failures.retain(|s| goals.binary_search(s).is_err());
+        self
+    }
+}
+
+/// The grid `domain` lies on, when it lies on one: a maze's map (its free cells in reading
+/// order are its states, SPEC §2.2), or a task file whose every state is named `rRcC` — as
+/// the Gymnasium converter names FrozenLake's and CliffWalking's cells — read from the file
+/// `task` (SPEC §10); `None` otherwise.
+pub fn grid(domain: &Domain, task: Option<&Path>) -> Option<Grid> {
+    if let Some(text) = domain.map_text() {
+        let mut cells = Vec::new();
+        let mut walls = Vec::new();
+        let lines: Vec<&str> = text.lines().collect();
+        for (r, line) in lines.iter().enumerate() {
+            for (c, ch) in line.chars().enumerate() {
+                if ch == '#' {
+                    walls.push((r as u32, c as u32));
+                } else {
+                    cells.push((r as u32, c as u32));
+                }
+            }
+        }
+        let cols = lines.iter().map(|l| l.chars().count()).max().unwrap_or(0);
+        return (cells.len() == domain.n_states).then(|| {
+            Grid {
+                rows: lines.len() as u32,
+                cols: cols as u32,
+                cells,
+                walls,
+                goals: Vec::new(),
+                failures: Vec::new(),
+            }
+            .marked(domain)
+        });
+    }
+    let text = std::fs::read_to_string(task?).ok()?;
+    let file: toml::Table = toml::from_str(&text).ok()?;
+    let names = file.get("state-names")?.as_array()?;
+    let cells = names
+        .iter()
+        .map(|name| cell_of(name.as_str()?))
+        .collect::<Option<Vec<(u32, u32)>>>()?;
+    if cells.len() != domain.n_states {
+        return None;
+    }
+    let rows = cells.iter().map(|c| c.0 + 1).max()?;
+    let cols = cells.iter().map(|c| c.1 + 1).max()?;
+    let mut taken = vec![false; rows as usize * cols as usize];
+    for &(r, c) in &cells {
+        if std::mem::replace(&mut taken[(r * cols + c) as usize], true) {
+            return None;
+        }
+    }
+    let walls = (0..rows)
+        .flat_map(|r| (0..cols).map(move |c| (r, c)))
+        .filter(|&(r, c)| !taken[(r * cols + c) as usize])
+        .collect();
+    Some(
+        Grid {
+            rows,
+            cols,
+            cells,
+            walls,
+            goals: Vec::new(),
+            failures: Vec::new(),
+        }
+        .marked(domain),
+    )
+}
+
+/// `r3c11` as `(3, 11)`.
+fn cell_of(name: &str) -> Option<(u32, u32)> {
+    let rest = name.strip_prefix('r')?;
+    let (row, col) = rest.split_once('c')?;
+    let digits = |t: &str| !t.is_empty() && t.bytes().all(|b| b.is_ascii_digit());
+    (digits(row) && digits(col)).then(|| Some((row.parse().ok()?, col.parse().ok()?)))?
+}
+
+/// The footer entries a snapshots file adds to the provenance: its spec, its action names
+/// and, on a grid, the grid.
+pub fn snapshot_metadata(spec: &SnapshotSpec, domain: &Domain, grid: Option<&Grid>) -> Vec<KeyValue> {
+    let mut kv = vec![
+        KeyValue::new(SNAPSHOT_SPEC.to_string(), spec.label()),
+        KeyValue::new(
+            SNAPSHOT_ACTIONS.to_string(),
+            serde_json::to_string(&domain.action_names).unwrap_or_default(),
+        ),
+    ];
+    if let Some(grid) = grid {
+        kv.push(KeyValue::new(
+            SNAPSHOT_GRID.to_string(),
+            serde_json::to_string(grid).unwrap_or_default(),
+        ));
+    }
+    kv
 }

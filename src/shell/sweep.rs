@@ -63,6 +63,7 @@ use crate::config::{
     parameter, Config, DomainKey, DomainKind, Parameter, Value, ValueKind, PARAMETERS, TASK,
 };
 use crate::domain::Domain;
+use crate::engine::snapshot::{SnapshotSpec, DEFAULT_SNAPSHOT_SESSIONS};
 use crate::engine::SessionRange;
 use crate::Error;
 
@@ -78,6 +79,16 @@ pub const PAPER_SOURCE: &str = "sweeps/paper.toml (built in)";
 /// simulate, so it is no parameter: it is not in the configuration, its stream key or its
 /// `tics.config`, and an experiment's results are the same bits with it or without it.
 pub const RECORD_EPISODES: &str = "record-episodes";
+
+/// The experiment key that asks for the `DIR/snapshots` dataset (SPEC §5.1): the episodes,
+/// 1-based, at whose ends the learner's tables are copied, `snapshot-episodes = [1, 10, 100]`.
+/// Like [`RECORD_EPISODES`] it says what to write, so it is no parameter and not swept: its
+/// list is one value.
+pub const SNAPSHOT_EPISODES: &str = "snapshot-episodes";
+
+/// How many sessions, the first of each configuration, [`SNAPSHOT_EPISODES`] snapshots
+/// (default [`DEFAULT_SNAPSHOT_SESSIONS`]).
+pub const SNAPSHOT_SESSIONS: &str = "snapshot-sessions";
 
 /// The name of the sweep, and of its one experiment, that `tics run --episodes-out` writes.
 pub const RUN: &str = "run";
@@ -117,6 +128,8 @@ pub struct Point {
     pub map: Option<String>,
     /// Its experiment sets [`RECORD_EPISODES`]: the point also has an episodes file.
     pub record_episodes: bool,
+    /// Its experiment sets [`SNAPSHOT_EPISODES`]: the point also has a snapshots file.
+    pub snapshot: Option<SnapshotSpec>,
 }
 
 impl Point {
@@ -227,11 +240,29 @@ impl Sweep {
     /// become. A relative map path is taken from the working directory, as `tics run` takes
     /// it.
     pub fn of_run(config: &Config) -> Result<Sweep, Error> {
+        Sweep::of_run_writing(config, true, None)
+    }
+
+    /// [`Sweep::of_run`] for a run that writes its episodes when `record_episodes` and its
+    /// snapshots (SPEC §5.1) when `snapshot` is given (`tics run --snapshots-out`).
+    pub fn of_run_writing(
+        config: &Config,
+        record_episodes: bool,
+        snapshot: Option<&SnapshotSpec>,
+    ) -> Result<Sweep, Error> {
         let mut text = format!(
             "# `tics run --episodes-out`: its configuration as a sweep file\n\
-             name = \"{RUN}\"\nseed = {}\n\n[[experiment]]\nname = \"{RUN}\"\n{RECORD_EPISODES} = true\n",
+             name = \"{RUN}\"\nseed = {}\n\n[[experiment]]\nname = \"{RUN}\"\n{RECORD_EPISODES} = {record_episodes}\n",
             config.seed
         );
+        if let Some(spec) = snapshot {
+            let episodes: Vec<String> = spec.episodes.iter().map(u32::to_string).collect();
+            text.push_str(&format!(
+                "{SNAPSHOT_EPISODES} = [{}]\n{SNAPSHOT_SESSIONS} = {}\n",
+                episodes.join(", "),
+                spec.sessions
+            ));
+        }
         for p in PARAMETERS.iter().filter(|p| p.kind != ValueKind::Seed) {
             let value = match p.get(config) {
                 None => continue,
@@ -480,6 +511,7 @@ fn parse_with(source: &str, text: &str, base: &Path, load_maps: bool) -> Result<
     let mut seed = None;
     let mut defaults: Vec<Axis> = Vec::new();
     let mut default_record = None;
+    let mut default_snapshot = Snapshot::default();
     let mut blocks = Vec::new();
     for (key, value) in by_position(root.get_ref()) {
         let at = Some(key.span().start);
@@ -507,6 +539,7 @@ fn parse_with(source: &str, text: &str, base: &Path, load_maps: bool) -> Result<
                     let block = p.axes(table, "[defaults]", &config_keys)?;
                     defaults = block.axes;
                     default_record = block.record_episodes;
+                    default_snapshot = block.snapshot;
                 }
                 _ => return Err(p.error(at, "`defaults` must be a table: write `[defaults]` on its own line, then its keys")),
             },
@@ -515,7 +548,7 @@ fn parse_with(source: &str, text: &str, base: &Path, load_maps: bool) -> Result<
                 _ => return Err(p.error(at, "`experiment` must be a list of tables: start each one with `[[experiment]]` (two brackets)")),
             },
             other => {
-                let hint = if other == RECORD_EPISODES {
+                let hint = if [RECORD_EPISODES, SNAPSHOT_EPISODES, SNAPSHOT_SESSIONS].contains(&other) {
                     format!("`{other}` is an experiment's key: put it under `[defaults]` or in an `[[experiment]]`")
                 } else if config_keys.iter().any(|k| k == other) {
                     format!("`{other}` is a configuration key: put it under `[defaults]` or in an `[[experiment]]`")
@@ -559,8 +592,19 @@ fn parse_with(source: &str, text: &str, base: &Path, load_maps: bool) -> Result<
             name: exp_name,
             axes: own,
             record_episodes,
+            snapshot,
         } = p.axes(table, "an [[experiment]]", &config_keys)?;
         let record_episodes = record_episodes.or(default_record).unwrap_or(false);
+        let snapshot = Snapshot {
+            episodes: snapshot.episodes.or_else(|| default_snapshot.episodes.clone()),
+            sessions: snapshot.sessions.or(default_snapshot.sessions),
+        };
+        if let (None, Some((_, at))) = (&snapshot.episodes, snapshot.sessions) {
+            return Err(p.error(
+                Some(at),
+                format!("`{SNAPSHOT_SESSIONS}` says how many sessions to snapshot, but no `{SNAPSHOT_EPISODES}` says at which episodes; add e.g. `{SNAPSHOT_EPISODES} = [1, 10, 100]`, or remove it"),
+            ));
+        }
         let Some((exp_name, name_at)) = exp_name else {
             return Err(p.error(
                 Some(start),
@@ -584,7 +628,7 @@ fn parse_with(source: &str, text: &str, base: &Path, load_maps: bool) -> Result<
             .chain(own.iter())
             .try_fold(1u64, |n, a| n.checked_mul(a.values.len() as u64));
         total = size.and_then(|n| total.checked_add(n)).unwrap_or(u64::MAX);
-        parsed.push((exp_name, name_at, own, record_episodes));
+        parsed.push((exp_name, name_at, own, record_episodes, snapshot));
     }
     if total > MAX_POINTS {
         let count = if total == u64::MAX {
@@ -600,7 +644,7 @@ fn parse_with(source: &str, text: &str, base: &Path, load_maps: bool) -> Result<
     let mut experiments = Vec::new();
     let mut points = Vec::with_capacity(total as usize);
     let mut domains = DomainCheck::default();
-    for (exp_name, name_at, own, record_episodes) in &parsed {
+    for (exp_name, name_at, own, record_episodes, snapshot) in &parsed {
         let keys: HashSet<&str> = own.iter().map(|a| a.parameter.name).collect();
         let axes: Vec<&Axis> = defaults
             .iter()
@@ -613,6 +657,7 @@ fn parse_with(source: &str, text: &str, base: &Path, load_maps: bool) -> Result<
             base,
             seed,
             record_episodes: *record_episodes,
+            snapshot,
         };
         for choice in Odometer::new(axes.iter().map(|a| a.values.len()).collect()) {
             // MAX_POINTS is far below 2^32.
@@ -707,6 +752,15 @@ struct ExperimentContext<'a> {
     base: &'a Path,
     seed: u64,
     record_episodes: bool,
+    snapshot: &'a Snapshot,
+}
+
+/// A block's [`SNAPSHOT_EPISODES`] and [`SNAPSHOT_SESSIONS`], each with the place of its
+/// key, when given.
+#[derive(Clone, Debug, Default)]
+struct Snapshot {
+    episodes: Option<(Vec<u32>, usize)>,
+    sessions: Option<(u32, usize)>,
 }
 
 /// An experiment's or the defaults' keys: the experiment's `name` with its place, the
@@ -715,6 +769,7 @@ struct Block<'i> {
     name: Option<(String, usize)>,
     axes: Vec<Axis<'i>>,
     record_episodes: Option<bool>,
+    snapshot: Snapshot,
 }
 
 /// Domains already built, by (domain, map), so a map or task file is read and checked once.
@@ -754,6 +809,7 @@ impl Parser<'_> {
     ) -> Result<Block<'i>, Error> {
         let mut name = None;
         let mut record_episodes = None;
+        let mut snapshot = Snapshot::default();
         let mut axes = Vec::new();
         for (key, value) in by_position(table) {
             let at = Some(key.span().start);
@@ -782,6 +838,40 @@ impl Parser<'_> {
                 record_episodes = Some(*on);
                 continue;
             }
+            if k == SNAPSHOT_EPISODES {
+                let numbers = match value.get_ref() {
+                    DeValue::Array(array) => array
+                        .iter()
+                        .map(|v| match v.get_ref() {
+                            DeValue::Integer(i) => u32::from_str_radix(i.as_str(), i.radix()).ok(),
+                            _ => None,
+                        })
+                        .collect::<Option<Vec<u32>>>(),
+                    _ => None,
+                };
+                let Some(numbers) = numbers else {
+                    return Err(self.error(
+                        at,
+                        format!("`{SNAPSHOT_EPISODES}` in {what} takes a list of episode numbers counted from 1, one list (it says what to write, so it is not swept), e.g. `{SNAPSHOT_EPISODES} = [1, 10, 100]`"),
+                    ));
+                };
+                snapshot.episodes = Some((numbers, key.span().start));
+                continue;
+            }
+            if k == SNAPSHOT_SESSIONS {
+                let count = match value.get_ref() {
+                    DeValue::Integer(i) => u32::from_str_radix(i.as_str(), i.radix()).ok(),
+                    _ => None,
+                };
+                let Some(count) = count else {
+                    return Err(self.error(
+                        at,
+                        format!("`{SNAPSHOT_SESSIONS}` in {what} takes one whole number, the sessions to snapshot, e.g. `{SNAPSHOT_SESSIONS} = {DEFAULT_SNAPSHOT_SESSIONS}`"),
+                    ));
+                };
+                snapshot.sessions = Some((count, key.span().start));
+                continue;
+            }
             if k == "seed" {
                 return Err(self.error(
                     at,
@@ -795,13 +885,15 @@ impl Parser<'_> {
             };
             let Some(parameter) = found else {
                 let dashed = k.replace('_', "-");
-                let hint = if config_keys.contains(&dashed) || dashed == RECORD_EPISODES {
+                let hint = if config_keys.contains(&dashed)
+                    || [RECORD_EPISODES, SNAPSHOT_EPISODES, SNAPSHOT_SESSIONS].contains(&dashed.as_str())
+                {
                     format!("did you mean `{dashed}`? keys are written with `-` as in `tics run`")
                 } else if k == "name" {
                     "`[defaults]` cannot set an experiment's name".to_string()
                 } else {
                     format!(
-                        "the keys are `name`, `{RECORD_EPISODES}`, {}",
+                        "the keys are `name`, `{RECORD_EPISODES}`, `{SNAPSHOT_EPISODES}`, `{SNAPSHOT_SESSIONS}`, {}",
                         quoted(config_keys)
                     )
                 };
@@ -830,6 +922,7 @@ impl Parser<'_> {
             name,
             axes,
             record_episodes,
+            snapshot,
         })
     }
 
@@ -928,6 +1021,26 @@ impl Parser<'_> {
                 recorded_map = Some(identity.clone());
             }
         }
+        let snapshot = match &ctx.snapshot.episodes {
+            None => None,
+            Some((episodes, at)) => {
+                let spec = SnapshotSpec {
+                    episodes: episodes.clone(),
+                    sessions: ctx
+                        .snapshot
+                        .sessions
+                        .map_or(DEFAULT_SNAPSHOT_SESSIONS.min(config.sessions), |(n, _)| n),
+                };
+                spec.check(&config).map_err(|e| {
+                    let at = match (&e, ctx.snapshot.sessions) {
+                        (Error::Param { name, .. }, Some((_, at))) if name == SNAPSHOT_SESSIONS => at,
+                        _ => *at,
+                    };
+                    self.error(Some(at), format!("experiment `{experiment}`: {e}"))
+                })?;
+                Some(spec)
+            }
+        };
         let swept = axes
             .iter()
             .filter(|a| a.list)
@@ -946,6 +1059,7 @@ impl Parser<'_> {
             swept,
             map: recorded_map,
             record_episodes: ctx.record_episodes,
+            snapshot,
         })
     }
 }

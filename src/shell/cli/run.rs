@@ -18,6 +18,7 @@ use serde::Serialize;
 
 use crate::config::{Config, DomainKind, Parameter, Relevance, Switch, Value, PARAMETERS, TASK};
 use crate::domain::Domain;
+use crate::engine::snapshot::{self, SnapshotSpec, DEFAULT_SNAPSHOT_SESSIONS};
 use crate::engine::{self, EngineKind, Experiment, Job, RunOptions};
 use crate::measure::{
     samples, BehaviourSample, CriterionIntervals, CriterionSummary, Interval, MEASURES,
@@ -52,6 +53,20 @@ pub struct RunArgs {
     /// (analysis/README.md); DIR must be new, empty or this very run's.
     #[arg(long, value_name = "DIR")]
     episodes_out: Option<PathBuf>,
+    /// Snapshot the learner's tables at the ends of these episodes, counted from 1 (e.g.
+    /// 1,10,100,1000), in the first --snapshot-sessions sessions, replayed through the
+    /// reference engine (SPEC §5.1); written to DIR/snapshots/experiment=run/config-0000.parquet
+    /// of --snapshots-out DIR.
+    #[arg(long, value_name = "K,K,...", value_delimiter = ',', requires = "snapshots_out")]
+    snapshot_episodes: Option<Vec<u32>>,
+    /// How many sessions, the first of the configuration, --snapshot-episodes snapshots
+    /// [default: 4, or --sessions when fewer].
+    #[arg(long, value_name = "N", requires = "snapshot_episodes")]
+    snapshot_sessions: Option<u32>,
+    /// Where --snapshot-episodes writes: a directory new, empty or this very run's (the same
+    /// as --episodes-out's when both are given).
+    #[arg(long, value_name = "DIR", requires = "snapshot_episodes")]
+    snapshots_out: Option<PathBuf>,
 }
 
 /// The configuration's flags, one `--NAME VALUE` per entry of the table of parameters
@@ -300,6 +315,28 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     } else {
         args.threads
     };
+    let snapshot = match &args.snapshot_episodes {
+        Some(episodes) => {
+            let spec = SnapshotSpec {
+                episodes: episodes.clone(),
+                sessions: args
+                    .snapshot_sessions
+                    .unwrap_or(DEFAULT_SNAPSHOT_SESSIONS.min(config.sessions)),
+            };
+            spec.check(&config).context("checking the snapshots")?;
+            Some(spec)
+        }
+        None => None,
+    };
+    if let (Some(episodes), Some(snapshots)) = (&args.episodes_out, &args.snapshots_out) {
+        if episodes != snapshots {
+            return Err(crate::Error::param(
+                "snapshots-out",
+                "a run writes one results directory; give --episodes-out and --snapshots-out the same DIR",
+            )
+            .into());
+        }
+    }
     let job = Job {
         record_episodes: args.episodes_out.is_some(),
         ..Job::new(&config, &domain)
@@ -307,13 +344,20 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     super::memory::ensure_fits(&[job], args.engine, threads)?;
     // The directory is claimed once every check has passed, before anything runs, as `tics
     // sweep` claims its own; the claim is held until the episodes are written.
-    let episodes_out = match &args.episodes_out {
+    let episodes_out = match args.episodes_out.as_ref().or(args.snapshots_out.as_ref()) {
         Some(out) => {
-            let sweep = Sweep::of_run(&config).context("recording the configuration")?;
+            let sweep =
+                Sweep::of_run_writing(&config, args.episodes_out.is_some(), snapshot.as_ref())
+                    .context("recording the configuration")?;
             let dir = ResultsDir::new(out);
+            let flag = if args.episodes_out.is_some() {
+                "--episodes-out"
+            } else {
+                "--snapshots-out"
+            };
             let writer = dir
                 .claim_exact(&sweep)
-                .context("preparing the --episodes-out directory")?;
+                .with_context(|| format!("preparing the {flag} directory"))?;
             Some((sweep, dir, writer))
         }
         None => None,
@@ -340,13 +384,28 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         let point = &sweep.points[0];
         let identity = Identity::of(sweep, point, &domain);
         let metadata = store::provenance(sweep, point, &identity, &domain, wall);
-        store::write_parquet_batches(
-            &dir.episodes_path(point),
-            dataset::episodes_schema(),
-            dataset::episodes_batches(point, &experiment, store::ROW_GROUP_ROWS),
-            metadata,
-        )
-        .context("writing the episodes")?;
+        if point.record_episodes {
+            store::write_parquet_batches(
+                &dir.episodes_path(point),
+                dataset::episodes_schema(),
+                dataset::episodes_batches(point, &experiment, store::ROW_GROUP_ROWS),
+                metadata.clone(),
+            )
+            .context("writing the episodes")?;
+        }
+        if let Some(spec) = &point.snapshot {
+            let snapshots = snapshot::replay(&config, &domain, spec, 0..spec.sessions);
+            let grid = dataset::grid(&domain, config.map.as_deref());
+            let mut metadata = metadata;
+            metadata.extend(dataset::snapshot_metadata(spec, &domain, grid.as_ref()));
+            store::write_parquet_batches(
+                &dir.path(dataset::Kind::Snapshots, point),
+                dataset::snapshots_schema(),
+                dataset::snapshots_batches(point, &domain, &snapshots),
+                metadata,
+            )
+            .context("writing the snapshots")?;
+        }
     }
     let summary = Report::new(&experiment, &domain, wall, args.engine, threads, args.ci);
     let text = if args.json {

@@ -58,6 +58,12 @@ pub struct Identity {
     pub curves_rows: u64,
     /// sessions × episodes.
     pub episodes_rows: u64,
+    /// What the snapshots were made with ([`crate::engine::snapshot::SnapshotSpec::label`], as
+    /// `tics.snapshot` holds it); empty when the point has none.
+    pub snapshot: String,
+    /// The snapshotted sessions, `0..snapshot_sessions`, and the rows of each.
+    pub snapshot_sessions: u32,
+    pub snapshot_rows_per_session: u64,
     /// The sessions a part holds, as `tics.sessions_range` records them; `None` for a whole
     /// configuration's files, which record no range.
     pub part: Option<SessionRange>,
@@ -79,6 +85,11 @@ impl Identity {
             sessions_rows: u64::from(config.sessions) * domain.criteria.len() as u64,
             curves_rows: u64::from(config.episodes),
             episodes_rows: u64::from(config.sessions) * u64::from(config.episodes),
+            snapshot: point.snapshot.as_ref().map_or_else(String::new, |s| s.label()),
+            snapshot_sessions: point.snapshot.as_ref().map_or(0, |s| s.sessions),
+            snapshot_rows_per_session: point.snapshot.as_ref().map_or(0, |spec| {
+                crate::shell::dataset::snapshot_rows_per_session(&config, domain, spec)
+            }),
             part: None,
         }
     }
@@ -103,6 +114,11 @@ impl Identity {
             Kind::Sessions => self.sessions_rows,
             Kind::Curves => self.curves_rows,
             Kind::Episodes => self.episodes_rows,
+            Kind::Snapshots => {
+                let (start, end) = self.part.map_or((0, u32::MAX), |r| (r.start, r.end));
+                let snapshotted = end.min(self.snapshot_sessions).saturating_sub(start);
+                u64::from(snapshotted) * self.snapshot_rows_per_session
+            }
         }
     }
 
@@ -247,6 +263,13 @@ pub fn judge(info: &Result<FileInfo, String>, identity: &Identity, kind: Kind) -
     }
     if let Some(why) = range_mismatch(info, identity.part) {
         return Verdict::Bad(why);
+    }
+    if kind == Kind::Snapshots && info.get(crate::shell::dataset::SNAPSHOT_SPEC) != identity.snapshot {
+        return Verdict::Superseded(format!(
+            "holds snapshots made with {}, where the sweep now asks for {}",
+            info.get(crate::shell::dataset::SNAPSHOT_SPEC),
+            identity.snapshot
+        ));
     }
     let expected = identity.rows(kind);
     if info.rows != expected {

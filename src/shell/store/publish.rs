@@ -16,7 +16,8 @@ use crate::Error;
 
 impl ResultsDir {
     /// Writes the files of `unit` from its simulated `experiment`: the episodes (when its
-    /// experiment records them) and the curves first, the sessions file last, since that is
+    /// experiment records them), the snapshots (when it snapshots: its snapshotted sessions
+    /// replayed, SPEC §5.1) and the curves first, the sessions file last, since that is
     /// what readers go by. A file in `keep` — valid already, left by a run killed between a
     /// unit's files — is not written again, so that a published file is never replaced.
     pub fn publish(
@@ -40,6 +41,26 @@ impl ResultsDir {
                     dataset::episodes_schema(),
                     batches,
                     metadata.clone(),
+                )?;
+            }
+        }
+        if let Some(spec) = &point.snapshot {
+            if let Some(path) = path(Kind::Snapshots) {
+                let range = unit.part.unwrap_or(crate::engine::SessionRange::all(point.config.sessions));
+                let snapshots = crate::engine::snapshot::replay(
+                    &point.config,
+                    domain,
+                    spec,
+                    spec.sessions_among(range.start, range.end),
+                );
+                let grid = dataset::grid(domain, point.config.map.as_deref());
+                let mut snapshot_metadata = metadata.clone();
+                snapshot_metadata.extend(dataset::snapshot_metadata(spec, domain, grid.as_ref()));
+                write_parquet_batches(
+                    &path,
+                    dataset::snapshots_schema(),
+                    dataset::snapshots_batches(point, domain, &snapshots),
+                    snapshot_metadata,
                 )?;
             }
         }
