@@ -32,7 +32,9 @@ fn config(domain: DomainKind, model: &str) -> Config {
 fn scenarios() -> Vec<Config> {
     use tics::config::{Contingency, Decision, Protocol};
     let mut out = Vec::new();
-    for model in ["RL", "FB", "FB+PU", "RL+PU", "RL+FB+PU", "RL+RU", "FB+RU", "RL+FB+RU"] {
+    for model in [
+        "RL", "FB", "FB+PU", "RL+PU", "RL+FB+PU", "RL+RU", "FB+RU", "RL+FB+RU",
+    ] {
         for domain in [DomainKind::Sorting, DomainKind::Maze] {
             out.push(config(domain, model));
         }
@@ -115,29 +117,59 @@ fn a_replayed_session_is_the_batch_engines_session_episode_for_episode() {
             assert_eq!(signals, want, "{name}: each action has its signals");
         }
         let decided: u32 = snapshots.iter().flat_map(|s| &s.im_steps).sum();
-        let arbitrates =
-            config.model.interprets() && config.learner == LearnerKind::Tics;
+        let arbitrates = config.model.interprets() && config.learner == LearnerKind::Tics;
         assert_eq!(decided > 0, arbitrates, "{} {}", domain.name, config.model);
     }
 }
 
-/// Under `im-only` with every state instructable the Instruction Model decides at every step
-/// at which the contingency model shows a signal, which, once every state has been instructed
-/// and the teacher is transparent, is every step: the late episodes' share is 1.
+/// Under `im-only` the Instruction Model decides whenever the contingency model shows a
+/// signal (SPEC §4.4). With every state instructable the transparent teacher instructs before
+/// the decision wherever nothing is shown, so it decides every step; with none instructable,
+/// never.
 #[test]
-fn under_im_only_the_instruction_model_decides_once_every_state_shows_a_signal() {
-    let config = Config {
-        decision: tics::config::Decision::ImOnly,
-        ..config(DomainKind::Sorting, "FB+PU")
-    };
+fn under_im_only_the_instruction_model_decides_wherever_a_signal_is_shown() {
+    for (rate, share) in [(1.0, 1.0), (0.0, 0.0)] {
+        let config = Config {
+            decision: tics::config::Decision::ImOnly,
+            instruction_rate: rate,
+            ..config(DomainKind::Sorting, "FB+PU")
+        };
+        let domain = config.build_domain(None).unwrap();
+        let spec = SnapshotSpec {
+            episodes: vec![80],
+            sessions: 1,
+        };
+        let s = &replay(&config, &domain, &spec, 0..1)[0];
+        assert!(
+            (0..80).all(|k| s.im_share(k) == share),
+            "p_i = {rate}: {:?}",
+            s.im_steps
+        );
+    }
+    // Under arbitration the first step of a session finds both models at 0, equally
+    // unconfident, and the Task Model acts (the Instruction Model needs the larger κ); PU then
+    // pools on a signal's row the updates of every state that shows it, so the Instruction
+    // Model grows the more confident and decides more and more.
+    let config = config(DomainKind::Sorting, "FB+PU");
     let domain = config.build_domain(None).unwrap();
     let spec = SnapshotSpec {
         episodes: vec![80],
-        sessions: 1,
+        sessions: 4,
     };
-    let s = &replay(&config, &domain, &spec, 0..1)[0];
-    assert_eq!(s.im_share(79), 1.0, "{:?}", &s.im_steps[70..]);
-    assert!(s.im_share(0) < 1.0, "the first step of a session has no signal yet");
+    let snapshots = replay(&config, &domain, &spec, 0..4);
+    assert!(snapshots
+        .iter()
+        .all(|s| s.im_steps[0] < s.episodes.steps[0]));
+    let mean = |range: std::ops::Range<usize>| {
+        let n = (range.len() * snapshots.len()) as f64;
+        snapshots
+            .iter()
+            .flat_map(|s| range.clone().map(move |k| s.im_share(k)))
+            .sum::<f64>()
+            / n
+    };
+    let (early, late) = (mean(0..10), mean(70..80));
+    assert!(0.0 < early && early < late, "{early} {late}");
 }
 
 #[test]
@@ -145,7 +177,12 @@ fn bad_snapshot_values_are_refused_with_the_key_and_the_fix() {
     let config = config(DomainKind::Maze, "FB+PU");
     let cases: [(&[u32], u32, &str, &str); 6] = [
         (&[0, 10], 4, "snapshot-episodes", "counted from 1"),
-        (&[1, 81], 4, "snapshot-episodes", "beyond the session's 80 episodes"),
+        (
+            &[1, 81],
+            4,
+            "snapshot-episodes",
+            "beyond the session's 80 episodes",
+        ),
         (&[10, 1], 4, "snapshot-episodes", "increasing order"),
         (&[10, 10], 4, "snapshot-episodes", "list each episode once"),
         (&[], 4, "snapshot-episodes", "no episode"),
@@ -191,7 +228,11 @@ fn read_rows(path: &Path) -> Rows {
     for batch in common::rows(path) {
         let u32s = |name: &str| {
             let column = batch.column_by_name(name).unwrap();
-            let a = column.as_any().downcast_ref::<UInt32Array>().unwrap().clone();
+            let a = column
+                .as_any()
+                .downcast_ref::<UInt32Array>()
+                .unwrap()
+                .clone();
             (0..a.len())
                 .map(|i| a.is_valid(i).then(|| a.value(i)))
                 .collect::<Vec<_>>()
@@ -203,7 +244,8 @@ fn read_rows(path: &Path) -> Rows {
         rows.action.extend(u32s("action"));
         let t = batch.column_by_name("table").unwrap();
         let t = t.as_any().downcast_ref::<StringArray>().unwrap();
-        rows.table.extend((0..t.len()).map(|i| t.value(i).to_string()));
+        rows.table
+            .extend((0..t.len()).map(|i| t.value(i).to_string()));
         let v = batch.column_by_name("value").unwrap();
         let v = v.as_any().downcast_ref::<Float64Array>().unwrap();
         rows.value
@@ -283,28 +325,41 @@ fn tics_run_writes_the_snapshots_beside_the_episodes() {
             "preference" | "signal_preference" => {
                 let k = rows.episode[i].unwrap();
                 let t = s.tables.iter().find(|t| t.episode == k).unwrap();
-                let table = if table == "preference" { &t.p } else { &t.p_signal };
+                let table = if table == "preference" {
+                    &t.p
+                } else {
+                    &t.p_signal
+                };
                 let entry = index.unwrap() as usize * n + rows.action[i].unwrap() as usize;
                 assert_eq!(rows.value[i], Some(f64::from(table[entry])));
             }
             other => panic!("FB+PU has no table {other}"),
         }
     }
-    let episodes: std::collections::BTreeSet<u32> = rows.episode.iter().flatten().copied().collect();
+    let episodes: std::collections::BTreeSet<u32> =
+        rows.episode.iter().flatten().copied().collect();
     assert_eq!(episodes.len(), 40, "im_share in every episode");
     // The footer: the spec, the action names, and the map's grid.
     let info = tics::shell::store::inspect(&path).unwrap();
-    assert_eq!(info.get(dataset::SNAPSHOT_SPEC), "episodes=1,10,40;sessions=3");
+    assert_eq!(
+        info.get(dataset::SNAPSHOT_SPEC),
+        "episodes=1,10,40;sessions=3"
+    );
     assert_eq!(
         info.get(dataset::SNAPSHOT_ACTIONS),
         r#"["North","East","South","West"]"#
     );
     let grid: serde_json::Value = serde_json::from_str(info.get(dataset::SNAPSHOT_GRID)).unwrap();
-    assert_eq!((grid["rows"].as_u64(), grid["cols"].as_u64()), (Some(10), Some(10)));
+    assert_eq!(
+        (grid["rows"].as_u64(), grid["cols"].as_u64()),
+        (Some(10), Some(10))
+    );
     assert_eq!(grid["cells"].as_array().unwrap().len(), domain.n_states);
     // The first free cell of the standard map is row 1, column 1.
     assert_eq!(grid["cells"][0], serde_json::json!([1, 1]));
-    assert!(out.join("episodes/experiment=run/config-0000.parquet").exists());
+    assert!(out
+        .join("episodes/experiment=run/config-0000.parquet")
+        .exists());
 }
 
 #[test]
@@ -312,14 +367,44 @@ fn tics_run_refuses_bad_snapshot_values_before_writing() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
     let out = out.to_str().unwrap();
-    let base = ["run", "--episodes", "50", "--stable-episodes", "5", "--sessions", "10"];
+    let base = [
+        "run",
+        "--episodes",
+        "50",
+        "--stable-episodes",
+        "5",
+        "--sessions",
+        "10",
+    ];
     let cases: [(&[&str], &str); 6] = [
-        (&["--snapshot-episodes", "0,10", "--snapshots-out", out], "counted from 1"),
-        (&["--snapshot-episodes", "10,60", "--snapshots-out", out], "beyond the session's 50 episodes"),
-        (&["--snapshot-episodes", "10,5", "--snapshots-out", out], "increasing order"),
-        (&["--snapshot-episodes", "5", "--snapshot-sessions", "11", "--snapshots-out", out], "snapshot-sessions"),
+        (
+            &["--snapshot-episodes", "0,10", "--snapshots-out", out],
+            "counted from 1",
+        ),
+        (
+            &["--snapshot-episodes", "10,60", "--snapshots-out", out],
+            "beyond the session's 50 episodes",
+        ),
+        (
+            &["--snapshot-episodes", "10,5", "--snapshots-out", out],
+            "increasing order",
+        ),
+        (
+            &[
+                "--snapshot-episodes",
+                "5",
+                "--snapshot-sessions",
+                "11",
+                "--snapshots-out",
+                out,
+            ],
+            "snapshot-sessions",
+        ),
         (&["--snapshot-episodes", "5"], "--snapshots-out"),
-        (&["--snapshot-episodes", "five", "--snapshots-out", out], "five"),
+        (
+            &["--snapshot-episodes", "five", "--snapshots-out", out],
+            "five",
+        ),
     ];
     for (extra, says) in cases {
         let args: Vec<&str> = base.iter().chain(extra).copied().collect();
@@ -341,9 +426,15 @@ fn a_sweep_writes_snapshots_for_the_experiments_that_ask() {
                  [[experiment]]\nname = \"pictured\"\nmodel = [\"FB+PU\", \"RL\"]\nsnapshot-episodes = [1, 30]\nsnapshot-sessions = 2\n\
                  [[experiment]]\nname = \"plain\"\nmodel = \"FB\"\n";
     std::fs::write(dir.path().join("s.toml"), sweep).unwrap();
-    common::succeeded(&common::tics(dir.path(), &["sweep", "s.toml", "--out", "res"]));
+    common::succeeded(&common::tics(
+        dir.path(),
+        &["sweep", "s.toml", "--out", "res"],
+    ));
     let files = common::dataset_files(&dir.path().join("res"));
-    let snapshots: Vec<_> = files.iter().filter(|f| f.starts_with("snapshots")).collect();
+    let snapshots: Vec<_> = files
+        .iter()
+        .filter(|f| f.starts_with("snapshots"))
+        .collect();
     assert_eq!(snapshots.len(), 2, "{files:?}");
     for (i, model) in ["FB+PU", "RL"].iter().enumerate() {
         let config = Config {
@@ -359,9 +450,9 @@ fn a_sweep_writes_snapshots_for_the_experiments_that_ask() {
             episodes: vec![1, 30],
             sessions: 2,
         };
-        let path = dir
-            .path()
-            .join(format!("res/snapshots/experiment=pictured/config-000{i}.parquet"));
+        let path = dir.path().join(format!(
+            "res/snapshots/experiment=pictured/config-000{i}.parquet"
+        ));
         let rows = read_rows(&path);
         assert_eq!(
             rows.table.len() as u64,
@@ -372,25 +463,45 @@ fn a_sweep_writes_snapshots_for_the_experiments_that_ask() {
         let info = tics::shell::store::inspect(&path).unwrap();
         assert_eq!(info.get(dataset::SNAPSHOT_GRID), "");
     }
-    let before = std::fs::read(dir.path().join("res/snapshots/experiment=pictured/config-0000.parquet")).unwrap();
-    let again = common::succeeded(&common::tics(dir.path(), &["sweep", "s.toml", "--out", "res"]));
+    let before = std::fs::read(
+        dir.path()
+            .join("res/snapshots/experiment=pictured/config-0000.parquet"),
+    )
+    .unwrap();
+    let again = common::succeeded(&common::tics(
+        dir.path(),
+        &["sweep", "s.toml", "--out", "res"],
+    ));
     assert!(again.contains("3 of 3"), "{again}");
-    let after = std::fs::read(dir.path().join("res/snapshots/experiment=pictured/config-0000.parquet")).unwrap();
+    let after = std::fs::read(
+        dir.path()
+            .join("res/snapshots/experiment=pictured/config-0000.parquet"),
+    )
+    .unwrap();
     assert_eq!(before, after);
 
     for (bad, says) in [
-        ("snapshot-episodes = [1, 31]", "beyond the session's 30 episodes"),
+        (
+            "snapshot-episodes = [1, 31]",
+            "beyond the session's 30 episodes",
+        ),
         ("snapshot-episodes = [0]", "counted from 1"),
         ("snapshot-episodes = 5", "takes a list of episode numbers"),
         ("snapshot-sessions = 2", "no `snapshot-episodes`"),
-        ("snapshot-episodes = [5]\nsnapshot-sessions = 7", "give 1 to 6"),
+        (
+            "snapshot-episodes = [5]\nsnapshot-sessions = 7",
+            "give 1 to 6",
+        ),
     ] {
         let text = format!("name = \"t\"\nseed = 2\n[defaults]\nsessions = 6\nepisodes = 30\nstable-episodes = 5\n[[experiment]]\nname = \"e\"\n{bad}\n");
         std::fs::write(dir.path().join("t.toml"), text).unwrap();
         let output = common::tics(dir.path(), &["sweep", "t.toml", "--out", "t-res"]);
         let stderr = String::from_utf8_lossy(&output.stderr);
         assert_eq!(output.status.code(), Some(2), "{bad}: {stderr}");
-        assert!(stderr.contains(says) && stderr.contains("line"), "{bad}: {stderr}");
+        assert!(
+            stderr.contains(says) && stderr.contains("line"),
+            "{bad}: {stderr}"
+        );
         assert!(!dir.path().join("t-res").exists());
     }
 }

@@ -233,7 +233,11 @@ pub fn table_sizes(config: &Config, domain: &Domain) -> [usize; 4] {
     [
         states * actions,
         if model.rl { states } else { 0 },
-        if model.interprets() { signals * actions } else { 0 },
+        if model.interprets() {
+            signals * actions
+        } else {
+            0
+        },
         if ru { signals } else { 0 },
     ]
 }

@@ -377,7 +377,12 @@ impl Kind {
     /// The files every configuration has.
     pub const BOTH: [Kind; 2] = [Kind::Sessions, Kind::Curves];
 
-    pub const ALL: [Kind; 4] = [Kind::Sessions, Kind::Curves, Kind::Episodes, Kind::Snapshots];
+    pub const ALL: [Kind; 4] = [
+        Kind::Sessions,
+        Kind::Curves,
+        Kind::Episodes,
+        Kind::Snapshots,
+    ];
 
     /// The files `point` has: the episodes too when its experiment records them, the
     /// snapshots when it snapshots.
@@ -493,19 +498,32 @@ fn snapshot_batch(
     let mut index: Vec<Option<u32>> = Vec::new();
     let mut action: Vec<Option<u32>> = Vec::new();
     let mut value: Vec<Option<f64>> = Vec::new();
-    let mut push = |e: Option<u32>, t: &'static str, i: Option<u32>, a: Option<u32>, v: Option<f64>| {
-        episode.push(e);
-        table.push(t);
-        index.push(i);
-        action.push(a);
-        value.push(v);
-    };
+    let mut push =
+        |e: Option<u32>, t: &'static str, i: Option<u32>, a: Option<u32>, v: Option<f64>| {
+            episode.push(e);
+            table.push(t);
+            index.push(i);
+            action.push(a);
+            value.push(v);
+        };
     for (state, &a) in domain.teacher.iter().enumerate() {
-        push(None, "teacher", Some(state as u32), Some(u32::from(a)), None);
+        push(
+            None,
+            "teacher",
+            Some(state as u32),
+            Some(u32::from(a)),
+            None,
+        );
     }
     if recorded.model.interprets() {
         for (signal, &a) in s.signal_action.iter().enumerate() {
-            push(None, "meaning", Some(signal as u32), Some(u32::from(a)), None);
+            push(
+                None,
+                "meaning",
+                Some(signal as u32),
+                Some(u32::from(a)),
+                None,
+            );
         }
     }
     for k in 0..s.im_steps.len() {
@@ -513,9 +531,23 @@ fn snapshot_batch(
     }
     for t in &s.tables {
         let e = Some(t.episode);
-        let matrix = |push: &mut dyn FnMut(Option<u32>, &'static str, Option<u32>, Option<u32>, Option<f64>), name: &'static str, values: &[f32]| {
+        let matrix = |push: &mut dyn FnMut(
+            Option<u32>,
+            &'static str,
+            Option<u32>,
+            Option<u32>,
+            Option<f64>,
+        ),
+                      name: &'static str,
+                      values: &[f32]| {
             for (j, &x) in values.iter().enumerate() {
-                push(e, name, Some((j / n) as u32), Some((j % n) as u32), Some(f64::from(x)));
+                push(
+                    e,
+                    name,
+                    Some((j / n) as u32),
+                    Some((j % n) as u32),
+                    Some(f64::from(x)),
+                );
             }
         };
         matrix(&mut push, "preference", &t.p);
@@ -655,7 +687,11 @@ fn cell_of(name: &str) -> Option<(u32, u32)> {
 
 /// The footer entries a snapshots file adds to the provenance: its spec, its action names
 /// and, on a grid, the grid.
-pub fn snapshot_metadata(spec: &SnapshotSpec, domain: &Domain, grid: Option<&Grid>) -> Vec<KeyValue> {
+pub fn snapshot_metadata(
+    spec: &SnapshotSpec,
+    domain: &Domain,
+    grid: Option<&Grid>,
+) -> Vec<KeyValue> {
     let mut kv = vec![
         KeyValue::new(SNAPSHOT_SPEC.to_string(), spec.label()),
         KeyValue::new(

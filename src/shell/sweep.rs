@@ -596,7 +596,9 @@ fn parse_with(source: &str, text: &str, base: &Path, load_maps: bool) -> Result<
         } = p.axes(table, "an [[experiment]]", &config_keys)?;
         let record_episodes = record_episodes.or(default_record).unwrap_or(false);
         let snapshot = Snapshot {
-            episodes: snapshot.episodes.or_else(|| default_snapshot.episodes.clone()),
+            episodes: snapshot
+                .episodes
+                .or_else(|| default_snapshot.episodes.clone()),
             sessions: snapshot.sessions.or(default_snapshot.sessions),
         };
         if let (None, Some((_, at))) = (&snapshot.episodes, snapshot.sessions) {
@@ -886,7 +888,8 @@ impl Parser<'_> {
             let Some(parameter) = found else {
                 let dashed = k.replace('_', "-");
                 let hint = if config_keys.contains(&dashed)
-                    || [RECORD_EPISODES, SNAPSHOT_EPISODES, SNAPSHOT_SESSIONS].contains(&dashed.as_str())
+                    || [RECORD_EPISODES, SNAPSHOT_EPISODES, SNAPSHOT_SESSIONS]
+                        .contains(&dashed.as_str())
                 {
                     format!("did you mean `{dashed}`? keys are written with `-` as in `tics run`")
                 } else if k == "name" {
@@ -1033,7 +1036,9 @@ impl Parser<'_> {
                 };
                 spec.check(&config).map_err(|e| {
                     let at = match (&e, ctx.snapshot.sessions) {
-                        (Error::Param { name, .. }, Some((_, at))) if name == SNAPSHOT_SESSIONS => at,
+                        (Error::Param { name, .. }, Some((_, at))) if name == SNAPSHOT_SESSIONS => {
+                            at
+                        }
                         _ => *at,
                     };
                     self.error(Some(at), format!("experiment `{experiment}`: {e}"))

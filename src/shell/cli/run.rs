@@ -57,7 +57,12 @@ pub struct RunArgs {
     /// 1,10,100,1000), in the first --snapshot-sessions sessions, replayed through the
     /// reference engine (SPEC §5.1); written to DIR/snapshots/experiment=run/config-0000.parquet
     /// of --snapshots-out DIR.
-    #[arg(long, value_name = "K,K,...", value_delimiter = ',', requires = "snapshots_out")]
+    #[arg(
+        long,
+        value_name = "K,K,...",
+        value_delimiter = ',',
+        requires = "snapshots_out"
+    )]
     snapshot_episodes: Option<Vec<u32>>,
     /// How many sessions, the first of the configuration, --snapshot-episodes snapshots
     /// [default: 4, or --sessions when fewer].

@@ -85,7 +85,10 @@ impl Identity {
             sessions_rows: u64::from(config.sessions) * domain.criteria.len() as u64,
             curves_rows: u64::from(config.episodes),
             episodes_rows: u64::from(config.sessions) * u64::from(config.episodes),
-            snapshot: point.snapshot.as_ref().map_or_else(String::new, |s| s.label()),
+            snapshot: point
+                .snapshot
+                .as_ref()
+                .map_or_else(String::new, |s| s.label()),
             snapshot_sessions: point.snapshot.as_ref().map_or(0, |s| s.sessions),
             snapshot_rows_per_session: point.snapshot.as_ref().map_or(0, |spec| {
                 crate::shell::dataset::snapshot_rows_per_session(&config, domain, spec)
@@ -264,7 +267,9 @@ pub fn judge(info: &Result<FileInfo, String>, identity: &Identity, kind: Kind) -
     if let Some(why) = range_mismatch(info, identity.part) {
         return Verdict::Bad(why);
     }
-    if kind == Kind::Snapshots && info.get(crate::shell::dataset::SNAPSHOT_SPEC) != identity.snapshot {
+    if kind == Kind::Snapshots
+        && info.get(crate::shell::dataset::SNAPSHOT_SPEC) != identity.snapshot
+    {
         return Verdict::Superseded(format!(
             "holds snapshots made with {}, where the sweep now asks for {}",
             info.get(crate::shell::dataset::SNAPSHOT_SPEC),

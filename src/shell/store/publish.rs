@@ -46,7 +46,9 @@ impl ResultsDir {
         }
         if let Some(spec) = &point.snapshot {
             if let Some(path) = path(Kind::Snapshots) {
-                let range = unit.part.unwrap_or(crate::engine::SessionRange::all(point.config.sessions));
+                let range = unit
+                    .part
+                    .unwrap_or(crate::engine::SessionRange::all(point.config.sessions));
                 let snapshots = crate::engine::snapshot::replay(
                     &point.config,
                     domain,
