@@ -46,7 +46,7 @@ DIRECTIONS = {
     "east": (1, 0), "right": (1, 0),
     "west": (-1, 0), "left": (-1, 0),
 }
-PANEL_COLUMNS = 4
+PANEL_COLUMNS = 5
 
 
 @dataclass
@@ -253,8 +253,8 @@ def policy_figure(snapshots, experiment=None, config_index=None, session=0):
     cols = min(panels, PANEL_COLUMNS)
     rows = -(-panels // cols)
     aspect = grid["rows"] / max(grid["cols"], 1)
-    fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 3.2 * rows * aspect + 0.8),
-                             squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(2.8 * cols, 2.8 * rows * aspect + 0.9),
+                             squeeze=False, layout="constrained")
     for ax in axes.flat[panels:]:
         ax.set_visible(False)
     for ax, episode in zip(axes.flat, episodes):
@@ -268,7 +268,6 @@ def policy_figure(snapshots, experiment=None, config_index=None, session=0):
     ax.set_title("teacher's π_T*", fontsize=9)
     fig.suptitle(_title(snapshots, key, session) + "\nTask Model's greedy action, darker = "
                  "more confident (κ); dot: tied", fontsize=9)
-    fig.tight_layout()
     return fig
 
 
@@ -287,8 +286,9 @@ def meaning_figure(snapshots, experiment=None, config_index=None, session=0):
     cols = min(len(episodes), PANEL_COLUMNS)
     rows = -(-len(episodes) // cols)
     n_signals = len(truth)
-    fig, axes = plt.subplots(rows, cols, figsize=(3.0 * cols + 1.0, 0.28 * n_signals * rows + 1.6),
-                             squeeze=False)
+    height = max(2.4, 0.25 * n_signals) + 1.2
+    fig, axes = plt.subplots(rows, cols, figsize=(2.6 * cols + 1.2, height * rows + 0.6),
+                             squeeze=False, layout="constrained")
     for ax in axes.flat[len(episodes):]:
         ax.set_visible(False)
     image = None
@@ -303,7 +303,7 @@ def meaning_figure(snapshots, experiment=None, config_index=None, session=0):
         ax.set_yticks(range(n_signals))
         ax.set_yticklabels([f"i{s}" for s in order], fontsize=6)
         ax.set_title(f"after episode {episode + 1}", fontsize=9)
-    fig.colorbar(image, ax=list(axes.flat[:len(episodes)]), shrink=0.8, label="π_I(i, a)")
+    fig.colorbar(image, ax=axes, shrink=0.8, label="π_I(i, a)")
     fig.suptitle(_title(snapshots, key, session) + "\nmeaning of each signal (softmax of p_I); "
                  "red box: the action the teacher means", fontsize=9)
     return fig
@@ -314,7 +314,7 @@ def arbitration_figure(snapshots, experiment=None, config_index=None):
     snapshotted session and their mean."""
     key, _ = snapshots.select(experiment, config_index)
     shares = arbitration_share(snapshots, *key)
-    fig, ax = plt.subplots(figsize=(6.4, 3.4))
+    fig, ax = plt.subplots(figsize=(6.4, 3.4), layout="constrained")
     sessions = shares["session"].unique().sort().to_list()
     for s in sessions:
         mine = shares.filter(pl.col("session") == s)
@@ -331,12 +331,39 @@ def arbitration_figure(snapshots, experiment=None, config_index=None):
     ax.legend(fontsize=7, ncol=2)
     ax.set_title(_title(snapshots, key) + "\nsteps in which the Instruction Model decided",
                  fontsize=9)
-    fig.tight_layout()
     return fig
 
 
 def _file_part(name):
     return re.sub(r"[^A-Za-z0-9._-]+", "_", name)
+
+
+def pictures(snapshots, key, session=0):
+    """The pictures of configuration `key` = (experiment, config_index): a list of
+    (file name, caption, draw), `draw()` returning the Figure. The policy map needs a grid,
+    the meaning matrix and the arbitration share an Instruction Model (without one the share
+    is 0 in every episode, nothing to look at)."""
+    stem = f"{_file_part(key[0])}-config-{key[1]:04d}"
+    _, frame = snapshots.select(*key)
+    interprets = not frame.filter(pl.col("table") == "meaning").is_empty()
+    out = []
+    if snapshots.configs[key]["grid"] is not None:
+        out.append((f"policy-{stem}-session-{session}.png",
+                    f"{key[0]}/config-{key[1]:04d}, session {session}: the Task Model's greedy "
+                    "action per cell at each snapshot, shaded by its confidence κ, beside the "
+                    "teacher's preferred action",
+                    lambda: policy_figure(snapshots, *key, session)))
+    if interprets:
+        out.append((f"meaning-{stem}-session-{session}.png",
+                    f"{key[0]}/config-{key[1]:04d}, session {session}: the Instruction Model's "
+                    "meaning matrix (softmax of p_I, signal × action) at each snapshot; red "
+                    "boxes: the action the teacher means by each signal",
+                    lambda: meaning_figure(snapshots, *key, session)))
+        out.append((f"arbitration-{stem}.png",
+                    f"{key[0]}/config-{key[1]:04d}: per episode, the share of steps in which "
+                    "the Instruction Model decided, per snapshotted session",
+                    lambda: arbitration_figure(snapshots, *key)))
+    return out
 
 
 def write_figures(snapshots, out, experiment=None, config_index=None, session=0):
@@ -349,16 +376,7 @@ def write_figures(snapshots, out, experiment=None, config_index=None, session=0)
         if (experiment is not None and key[0] != experiment) or (
                 config_index is not None and key[1] != config_index):
             continue
-        stem = f"{_file_part(key[0])}-config-{key[1]:04d}"
-        drawings = [(f"arbitration-{stem}.png", lambda: arbitration_figure(snapshots, *key))]
-        if snapshots.configs[key]["grid"] is not None:
-            drawings.insert(0, (f"policy-{stem}-session-{session}.png",
-                                lambda: policy_figure(snapshots, *key, session)))
-        _, frame = snapshots.select(*key)
-        if not frame.filter(pl.col("table") == "signal_preference").is_empty():
-            drawings.insert(1, (f"meaning-{stem}-session-{session}.png",
-                                lambda: meaning_figure(snapshots, *key, session)))
-        for name, draw in drawings:
+        for name, _, draw in pictures(snapshots, key, session):
             fig = draw()
             fig.savefig(out / name, dpi=110)
             plt.close(fig)

@@ -9,6 +9,12 @@ profiles of `plots.py`; above them a header with the directory, the sweep's name
 and the `tics` version. The figures are inline base64 PNG and the styles inline, so the page
 needs no network and no other file.
 
+An experiment that snapshots its learners (`snapshot-episodes`, SPEC §5.1) also shows what
+they learned: for each of its first `MAX_EXPLAINED` snapshotted configurations, the pictures
+of `explain.py` — on grid tasks the Task Model's greedy action per cell beside the teacher's,
+for models with PU or RU the Instruction Model's meaning matrix and the share of steps in
+which it decided — for the first snapshotted session.
+
 The tables come from `tics report DIR --ci LEVEL --format csv`, so they are the binary's
 own numbers and intervals, not a second implementation of them; the binary is `--tics PATH`,
 else `$TICS_BIN`, else `target/release/tics` in this repository.
@@ -32,10 +38,13 @@ from pathlib import Path
 import polars as pl
 import pyarrow.parquet as pq
 
+import explain
 import plots
 from tables import format_human, scan_curves, scan_sessions
 
 REPO = Path(__file__).resolve().parents[1]
+# The snapshotted configurations an experiment shows pictures of: a page, not a gallery.
+MAX_EXPLAINED = 6
 ROW_KEY = ["domain", "criterion", "decision", "model"]
 # Columns `tics report --ci` adds to its CSV; without them the page would have no intervals.
 CI_COLUMNS = ["ci", "lo", "hi", "iqm", "iqm_lo", "iqm_hi", "not_converged_lo",
@@ -237,6 +246,32 @@ def experiment_figures(sessions, curves, experiment, scratch, window, level, col
     ])
 
 
+def experiment_snapshots(snapshots, experiment, scratch):
+    """The pictures of what one experiment's learners learned, as HTML, or "" without
+    snapshots."""
+    if snapshots is None:
+        return ""
+    keys = [k for k in snapshots.keys() if k[0] == experiment]
+    if not keys:
+        return ""
+    folder = scratch / (_anchor(experiment) + "-snapshots")
+    folder.mkdir()
+    parts = ["<h3>What the learner learned</h3>",
+             "<p>Snapshots of the first sessions' tables at the ends of chosen episodes "
+             "(SPEC §5.1); darker arrows: a more confident Task Model.</p>"]
+    for key in keys[:MAX_EXPLAINED]:
+        session = min(snapshots.select(*key)[1]["session"].to_list())
+        for name, caption, draw in explain.pictures(snapshots, key, session):
+            fig = draw()
+            fig.savefig(folder / name, dpi=100)
+            explain.plt.close(fig)
+            parts.append(_image(folder / name, caption))
+    if len(keys) > MAX_EXPLAINED:
+        parts.append(f"<p>{len(keys) - MAX_EXPLAINED} more snapshotted configurations: "
+                     "draw them with analysis/explain.py.</p>")
+    return "\n".join(parts)
+
+
 def render(directory, binary, level=95.0, window=100):
     """The page for `directory`, as a string."""
     check_results(directory)
@@ -247,6 +282,8 @@ def render(directory, binary, level=95.0, window=100):
     sessions = scan_sessions(directory).collect()
     curves = scan_curves(directory).collect()
     colours = plots.model_colours(sessions)
+    snapshots = (explain.load(directory)
+                 if any((directory / "snapshots").glob("experiment=*/*.parquet")) else None)
     experiments = list(dict.fromkeys(r["experiment"] for r in rows))
     header = [
         ("directory", str(directory.resolve())),
@@ -277,6 +314,7 @@ def render(directory, binary, level=95.0, window=100):
                 experiment_tables(mine),
                 experiment_figures(sessions, curves, experiment, Path(scratch), window, level,
                                    colours),
+                experiment_snapshots(snapshots, experiment, Path(scratch)),
                 "</section>",
             ]
     parts.append("</body></html>\n")
