@@ -1,6 +1,6 @@
 """report.py renders the quick sweep into one page that headless Chromium shows: its
 screenshot is not blank, and the DOM holds the tables (with the binary's own figures) and
-the inline images.
+the inline images; a sweep with snapshots gains the pictures of what the learners learned.
 
 Chromium comes from the system packages (`apt-get install chromium`; tests/run_all.sh installs
 it).
@@ -20,8 +20,10 @@ import matplotlib.image
 import numpy as np
 import pytest
 
+import explain
 import tables
 from conftest import ANALYSIS, run
+from test_explain import snapshot_results  # noqa: F401  (a fixture)
 
 REPORT = ANALYSIS / "report.py"
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -56,6 +58,7 @@ class Dom(HTMLParser):
     def __init__(self, text):
         super().__init__()
         self.tables, self.images, self.external, self.header = [], [], [], []
+        self.alts = []
         self._cell, self._in_header, self._in_body = None, False, False
         self.feed(text)
 
@@ -70,6 +73,7 @@ class Dom(HTMLParser):
             self._cell = []
         elif tag == "img":
             self.images.append(attrs.get("src") or "")
+            self.alts.append(attrs.get("alt") or "")
         elif tag == "header":
             self._in_header = True
         elif tag == "tbody":
@@ -207,3 +211,32 @@ def test_missing_binary_and_refused_level_exit_2(quick_results, tmp_path, tics):
     assert result.returncode == 2  # tics refuses the level; its message is passed on
     assert "--ci" in result.stderr and "100" in result.stderr
     assert not out.exists()
+
+
+@pytest.fixture(scope="module")
+def snapshot_dom(tics, snapshot_results, tmp_path_factory):
+    out = tmp_path_factory.mktemp("html-snapshots") / "explained.html"
+    run(sys.executable, REPORT, snapshot_results, "--html", out, "--tics", tics)
+    return Dom(browse(out, tmp_path_factory.mktemp("dom-snapshots"), "--dump-dom"))
+
+
+def test_the_pictures_of_what_the_learners_learned_are_on_the_page(snapshot_dom,
+                                                                   snapshot_results):
+    snaps = explain.load(snapshot_results)
+    want = [caption for key in snaps.keys()
+            for _, caption, _ in explain.pictures(snaps, key, 0)]
+    assert len(want) == 9
+    shown = [alt for alt in snapshot_dom.alts if alt in want]
+    assert sorted(shown) == sorted(want)
+    for kind in ("greedy action per cell", "meaning matrix", "the Instruction Model decided"):
+        assert any(kind in alt for alt in shown), kind
+    for src, alt in zip(snapshot_dom.images, snapshot_dom.alts):
+        if alt in want:
+            data = base64.b64decode(src.removeprefix("data:image/png;base64,"), validate=True)
+            assert data.startswith(PNG_SIGNATURE) and len(data) > 5_000
+    assert snapshot_dom.external == []
+
+
+def test_a_sweep_without_snapshots_has_no_such_pictures(dom):
+    assert not any("meaning matrix" in alt or "greedy action per cell" in alt
+                   for alt in dom.alts)
