@@ -18,7 +18,7 @@ configuration (or the one chosen) it writes:
   Instruction Model decided, one line per snapshotted session.
 
 The numbers behind each picture are plain functions, importable as the figures are:
-`load(dir)`, `greedy_actions(preferences)`, `meaning_matrix(signal_preferences)`,
+`load(dir)` (or `load(tics.run(..., snapshot_episodes=[1, 10, 100]))`), `greedy_actions(preferences)`, `meaning_matrix(signal_preferences)`,
 `arbitration_share(snapshots, ...)`; the figures are `policy_figure`, `meaning_figure` and
 `arbitration_figure`, each returning a matplotlib Figure. The columns are documented in
 analysis/README.md, "The dataset".
@@ -37,6 +37,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
 import numpy as np  # noqa: E402
 import polars as pl  # noqa: E402
+import pyarrow as pa  # noqa: E402
 import pyarrow.parquet as pq  # noqa: E402
 
 # An action's arrow by its name: (dx, dy) with y up; unknown names get no arrow.
@@ -89,8 +90,32 @@ def _key(snapshots, experiment, config_index):
     return keys[0]
 
 
-def load(directory):
-    """The snapshots of `directory` (`DIR/snapshots/experiment=NAME/*.parquet`)."""
+def _config_of(meta):
+    grid = meta.get("tics.grid")
+    return {
+        "actions": json.loads(meta.get("tics.actions", "[]")),
+        "grid": json.loads(grid) if grid else None,
+        "spec": meta.get("tics.snapshot", ""),
+    }
+
+
+def load(source):
+    """The snapshots of a results directory (`DIR/snapshots/experiment=NAME/*.parquet`), or of
+    a `tics.run(..., snapshot_episodes=[...])` result (or its `snapshots` table), taken as
+    experiment `run`."""
+    table = getattr(source, "snapshots", source)
+    if isinstance(table, pa.Table):
+        meta = {k.decode(): v.decode() for k, v in (table.schema.metadata or {}).items()}
+        if table.num_rows == 0 or "tics.snapshot" not in meta:
+            raise ValueError("this table holds no snapshots: run tics.run with "
+                             "snapshot_episodes=[1, 10, 100]")
+        frame = pl.from_arrow(table).with_columns(pl.lit("run").alias("experiment"))
+        return Snapshots(frame, {("run", int(meta.get("tics.config_index", "0"))):
+                                 _config_of(meta)})
+    if table is None:
+        raise ValueError("this result holds no snapshots: run tics.run with "
+                         "snapshot_episodes=[1, 10, 100]")
+    directory = source
     root = Path(directory) / "snapshots"
     files = sorted(root.glob("experiment=*/*.parquet"))
     if not files:
@@ -105,13 +130,7 @@ def load(directory):
         meta = {k.decode(): v.decode() for k, v in (table.schema.metadata or {}).items()}
         frame = pl.from_arrow(table).with_columns(pl.lit(experiment).alias("experiment"))
         frames.append(frame)
-        index = int(meta.get("tics.config_index", "0"))
-        grid = meta.get("tics.grid")
-        configs[(experiment, index)] = {
-            "actions": json.loads(meta.get("tics.actions", "[]")),
-            "grid": json.loads(grid) if grid else None,
-            "spec": meta.get("tics.snapshot", ""),
-        }
+        configs[(experiment, int(meta.get("tics.config_index", "0")))] = _config_of(meta)
     return Snapshots(pl.concat(frames, how="diagonal_relaxed"), configs)
 
 

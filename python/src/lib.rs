@@ -33,6 +33,7 @@ use pyo3::types::{PyCapsule, PyDict, PyList};
 
 use tics::config::{Config, Value, ValueKind, PARAMETERS};
 use tics::domain::Domain;
+use tics::engine::snapshot::{self, SnapshotSpec, DEFAULT_SNAPSHOT_SESSIONS};
 use tics::engine::{self, EngineKind, Experiment, RunOptions};
 use tics::measure::{samples, CriterionIntervals, CriterionSummary, Interval};
 use tics::shell::report::{self, Format, Options};
@@ -326,6 +327,8 @@ fn summary_batch(
 /// What a run hands back: its three tables, built off the GIL.
 struct Tables {
     experiment: Experiment,
+    episodes: Option<RecordBatch>,
+    snapshots: Option<RecordBatch>,
     sessions: RecordBatch,
     curves: RecordBatch,
     summary: RecordBatch,
@@ -335,8 +338,15 @@ struct Tables {
 /// as their flags' texts); the others keep their defaults. Returns a dict of the three tables
 /// (as [`ArrowStream`]s), the figures `tics run --json` prints beside its criteria, and the
 /// warnings for parameters the model ignores.
+///
+/// `record_episodes` adds the episodes table (a row per session and episode, the columns of
+/// a sweep's `episodes` dataset); `snapshot_episodes` (1-based episode numbers) with
+/// `snapshot_sessions` the snapshots table (SPEC §5.1), whose schema metadata holds the
+/// action names, the grid and what the snapshots were made with, as a snapshots file's
+/// footer does.
 #[pyfunction]
-#[pyo3(signature = (parameters, engine, threads, ci, progress))]
+#[pyo3(signature = (parameters, engine, threads, ci, progress, record_episodes = false, snapshot_episodes = None, snapshot_sessions = None))]
+#[allow(clippy::too_many_arguments)]
 fn run<'py>(
     py: Python<'py>,
     parameters: &Bound<'py, PyDict>,
@@ -344,12 +354,31 @@ fn run<'py>(
     threads: &Bound<'py, PyAny>,
     ci: Option<&Bound<'py, PyAny>>,
     progress: Option<Py<PyAny>>,
+    record_episodes: bool,
+    snapshot_episodes: Option<Vec<u32>>,
+    snapshot_sessions: Option<u32>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let (config, given) = config_of(parameters)?;
     let engine = engine_of(engine)?;
     let threads = threads_of(threads)?;
     let ci = ci_of(ci)?;
     config.validate().map_err(|e| py_error(&e))?;
+    let snapshot = match (snapshot_episodes, snapshot_sessions) {
+        (Some(episodes), sessions) => {
+            let spec = SnapshotSpec {
+                episodes,
+                sessions: sessions.unwrap_or(DEFAULT_SNAPSHOT_SESSIONS.min(config.sessions)),
+            };
+            spec.check(&config).map_err(|e| py_error(&e))?;
+            Some(spec)
+        }
+        (None, Some(_)) => {
+            return Err(PyValueError::new_err(
+                "snapshot_sessions says how many sessions to snapshot, but no snapshot_episodes says at which episodes; give e.g. snapshot_episodes=[1, 10, 100]",
+            ))
+        }
+        (None, None) => None,
+    };
     let domain = maps::load_domain(&config).map_err(|e| py_error(&e))?;
     let warnings: Vec<String> = PARAMETERS
         .iter()
@@ -364,8 +393,11 @@ fn run<'py>(
     } else {
         threads
     };
-    cli::ensure_fits(&[engine::Job::new(&config, &domain)], engine, threads)
-        .map_err(|e| py_anyhow(&e))?;
+    let job = engine::Job {
+        record_episodes,
+        ..engine::Job::new(&config, &domain)
+    };
+    cli::ensure_fits(&[job], engine, threads).map_err(|e| py_anyhow(&e))?;
     // As `tics run`'s bar: a guess that only paces the bar.
     let total = u64::from(config.sessions)
         * u64::from(config.episodes)
@@ -387,8 +419,8 @@ fn run<'py>(
         config: config.clone(),
         swept: Vec::new(),
         map: config.map.as_ref().map(|path| path.display().to_string()),
-        record_episodes: false,
-        snapshot: None,
+        record_episodes,
+        snapshot: snapshot.clone(),
     };
     let started = Instant::now();
     let progress = progress.map(|callback| Progress {
@@ -397,9 +429,26 @@ fn run<'py>(
         total,
     });
     let tables = supervise(py, &cancel, progress, || {
-        let experiment = engine::run(&config, &domain, &options)?;
+        let experiment = engine::run_job(job, &options)?;
         let wall = started.elapsed().as_secs_f64();
+        let episodes = if record_episodes {
+            let mut batches = dataset::episodes_batches(&point, &experiment, usize::MAX);
+            Some(batches.next().transpose()?.unwrap_or_else(|| {
+                RecordBatch::new_empty(dataset::episodes_schema())
+            }))
+        } else {
+            None
+        };
+        let snapshots = match &snapshot {
+            Some(spec) => {
+                let replayed = snapshot::replay(&config, &domain, spec, 0..spec.sessions);
+                Some(dataset::snapshots_table(&point, &domain, spec, &replayed)?)
+            }
+            None => None,
+        };
         let tables = Tables {
+            episodes,
+            snapshots,
             sessions: dataset::sessions_batch(&point, &domain, &experiment)?,
             curves: dataset::curves_batch(&point, &experiment)?,
             summary: summary_batch(&experiment, &domain, ci).map_err(|e| tics::Error::Dataset {
@@ -430,6 +479,12 @@ fn run<'py>(
             batch: tables.summary,
         },
     )?;
+    if let Some(batch) = tables.episodes {
+        out.set_item("episodes", ArrowStream { batch })?;
+    }
+    if let Some(batch) = tables.snapshots {
+        out.set_item("snapshots", ArrowStream { batch })?;
+    }
     let experiment = &tables.experiment;
     out.set_item("session_steps", experiment.session_steps)?;
     out.set_item("wall_seconds", wall)?;

@@ -48,6 +48,12 @@ class Result:
         sessions: a row per (session, criterion), the columns of a sweep's ``sessions``
             dataset (``analysis/README.md``, "The dataset"), ``config_index`` 0.
         curves: a row per episode, the columns of a sweep's ``curves`` dataset.
+        episodes: with ``record_episodes=True``, a row per (session, episode), the columns
+            of a sweep's ``episodes`` dataset; else None.
+        snapshots: with ``snapshot_episodes``, the snapshotted sessions' tables, a row per
+            entry, the columns of a sweep's ``snapshots`` dataset (SPEC §5.1), its schema
+            metadata the file's footer (``tics.actions``, ``tics.grid``); ``analysis/
+            explain.py``'s ``load`` takes it as it takes a directory. Else None.
         summary: the ``tics run`` table, a row per criterion (``p50``, ``p90``, ``p99``,
             counts; with ``ci``, the intervals, open upper ends being ``inf``).
         session_steps, wall_seconds, session_steps_per_second, lane_utilisation, engine,
@@ -62,6 +68,10 @@ class Result:
         self.sessions = pa.table(raw["sessions"])
         self.curves = pa.table(raw["curves"])
         self.summary = pa.table(raw["summary"])
+        self.episodes: Optional[pa.Table] = pa.table(raw["episodes"]) if "episodes" in raw else None
+        self.snapshots: Optional[pa.Table] = (
+            pa.table(raw["snapshots"]) if "snapshots" in raw else None
+        )
         self.domain: str = raw["domain"]
         self.session_steps: int = raw["session_steps"]
         self.wall_seconds: float = raw["wall_seconds"]
@@ -123,6 +133,11 @@ def _signature() -> inspect.Signature:
         inspect.Parameter("threads", inspect.Parameter.KEYWORD_ONLY, default=0, annotation=int),
         inspect.Parameter("ci", inspect.Parameter.KEYWORD_ONLY, default=None, annotation=Optional[float]),
         inspect.Parameter("progress", inspect.Parameter.KEYWORD_ONLY, default=None, annotation=Optional[bool]),
+        inspect.Parameter("record_episodes", inspect.Parameter.KEYWORD_ONLY, default=False, annotation=bool),
+        inspect.Parameter(
+            "snapshot_episodes", inspect.Parameter.KEYWORD_ONLY, default=None, annotation=Optional[list[int]]
+        ),
+        inspect.Parameter("snapshot_sessions", inspect.Parameter.KEYWORD_ONLY, default=None, annotation=Optional[int]),
     ]
     return inspect.Signature(parameters, return_annotation=Result)
 
@@ -147,6 +162,10 @@ def _docstring() -> str:
         "    threads: worker threads (0: one per core).",
         "    ci: add confidence intervals at this level in percent (e.g. 95) to the summary.",
         "    progress: a tqdm bar for runs longer than a second; None: when tqdm is installed.",
+        "    record_episodes: also return every episode of every session (``Result.episodes``).",
+        "    snapshot_episodes: episodes, counted from 1, at whose ends the first",
+        "        ``snapshot_sessions`` sessions' tables are copied (``Result.snapshots``, SPEC §5.1).",
+        "    snapshot_sessions: how many sessions to snapshot (default 4, at most ``sessions``).",
         "",
         "Ctrl-C stops the run within a fraction of a second and raises KeyboardInterrupt.",
     ]
@@ -187,7 +206,20 @@ class _Bar:
 
 def run(**kwargs: Any) -> Result:
     bound = run.__signature__.bind(**kwargs)
-    options = {k: bound.arguments.pop(k) for k in ("engine", "threads", "ci", "progress") if k in bound.arguments}
+    options = {
+        k: bound.arguments.pop(k)
+        for k in ("engine", "threads", "ci", "progress", "record_episodes", "snapshot_episodes", "snapshot_sessions")
+        if k in bound.arguments
+    }
+    snapshot_episodes = options.get("snapshot_episodes")
+    if snapshot_episodes is not None:
+        if isinstance(snapshot_episodes, (str, bytes)) or not all(
+            isinstance(k, int) and not isinstance(k, bool) for k in snapshot_episodes
+        ):
+            raise ValueError(
+                "snapshot_episodes takes a list of episode numbers counted from 1, e.g. [1, 10, 100]"
+            )
+        snapshot_episodes = list(snapshot_episodes)
     bar = _Bar(options.get("progress"))
     try:
         raw = _tics.run(
@@ -196,6 +228,9 @@ def run(**kwargs: Any) -> Result:
             options.get("threads", 0),
             options.get("ci"),
             bar if bar.tqdm is not None else None,
+            bool(options.get("record_episodes", False)),
+            snapshot_episodes,
+            options.get("snapshot_sessions"),
         )
     finally:
         bar.close()

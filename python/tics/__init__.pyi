@@ -22,6 +22,8 @@ class Result:
     sessions: pa.Table
     curves: pa.Table
     summary: pa.Table
+    episodes: Optional[pa.Table]
+    snapshots: Optional[pa.Table]
     domain: str
     session_steps: int
     wall_seconds: float
@@ -72,6 +74,9 @@ def run(
     threads: int = 0,
     ci: Optional[float] = None,
     progress: Optional[bool] = None,
+    record_episodes: bool = False,
+    snapshot_episodes: Optional[list[int]] = None,
+    snapshot_sessions: Optional[int] = None,
 ) -> Result: ...
 def sweep(
     path: Union[str, os.PathLike[str]],

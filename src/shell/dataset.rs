@@ -707,3 +707,30 @@ pub fn snapshot_metadata(
     }
     kv
 }
+
+/// The snapshots of one configuration as one batch whose schema carries
+/// [`snapshot_metadata`]: what the Python module hands over (`tics.run(snapshot_episodes=…)`).
+pub fn snapshots_table(
+    point: &Point,
+    domain: &Domain,
+    spec: &SnapshotSpec,
+    snapshots: &[SessionSnapshot],
+) -> Result<RecordBatch, Error> {
+    let batches = snapshots_batches(point, domain, snapshots).collect::<Result<Vec<_>, _>>()?;
+    let grid = grid(domain, point.config.map.as_deref());
+    let mut metadata: std::collections::HashMap<String, String> =
+        snapshot_metadata(spec, domain, grid.as_ref())
+            .into_iter()
+            .filter_map(|kv| Some((kv.key, kv.value?)))
+            .collect();
+    metadata.insert(
+        "tics.config_index".to_string(),
+        point.config_index.to_string(),
+    );
+    let schema = Arc::new(snapshots_schema().as_ref().clone().with_metadata(metadata));
+    let batch = arrow_select::concat::concat_batches(&snapshots_schema(), &batches)
+        .map_err(|e| arrow_error(Path::new(""), e))?;
+    batch
+        .with_schema(schema)
+        .map_err(|e| arrow_error(Path::new(""), e))
+}

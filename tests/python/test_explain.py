@@ -273,3 +273,29 @@ def test_the_cli_writes_the_pictures_and_refuses_a_directory_without_snapshots(
     result = subprocess.run([sys.executable, EXPLAIN, empty, "--out", out],
                             capture_output=True, text=True)
     assert result.returncode == 2 and "snapshot-episodes" in result.stderr
+
+
+def test_a_module_run_gives_the_same_snapshots_as_tics_run(tics, tmp_path):
+    """`tics.run(snapshot_episodes=…)` hands back the table `tics run --snapshot-episodes`
+    writes, and explain draws from either."""
+    tics_module = pytest.importorskip("tics")
+    args = dict(domain="maze", model="RL+PU", sessions=6, episodes=40, stable_episodes=5,
+                seed=4)
+    result = tics_module.run(**args, record_episodes=True, snapshot_episodes=[1, 40],
+                             snapshot_sessions=2, progress=False)
+    assert result.episodes.num_rows == 6 * 40
+    out = tmp_path / "run"
+    run(tics, "run", "--domain", "maze", "--model", "RL+PU", "--sessions", "6", "--episodes",
+        "40", "--stable-episodes", "5", "--seed", "4", "--snapshot-episodes", "1,40",
+        "--snapshot-sessions", "2", "--snapshots-out", out)
+    from_module, from_cli = explain.load(result), explain.load(out)
+    columns = ["session", "episode", "table", "index", "action", "value"]
+    assert from_module.rows.select(columns).equals(from_cli.rows.select(columns))
+    assert from_module.configs == from_cli.configs
+    fig = explain.policy_figure(from_module)
+    matplotlib.pyplot.close(fig)
+    with pytest.raises(ValueError, match="counted from 1"):
+        tics_module.run(**args, snapshot_episodes=[0])
+    with pytest.raises(ValueError, match="no snapshot_episodes"):
+        tics_module.run(**args, snapshot_sessions=2)
+    assert tics_module.run(**args, progress=False).snapshots is None
