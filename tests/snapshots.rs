@@ -106,11 +106,11 @@ fn a_replayed_session_is_the_batch_engines_session_episode_for_episode() {
             assert_ne!(s.tables[0].p, s.tables[2].p, "{name}");
             let mut signals = s.signal_action.clone();
             signals.sort_unstable();
-            let per_action = config
-                .model
-                .interprets()
-                .then_some(config.signals_per_action as usize)
-                .unwrap_or(1);
+            let per_action = if config.model.interprets() {
+                config.signals_per_action as usize
+            } else {
+                1
+            };
             let want: Vec<u8> = (0..domain.n_actions as u8)
                 .flat_map(|a| std::iter::repeat_n(a, per_action))
                 .collect();

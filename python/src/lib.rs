@@ -433,9 +433,12 @@ fn run<'py>(
         let wall = started.elapsed().as_secs_f64();
         let episodes = if record_episodes {
             let mut batches = dataset::episodes_batches(&point, &experiment, usize::MAX);
-            Some(batches.next().transpose()?.unwrap_or_else(|| {
-                RecordBatch::new_empty(dataset::episodes_schema())
-            }))
+            Some(
+                batches
+                    .next()
+                    .transpose()?
+                    .unwrap_or_else(|| RecordBatch::new_empty(dataset::episodes_schema())),
+            )
         } else {
             None
         };

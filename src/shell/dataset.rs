@@ -485,6 +485,60 @@ pub fn snapshots_batches<'a>(
         .map(move |s| snapshot_batch(point, &recorded, domain, s))
 }
 
+/// The last five columns of a snapshots file, filled row by row.
+#[derive(Default)]
+struct SnapshotRows {
+    episode: Vec<Option<u32>>,
+    table: Vec<&'static str>,
+    index: Vec<Option<u32>>,
+    action: Vec<Option<u32>>,
+    value: Vec<Option<f64>>,
+}
+
+impl SnapshotRows {
+    fn push(
+        &mut self,
+        episode: Option<u32>,
+        table: &'static str,
+        index: Option<u32>,
+        action: Option<u32>,
+        value: Option<f64>,
+    ) {
+        self.episode.push(episode);
+        self.table.push(table);
+        self.index.push(index);
+        self.action.push(action);
+        self.value.push(value);
+    }
+
+    /// A table of `n` columns per row (`p`, `p_I`), entry by entry.
+    fn matrix(&mut self, episode: u32, table: &'static str, values: &[f32], n: usize) {
+        for (j, &x) in values.iter().enumerate() {
+            let (row, column) = ((j / n) as u32, (j % n) as u32);
+            self.push(
+                Some(episode),
+                table,
+                Some(row),
+                Some(column),
+                Some(f64::from(x)),
+            );
+        }
+    }
+
+    /// A table of one value per row (`V`, `V_I`).
+    fn vector(&mut self, episode: u32, table: &'static str, values: &[f32]) {
+        for (j, &x) in values.iter().enumerate() {
+            self.push(
+                Some(episode),
+                table,
+                Some(j as u32),
+                None,
+                Some(f64::from(x)),
+            );
+        }
+    }
+}
+
 /// The rows of one snapshotted session, in [`SNAPSHOT_TABLES`] order.
 fn snapshot_batch(
     point: &Point,
@@ -493,21 +547,9 @@ fn snapshot_batch(
     s: &SessionSnapshot,
 ) -> Result<RecordBatch, Error> {
     let n = domain.n_actions;
-    let mut episode: Vec<Option<u32>> = Vec::new();
-    let mut table: Vec<&str> = Vec::new();
-    let mut index: Vec<Option<u32>> = Vec::new();
-    let mut action: Vec<Option<u32>> = Vec::new();
-    let mut value: Vec<Option<f64>> = Vec::new();
-    let mut push =
-        |e: Option<u32>, t: &'static str, i: Option<u32>, a: Option<u32>, v: Option<f64>| {
-            episode.push(e);
-            table.push(t);
-            index.push(i);
-            action.push(a);
-            value.push(v);
-        };
+    let mut r = SnapshotRows::default();
     for (state, &a) in domain.teacher.iter().enumerate() {
-        push(
+        r.push(
             None,
             "teacher",
             Some(state as u32),
@@ -517,7 +559,7 @@ fn snapshot_batch(
     }
     if recorded.model.interprets() {
         for (signal, &a) in s.signal_action.iter().enumerate() {
-            push(
+            r.push(
                 None,
                 "meaning",
                 Some(signal as u32),
@@ -527,47 +569,23 @@ fn snapshot_batch(
         }
     }
     for k in 0..s.im_steps.len() {
-        push(Some(k as u32), "im_share", None, None, Some(s.im_share(k)));
+        r.push(Some(k as u32), "im_share", None, None, Some(s.im_share(k)));
     }
     for t in &s.tables {
-        let e = Some(t.episode);
-        let matrix = |push: &mut dyn FnMut(
-            Option<u32>,
-            &'static str,
-            Option<u32>,
-            Option<u32>,
-            Option<f64>,
-        ),
-                      name: &'static str,
-                      values: &[f32]| {
-            for (j, &x) in values.iter().enumerate() {
-                push(
-                    e,
-                    name,
-                    Some((j / n) as u32),
-                    Some((j % n) as u32),
-                    Some(f64::from(x)),
-                );
-            }
-        };
-        matrix(&mut push, "preference", &t.p);
-        for (j, &x) in t.v.iter().enumerate() {
-            push(e, "value", Some(j as u32), None, Some(f64::from(x)));
-        }
-        matrix(&mut push, "signal_preference", &t.p_signal);
-        for (j, &x) in t.v_signal.iter().enumerate() {
-            push(e, "signal_value", Some(j as u32), None, Some(f64::from(x)));
-        }
+        r.matrix(t.episode, "preference", &t.p, n);
+        r.vector(t.episode, "value", &t.v);
+        r.matrix(t.episode, "signal_preference", &t.p_signal, n);
+        r.vector(t.episode, "signal_value", &t.v_signal);
     }
-    let rows = table.len();
+    let rows = r.table.len();
     let mut columns = config_columns(point, rows);
     columns.extend(measure_parameters().map(|p| parameter_column(p, recorded, rows)));
     columns.push(Arc::new(UInt32Array::from(vec![s.session; rows])));
-    columns.push(Arc::new(UInt32Array::from(episode)));
-    columns.push(Arc::new(StringArray::from(table)));
-    columns.push(Arc::new(UInt32Array::from(index)));
-    columns.push(Arc::new(UInt32Array::from(action)));
-    columns.push(Arc::new(Float64Array::from(value)));
+    columns.push(Arc::new(UInt32Array::from(r.episode)));
+    columns.push(Arc::new(StringArray::from(r.table)));
+    columns.push(Arc::new(UInt32Array::from(r.index)));
+    columns.push(Arc::new(UInt32Array::from(r.action)));
+    columns.push(Arc::new(Float64Array::from(r.value)));
     RecordBatch::try_new(snapshots_schema(), columns).map_err(|e| arrow_error(Path::new(""), e))
 }
 
