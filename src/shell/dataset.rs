@@ -473,16 +473,26 @@ pub fn snapshot_rows_per_session(config: &Config, domain: &Domain, spec: &Snapsh
         + (spec.episodes.len() * tables) as u64
 }
 
-/// The snapshots of one configuration as batches, one per session, in session order.
+/// The snapshots of one configuration as batches of at most `rows_per_batch` rows, in
+/// session order, made one at a time: a session's entries are listed once (about 60 bytes
+/// each), and each batch's configuration columns only for its own rows.
 pub fn snapshots_batches<'a>(
     point: &'a Point,
     domain: &'a Domain,
     snapshots: &'a [SessionSnapshot],
+    rows_per_batch: usize,
 ) -> impl Iterator<Item = Result<RecordBatch, Error>> + 'a {
-    let recorded = point.recorded_config();
-    snapshots
-        .iter()
-        .map(move |s| snapshot_batch(point, &recorded, domain, s))
+    let recorded = std::rc::Rc::new(point.recorded_config());
+    let step = rows_per_batch.max(1);
+    snapshots.iter().flat_map(move |s| {
+        let rows = std::rc::Rc::new(snapshot_rows(&recorded, domain, s));
+        let recorded = recorded.clone();
+        let total = rows.table.len();
+        (0..total.div_ceil(step)).map(move |c| {
+            let range = c * step..((c + 1) * step).min(total);
+            snapshot_batch(point, &recorded, s.session, &rows, range)
+        })
+    })
 }
 
 /// The last five columns of a snapshots file, filled row by row.
@@ -540,12 +550,7 @@ impl SnapshotRows {
 }
 
 /// The rows of one snapshotted session, in [`SNAPSHOT_TABLES`] order.
-fn snapshot_batch(
-    point: &Point,
-    recorded: &Config,
-    domain: &Domain,
-    s: &SessionSnapshot,
-) -> Result<RecordBatch, Error> {
+fn snapshot_rows(recorded: &Config, domain: &Domain, s: &SessionSnapshot) -> SnapshotRows {
     let n = domain.n_actions;
     let mut r = SnapshotRows::default();
     for (state, &a) in domain.teacher.iter().enumerate() {
@@ -577,15 +582,30 @@ fn snapshot_batch(
         r.matrix(t.episode, "signal_preference", &t.p_signal, n);
         r.vector(t.episode, "signal_value", &t.v_signal);
     }
-    let rows = r.table.len();
+    r
+}
+
+/// Rows `range` of session `session`'s snapshot rows `r`, as a batch.
+fn snapshot_batch(
+    point: &Point,
+    recorded: &Config,
+    session: u32,
+    r: &SnapshotRows,
+    range: std::ops::Range<usize>,
+) -> Result<RecordBatch, Error> {
+    let rows = range.len();
     let mut columns = config_columns(point, rows);
     columns.extend(measure_parameters().map(|p| parameter_column(p, recorded, rows)));
-    columns.push(Arc::new(UInt32Array::from(vec![s.session; rows])));
-    columns.push(Arc::new(UInt32Array::from(r.episode)));
-    columns.push(Arc::new(StringArray::from(r.table)));
-    columns.push(Arc::new(UInt32Array::from(r.index)));
-    columns.push(Arc::new(UInt32Array::from(r.action)));
-    columns.push(Arc::new(Float64Array::from(r.value)));
+    columns.push(Arc::new(UInt32Array::from(vec![session; rows])));
+    columns.push(Arc::new(UInt32Array::from(
+        r.episode[range.clone()].to_vec(),
+    )));
+    columns.push(Arc::new(StringArray::from(r.table[range.clone()].to_vec())));
+    columns.push(Arc::new(UInt32Array::from(r.index[range.clone()].to_vec())));
+    columns.push(Arc::new(UInt32Array::from(
+        r.action[range.clone()].to_vec(),
+    )));
+    columns.push(Arc::new(Float64Array::from(r.value[range].to_vec())));
     RecordBatch::try_new(snapshots_schema(), columns).map_err(|e| arrow_error(Path::new(""), e))
 }
 
@@ -734,7 +754,8 @@ pub fn snapshots_table(
     spec: &SnapshotSpec,
     snapshots: &[SessionSnapshot],
 ) -> Result<RecordBatch, Error> {
-    let batches = snapshots_batches(point, domain, snapshots).collect::<Result<Vec<_>, _>>()?;
+    let batches =
+        snapshots_batches(point, domain, snapshots, usize::MAX).collect::<Result<Vec<_>, _>>()?;
     let grid = grid(domain, point.config.map.as_deref());
     let mut metadata: std::collections::HashMap<String, String> =
         snapshot_metadata(spec, domain, grid.as_ref())

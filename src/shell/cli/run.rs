@@ -406,7 +406,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
             store::write_parquet_batches(
                 &dir.path(dataset::Kind::Snapshots, point),
                 dataset::snapshots_schema(),
-                dataset::snapshots_batches(point, &domain, &snapshots),
+                dataset::snapshots_batches(point, &domain, &snapshots, store::ROW_GROUP_ROWS),
                 metadata,
             )
             .context("writing the snapshots")?;

@@ -61,7 +61,7 @@ impl ResultsDir {
                 write_parquet_batches(
                     &path,
                     dataset::snapshots_schema(),
-                    dataset::snapshots_batches(point, domain, &snapshots),
+                    dataset::snapshots_batches(point, domain, &snapshots, ROW_GROUP_ROWS),
                     snapshot_metadata,
                 )?;
             }
