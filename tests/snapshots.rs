@@ -480,6 +480,41 @@ fn a_sweep_writes_snapshots_for_the_experiments_that_ask() {
     .unwrap();
     assert_eq!(before, after);
 
+    // Other episodes: each snapshots file is superseded (moved aside, not overwritten) and
+    // written again; the sessions files stay.
+    let file = |kind: &str| {
+        dir.path().join(format!(
+            "res/{kind}/experiment=pictured/config-0000.parquet"
+        ))
+    };
+    let sessions = std::fs::read(file("sessions")).unwrap();
+    std::fs::write(
+        dir.path().join("s.toml"),
+        sweep.replace("snapshot-episodes = [1, 30]", "snapshot-episodes = [2, 30]"),
+    )
+    .unwrap();
+    let again = common::succeeded(&common::tics(
+        dir.path(),
+        &["sweep", "s.toml", "--out", "res"],
+    ));
+    assert!(
+        again.contains("holds snapshots made with episodes=1,30;sessions=2"),
+        "{again}"
+    );
+    let moved = common::files_where(&dir.path().join("res/superseded"), &|n| {
+        n.ends_with(".parquet")
+    });
+    assert_eq!(moved.len(), 2, "{moved:?}");
+    let rows = read_rows(&file("snapshots"));
+    let at = |k| {
+        rows.table
+            .iter()
+            .zip(&rows.episode)
+            .any(|(t, e)| t == "preference" && *e == Some(k))
+    };
+    assert!(at(1) && at(29) && !at(0));
+    assert_eq!(std::fs::read(file("sessions")).unwrap(), sessions);
+
     for (bad, says) in [
         (
             "snapshot-episodes = [1, 31]",
