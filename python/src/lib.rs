@@ -17,7 +17,7 @@
 use std::any::Any;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use arrow_array::ffi_stream::FFI_ArrowArrayStream;
@@ -120,13 +120,33 @@ struct Progress<'a> {
     total: u64,
 }
 
+/// What the calling thread does for Python at each [`TICK`] while a simulation runs: report
+/// its progress to a callback.
+trait Tick {
+    fn tick(&self, py: Python<'_>) -> PyResult<()>;
+}
+
+impl Tick for Progress<'_> {
+    fn tick(&self, py: Python<'_>) -> PyResult<()> {
+        self.callback
+            .call1(py, (self.done.load(Ordering::Relaxed), self.total))
+            .map(drop)
+    }
+}
+
+impl<T: Tick> Tick for &T {
+    fn tick(&self, py: Python<'_>) -> PyResult<()> {
+        (*self).tick(py)
+    }
+}
+
 /// Runs `work` on a thread of its own with the GIL released, waking every [`TICK`] to run
 /// Python's signal handlers and the progress callback. An exception from either (Ctrl-C's
 /// `KeyboardInterrupt`) sets `cancel`, waits for `work` to stop, and is raised.
-fn supervise<T: Send>(
+fn supervise<T: Send, P: Tick + Sync>(
     py: Python<'_>,
     cancel: &AtomicBool,
-    progress: Option<Progress<'_>>,
+    progress: Option<P>,
     work: impl FnOnce() -> T + Send,
 ) -> PyResult<T> {
     let (joined, interrupted) = py.detach(|| {
@@ -145,10 +165,7 @@ fn supervise<T: Send>(
                 }
                 Python::attach(|py| {
                     let outcome = py.check_signals().and_then(|()| match &progress {
-                        Some(p) => p
-                            .callback
-                            .call1(py, (p.done.load(Ordering::Relaxed), p.total))
-                            .map(drop),
+                        Some(p) => p.tick(py),
                         None => Ok(()),
                     });
                     if let Err(e) = outcome {
@@ -172,8 +189,7 @@ fn supervise<T: Send>(
     // Once more at the end, so that a bar shows the final count even for a run shorter than
     // a tick.
     if let Some(p) = &progress {
-        p.callback
-            .call1(py, (p.done.load(Ordering::Relaxed), p.total))?;
+        p.tick(py)?;
     }
     Ok(result)
 }
@@ -446,12 +462,57 @@ fn run<'py>(
     Ok(out)
 }
 
-/// `tics sweep FILE`: runs the sweep into `out` (default `results/<name>`), resuming what is
-/// there, then renders the report as the CLI prints it. Returns the report's text and its
-/// warnings. Ctrl-C stops it as in the CLI: complete configurations stay, the others are
-/// dropped.
+/// What a sweep tells the Python caller ([`cli::SweepWatch`]): gathered on the sweep's
+/// threads, handed to the callback at each tick by the thread that holds the GIL, as
+/// `callback(done, total, session_steps, lines)` — units written of those to run (`total` 0
+/// until known), session-steps simulated, and the lines `tics sweep` prints since the last
+/// call.
+struct SweepProgress {
+    callback: Py<PyAny>,
+    lines: Mutex<Vec<String>>,
+    done: AtomicU64,
+    total: AtomicU64,
+    steps: AtomicU64,
+}
+
+impl cli::SweepWatch for SweepProgress {
+    fn line(&self, line: String) {
+        self.lines
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .push(line);
+    }
+
+    fn units(&self, done: u64, total: u64) {
+        self.total.store(total, Ordering::Relaxed);
+        // Units are written on several workers: a count told late must not go back.
+        self.done.fetch_max(done, Ordering::Relaxed);
+    }
+
+    fn session_steps(&self, steps: u64) {
+        self.steps.fetch_add(steps, Ordering::Relaxed);
+    }
+}
+
+impl Tick for SweepProgress {
+    fn tick(&self, py: Python<'_>) -> PyResult<()> {
+        let lines = std::mem::take(&mut *self.lines.lock().unwrap_or_else(|e| e.into_inner()));
+        let args = (
+            self.done.load(Ordering::Relaxed),
+            self.total.load(Ordering::Relaxed),
+            self.steps.load(Ordering::Relaxed),
+            lines,
+        );
+        self.callback.call1(py, args).map(drop)
+    }
+}
+
+/// `tics sweep FILE --no-report`: runs the sweep into `out` (default `results/<name>`),
+/// resuming what is there, telling `progress` ([`SweepProgress`]) what `tics sweep` prints.
+/// Returns the results directory. Ctrl-C stops it as in the CLI: complete configurations
+/// stay, the others are dropped.
 #[pyfunction]
-#[pyo3(signature = (path, out, shard, threads, force))]
+#[pyo3(signature = (path, out, shard, threads, force, progress))]
 fn sweep(
     py: Python<'_>,
     path: PathBuf,
@@ -459,7 +520,8 @@ fn sweep(
     shard: Option<&Bound<'_, PyAny>>,
     threads: &Bound<'_, PyAny>,
     force: bool,
-) -> PyResult<(String, Vec<String>)> {
+    progress: Py<PyAny>,
+) -> PyResult<PathBuf> {
     let sweep = Sweep::load(&path).map_err(|e| py_error(&e))?;
     let shard = match shard.filter(|s| !s.is_none()) {
         Some(s) => text_of(s)?.parse::<Shard>().map_err(|e| py_error(&e))?,
@@ -468,6 +530,13 @@ fn sweep(
     let threads = threads_of(threads)?;
     let out = out.unwrap_or_else(|| Path::new("results").join(&sweep.name));
     let cancel = AtomicBool::new(false);
+    let progress = SweepProgress {
+        callback: progress,
+        lines: Mutex::new(Vec::new()),
+        done: AtomicU64::new(0),
+        total: AtomicU64::new(0),
+        steps: AtomicU64::new(0),
+    };
     let plan = cli::SweepPlan {
         sweep: &sweep,
         out,
@@ -475,12 +544,16 @@ fn sweep(
         selection: Selection::Shard(shard),
         force,
         cancel: Some(&cancel),
+        watch: Some(&progress),
     };
-    supervise(py, &cancel, None, || cli::simulate_sweep(&plan))?.map_err(|e| py_anyhow(&e))?;
-    let rendered = py
-        .detach(|| report::render(&plan.out, Format::Table, 99.0, Options::default()))
-        .map_err(|e| py_error(&e))?;
-    Ok((rendered.text, rendered.warnings))
+    let outcome = supervise(py, &cancel, Some(&progress), || cli::simulate_sweep(&plan));
+    if outcome.is_err() {
+        // A stopped sweep's last lines say what was kept; the exception raised is the
+        // interruption's, not a second one from this call.
+        let _ = progress.tick(py);
+    }
+    outcome?.map_err(|e| py_anyhow(&e))?;
+    Ok(plan.out)
 }
 
 /// `tics report DIR`: the report's text in `format` (`table`, `markdown`, `csv`) and its

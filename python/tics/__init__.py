@@ -1,8 +1,9 @@
 """The tics simulator of the TICS interactive-learning framework, from Python.
 
 ``tics.run`` runs one configuration, as ``tics run`` does, and returns its sessions, learning
-curves and summary as ``pyarrow`` tables; ``tics.sweep`` and ``tics.report`` are ``tics
-sweep`` and ``tics report``; ``tics.read`` opens a results directory as polars lazy frames.
+curves and summary as ``pyarrow`` tables; ``tics.sweep`` runs a sweep file as ``tics sweep``
+does, under one progress bar, and returns its results; ``tics.report`` is ``tics report``;
+``tics.read`` opens a results directory as polars lazy frames.
 Every function calls the same library code as the command line, so the numbers are the same
 bits and the error messages the same words (``ValueError`` where the CLI exits 2).
 
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import inspect
 import os
+import sys
 import tempfile
 import time
 import warnings
@@ -213,6 +215,44 @@ def _warn(messages: list[str]) -> None:
         warnings.warn(message, stacklevel=3)
 
 
+class _SweepBar:
+    """A sweep's progress as one tqdm bar of configurations (``tqdm.auto``: a widget in
+    Jupyter, a text bar on a terminal), and the lines ``tics sweep`` prints, on stderr, but
+    not its line per configuration: the bar counts those."""
+
+    def __init__(self, wanted: Optional[bool]):
+        self.bar = None
+        self.tqdm = None
+        if wanted is not False:
+            from tqdm.auto import tqdm
+
+            self.tqdm = tqdm
+
+    def __call__(self, done: int, total: int, session_steps: int, lines: list[str]) -> None:
+        if self.bar is not None:
+            self._update(done, session_steps)
+        for line in lines:
+            if self.bar is not None:
+                self.bar.write(line, file=sys.stderr)
+            else:
+                print(line, file=sys.stderr, flush=True)
+        # Opened once the sweep knows what it runs, after the lines that say so.
+        if self.bar is None and self.tqdm is not None and total > 0:
+            self.bar = self.tqdm(total=total, unit=" configurations", dynamic_ncols=True)
+            self._update(done, session_steps)
+
+    def _update(self, done: int, session_steps: int) -> None:
+        elapsed = self.bar.format_dict["elapsed"]
+        if elapsed > 0:
+            rate = session_steps / elapsed / 1e6
+            self.bar.set_postfix_str(f"{rate:.1f} M session-steps/s", refresh=False)
+        self.bar.update(done - self.bar.n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
 def sweep(
     path: Union[str, os.PathLike],
     out: Optional[Union[str, os.PathLike]] = None,
@@ -220,18 +260,27 @@ def sweep(
     *,
     threads: int = 0,
     force: bool = False,
-) -> str:
+    progress: Optional[bool] = None,
+) -> Results:
     """Runs a sweep file into a results directory, as ``tics sweep`` does, and returns the
-    report ``tics sweep`` prints.
+    results: what :func:`read` gives for the directory (``tics.report(out)`` renders the
+    report ``tics sweep`` prints).
 
     ``out`` defaults to ``results/<the sweep's name>``; a stopped sweep resumes where it
     stopped. ``shard`` is ``"K/N"``: only configurations ``i`` with ``i % N == K - 1``.
-    ``force`` moves another sweep's results aside (nothing is deleted). Progress goes to
-    stderr, as on the command line. Ctrl-C stops it: complete configurations are kept.
+    ``force`` moves another sweep's results aside (nothing is deleted). Progress is one tqdm
+    bar of configurations (``tqdm.auto``: a widget in Jupyter, a text bar on a terminal),
+    ``progress=False`` for none; what ``tics sweep`` says besides goes to stderr. Ctrl-C stops
+    it: complete configurations are kept.
     """
-    text, notes = _tics.sweep(os.fspath(path), None if out is None else os.fspath(out), shard, threads, force)
-    _warn(notes)
-    return text
+    bar = _SweepBar(progress)
+    try:
+        dir = _tics.sweep(
+            os.fspath(path), None if out is None else os.fspath(out), shard, threads, force, bar
+        )
+    finally:
+        bar.close()
+    return read(dir)
 
 
 def report(

@@ -80,7 +80,8 @@ def sweep(
     *,
     threads: int = 0,
     force: bool = False,
-) -> str: ...
+    progress: Optional[bool] = None,
+) -> Results: ...
 def report(
     dir: Union[str, os.PathLike[str]],
     format: str = "table",

@@ -25,7 +25,7 @@ pub use memory::ensure_fits;
 pub use report::{parse_ci, parse_percentile};
 #[cfg(test)]
 pub(crate) use run::ConfigArgs;
-pub use sweep::{simulate as simulate_sweep, Plan as SweepPlan};
+pub use sweep::{simulate as simulate_sweep, Plan as SweepPlan, Watch as SweepWatch};
 
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Parser, Subcommand};

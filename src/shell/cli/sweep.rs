@@ -9,6 +9,7 @@ use std::time::Instant;
 
 use anyhow::Context;
 use clap::Args;
+use indicatif::ProgressBar;
 
 use crate::config::{Config, DomainKey};
 use crate::domain::Domain;
@@ -79,6 +80,22 @@ pub struct Plan<'a> {
     /// Stops the sweep early once set, by a caller that watches for interruptions itself
     /// (the Python module); `None`: Ctrl-C is handled here, by the process's own handler.
     pub cancel: Option<&'a AtomicBool>,
+    /// Where the sweep tells what it does, for a caller that shows it itself (the Python
+    /// module's one progress bar); `None`: on stderr, `tics sweep`'s lines and its bar.
+    pub watch: Option<&'a dyn Watch>,
+}
+
+/// What a sweep tells a caller that shows its progress itself, in place of `tics sweep`'s
+/// stderr: the same lines but the one per configuration, which a count replaces (a notebook
+/// wants one bar, not a line per configuration). Called from the sweep's threads.
+pub trait Watch: Sync {
+    /// A line `tics sweep` would print on stderr.
+    fn line(&self, line: String);
+    /// `done` of the `total` units this run computes are written; first called with
+    /// `done` 0 once `total` is known.
+    fn units(&self, done: u64, total: u64);
+    /// `steps` more session-steps were simulated.
+    fn session_steps(&self, steps: u64);
 }
 
 pub fn run(args: SweepArgs) -> anyhow::Result<()> {
@@ -139,6 +156,7 @@ pub fn run(args: SweepArgs) -> anyhow::Result<()> {
         selection,
         force: args.force,
         cancel: None,
+        watch: None,
     };
     if args.no_report {
         simulate(&plan)
@@ -238,6 +256,7 @@ pub fn paper() -> anyhow::Result<()> {
         selection: Selection::ALL,
         force: false,
         cancel: None,
+        watch: None,
     })
 }
 
@@ -247,12 +266,16 @@ pub fn execute(plan: &Plan) -> anyhow::Result<()> {
     report::print(&plan.out, Format::Table, 99.0, Options::default())
 }
 
-/// Runs the sweep of `plan` into its results directory, saying on stderr what it finds and
-/// does; the report is left to the caller. Every check that can refuse comes before the
+/// Runs the sweep of `plan` into its results directory, saying on stderr (or to the plan's
+/// [`Watch`]) what it finds and does; the report is left to the caller. Every check that can refuse comes before the
 /// directory is touched; the store ([`Store::survey`]) decides what is done, and the claim
 /// keeps other versions of the sweep out until the last file is published.
 pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
     let sweep = plan.sweep;
+    let tell = |line: String| match plan.watch {
+        Some(watch) => watch.line(line),
+        None => say!("{line}"),
+    };
     let units: Vec<Work> = sweep
         .units(&plan.selection)?
         .into_iter()
@@ -314,23 +337,23 @@ pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
         format!("units ({})", plan.selection)
     };
     match &writer.claim {
-        Claim::Fresh => say!(
+        Claim::Fresh => tell(format!(
             "sweep `{}` (seed {}): {} {what} into {}",
             sweep.name,
             sweep.seed,
             units.len(),
             plan.out.display()
-        ),
+        )),
         Claim::Resume { edited } => {
             if *edited {
-                say!(
+                tell(format!(
                     "sweep `{}` (seed {}): the sweep file differs from the one recorded in {}; each configuration is matched by its parameters, not by the text",
                     sweep.name,
                     sweep.seed,
                     plan.out.display()
-                );
+                ));
             }
-            say!(
+            tell(format!(
                 "sweep `{}` (seed {}): resuming in {}: {} of {} {what} already done, {} to run",
                 sweep.name,
                 sweep.seed,
@@ -338,25 +361,25 @@ pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
                 units.len() - state.compute.len(),
                 units.len(),
                 state.compute.len()
-            );
+            ));
         }
-        Claim::MovedAside { moved_to } => say!(
+        Claim::MovedAside { moved_to } => tell(format!(
             "--force: moved the previous contents of {} to {} (delete it yourself once you no longer need it); sweep `{}` (seed {}): {} {what}",
             plan.out.display(),
             moved_to.display(),
             sweep.name,
             sweep.seed,
             units.len()
-        ),
+        )),
     }
     if !stale.is_empty() {
-        say!(
+        tell(format!(
             "removed {} temporary files left by a stopped run",
             stale.len()
-        );
+        ));
     }
     for note in &state.notes {
-        say!("{note}");
+        tell(format!("{note}"));
     }
     let computing: HashSet<_> = state.compute.iter().map(Work::key).collect();
     for unit in &units {
@@ -367,19 +390,29 @@ pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
 
     let groups = group(&state.compute);
     if groups.len() < state.compute.len() {
-        say!(
+        tell(format!(
             "{} units to run are {} distinct ones: each is simulated once and written under every configuration that names it",
             state.compute.len(),
             groups.len()
-        );
+        ));
     }
     let configs = normalized(&state.compute, &groups);
     let jobs = jobs_of(&state.compute, &groups, &configs, &domains);
 
-    let bar = progress::configurations(state.compute.len() as u64);
+    let to_run = state.compute.len() as u64;
+    let bar = match plan.watch {
+        Some(watch) => {
+            watch.units(0, to_run);
+            ProgressBar::hidden()
+        }
+        None => progress::configurations(to_run),
+    };
     let started = Instant::now();
     let steps_done = AtomicU64::new(0);
     let speed = |steps: u64| {
+        if let Some(watch) = plan.watch {
+            watch.session_steps(steps);
+        }
         let total = steps_done.fetch_add(steps, Ordering::Relaxed) + steps;
         let rate = total as f64 / started.elapsed().as_secs_f64().max(1e-9);
         bar.set_message(format!("{:.1} M session-steps/s", rate / 1e6));
@@ -423,7 +456,10 @@ pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
                 figures.join(", "),
                 experiment.wall_seconds
             );
-            bar.suspend(|| say!("{line}"));
+            match plan.watch {
+                Some(watch) => watch.units(done, to_run),
+                None => bar.suspend(|| say!("{line}")),
+            }
             bar.inc(1);
         }
         Ok::<(), anyhow::Error>(())
@@ -431,26 +467,26 @@ pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
     bar.finish_and_clear();
     if let Err(e) = outcome {
         let kept = units.len() - state.compute.len() + written.load(Ordering::Relaxed) as usize;
-        say!(
+        tell(format!(
             "stopped: {kept} of {} {what} are complete in {} and stay valid; run the same command again to finish",
             units.len(),
             plan.out.display()
-        );
+        ));
         return Err(e.context("running the sweep"));
     }
     let total = steps_done.load(Ordering::Relaxed);
     let wall = started.elapsed().as_secs_f64();
-    say!(
+    tell(format!(
         "ran {} units in {:.1} s ({:.1} M session-steps/s); results in {}",
         state.compute.len(),
         wall,
         total as f64 / wall.max(1e-9) / 1e6,
         plan.out.display()
-    );
+    ));
     let store = Store::open(&plan.out).context("reading the results directory")?;
     let missing = sweep.points.iter().filter(|p| !store.published(p)).count();
     if missing > 0 {
-        say!("{missing} configurations of the sweep are not complete in {} yet (other shards or parts); the report covers those that are", plan.out.display());
+        tell(format!("{missing} configurations of the sweep are not complete in {} yet (other shards or parts); the report covers those that are", plan.out.display()));
     }
     drop(writer);
     Ok(())
