@@ -1,13 +1,15 @@
 """The Python module `tics` (python/) against the `tics` binary it wraps.
 
 `tics.run` must give what `tics run --json` prints and the rows `tics sweep` writes, refuse
-what the CLI refuses with the CLI's words, survive any keyword arguments, and stop on Ctrl-C.
+what the CLI refuses with the CLI's words, survive any keyword arguments, and stop on Ctrl-C;
+`tics.sweep` shows one progress bar and returns what `tics.read` gives.
 The module is installed by tests/run_all.sh (`pip install ./python`) before pytest runs.
 """
 
 import _thread
 import inspect
 import json
+import re
 import subprocess
 import threading
 import time
@@ -15,6 +17,8 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
+import tqdm.auto
+import tqdm.std
 from conftest import REPO, require_sweep, run as run_cli, tics_bin
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -98,7 +102,8 @@ def test_tables_equal_the_rows_tics_sweep_writes(binary, tmp_path):
         assert table.equals(written.replace_schema_metadata(None)), kind
     # The same files through the module's sweep, report and read.
     again = tmp_path / "again"
-    assert pytics.sweep(sweep, again) == run_cli(binary, "report", again)
+    swept = pytics.sweep(sweep, again, progress=False)
+    assert pytics.report(again) == run_cli(binary, "report", again)
     assert pytics.report(again, "csv", ci=90) == run_cli(binary, "report", again,
                                                          "--format", "csv", "--ci", "90")
     lazy = pytics.read(again)
@@ -106,6 +111,84 @@ def test_tables_equal_the_rows_tics_sweep_writes(binary, tmp_path):
     assert sessions["experiment"].unique().to_list() == ["e"]
     assert sessions.drop("experiment").equals(result.to_polars().sessions)
     assert lazy.curves.collect().drop("experiment").equals(result.to_polars().curves)
+    # What the sweep returns is what `read` gives.
+    assert swept.sessions.collect().equals(sessions)
+    assert swept.curves.collect().equals(lazy.curves.collect())
+
+
+# Six configurations, each a fraction of a second.
+SIX = (
+    'name = "six"\nseed = 3\n[defaults]\nsessions = 16\nepisodes = 40\n'
+    'stable-episodes = 5\n[[experiment]]\nname = "e"\ndomain = ["sorting", "maze"]\n'
+    'model = ["FB", "FB+PU", "RL+FB+PU"]\n'
+)
+
+
+class CountingBar(tqdm.std.tqdm):
+    """tqdm's text bar, remembering every bar opened."""
+
+    opened = []
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        CountingBar.opened.append(self)
+
+
+def test_a_sweep_shows_one_bar_of_its_configurations_not_a_line_each(tmp_path, monkeypatch,
+                                                                     capfd):
+    sweep = tmp_path / "six.toml"
+    sweep.write_text(SIX)
+    CountingBar.opened = []
+    monkeypatch.setattr(tqdm.auto, "tqdm", CountingBar)
+    results = pytics.sweep(sweep, tmp_path / "out")
+    err = capfd.readouterr().err
+    assert len(CountingBar.opened) == 1
+    bar = CountingBar.opened[0]
+    assert (bar.total, bar.n) == (6, 6)
+    assert "6/6" in err
+    # `tics sweep`'s lines but the one per configuration ("[1/6] e config-0000 …").
+    assert "sweep `six` (seed 3): 6 configurations into" in err
+    assert "ran 6 units in" in err
+    assert not re.search(r"\[\d+/6\]", err), err
+    assert results.sessions.select("config_index").unique().collect().height == 6
+    assert results.curves.collect().height == 6 * 40
+    # Resumed with nothing left to run: the lines say so, and no bar opens.
+    again = pytics.sweep(sweep, tmp_path / "out")
+    err = capfd.readouterr().err
+    assert len(CountingBar.opened) == 1
+    assert "6 of 6 configurations already done, 0 to run" in err
+    assert again.sessions.collect().equals(results.sessions.collect())
+
+
+def test_a_sweep_without_a_bar_still_says_what_it_did(tmp_path, monkeypatch, capfd):
+    sweep = tmp_path / "six.toml"
+    sweep.write_text(SIX)
+    CountingBar.opened = []
+    monkeypatch.setattr(tqdm.auto, "tqdm", CountingBar)
+    pytics.sweep(sweep, tmp_path / "out", progress=False)
+    err = capfd.readouterr().err
+    assert CountingBar.opened == []
+    assert "ran 6 units in" in err and "6/6" not in err
+
+
+def test_the_cli_still_prints_a_line_per_configuration(binary, tmp_path):
+    sweep = tmp_path / "six.toml"
+    sweep.write_text(SIX)
+    done = subprocess.run([str(binary), "sweep", str(sweep), "--out", str(tmp_path / "out"),
+                           "--no-report"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert len(re.findall(r"^\[\d/6\] e config-000\d ", done.stderr, re.M)) == 6
+
+
+def test_a_bad_sweep_raises_value_error_before_any_bar(tmp_path, monkeypatch):
+    sweep = tmp_path / "bad.toml"
+    sweep.write_text(SIX.replace('"FB+PU"', '"FB+XX"'))
+    CountingBar.opened = []
+    monkeypatch.setattr(tqdm.auto, "tqdm", CountingBar)
+    with pytest.raises(ValueError, match="FB\\+XX"):
+        pytics.sweep(sweep, tmp_path / "out")
+    assert CountingBar.opened == []
+    assert not (tmp_path / "out").exists()
 
 
 def invalid_values():
