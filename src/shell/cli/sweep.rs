@@ -379,7 +379,7 @@ pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
         ));
     }
     for note in &state.notes {
-        tell(format!("{note}"));
+        tell(note.clone());
     }
     let computing: HashSet<_> = state.compute.iter().map(Work::key).collect();
     for unit in &units {
