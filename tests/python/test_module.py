@@ -180,6 +180,31 @@ def test_the_cli_still_prints_a_line_per_configuration(binary, tmp_path):
     assert len(re.findall(r"^\[\d/6\] e config-000\d ", done.stderr, re.M)) == 6
 
 
+def test_ctrl_c_stops_a_sweep_and_says_what_is_kept(tmp_path, monkeypatch, capfd):
+    # Three maze RL configurations of a million sessions: minutes each, interrupted after
+    # half a second, before the first is complete (no timing is asserted: a Ctrl-C that did
+    # not stop the sweep would make this test last those minutes).
+    sweep = tmp_path / "long.toml"
+    sweep.write_text('name = "long"\nseed = 1\n[defaults]\nsessions = 1000000\n'
+                     '[[experiment]]\nname = "e"\ndomain = "maze"\nmodel = "RL"\n'
+                     'gamma = [0.8, 0.9, 0.95]\n')
+    CountingBar.opened = []
+    monkeypatch.setattr(tqdm.auto, "tqdm", CountingBar)
+
+    def press():
+        time.sleep(0.5)
+        _thread.interrupt_main()
+
+    threading.Thread(target=press, daemon=True).start()
+    with pytest.raises(KeyboardInterrupt):
+        pytics.sweep(sweep, tmp_path / "out")
+    err = capfd.readouterr().err
+    assert "stopped: 0 of 3 configurations are complete in" in err, err
+    [bar] = CountingBar.opened
+    assert (bar.total, bar.n) == (3, 0)
+    assert not list((tmp_path / "out").glob("sessions/*/*.parquet"))
+
+
 def test_a_bad_sweep_raises_value_error_before_any_bar(tmp_path, monkeypatch):
     sweep = tmp_path / "bad.toml"
     sweep.write_text(SIX.replace('"FB+PU"', '"FB+XX"'))
