@@ -1,7 +1,8 @@
 """analysis/tour.ipynb, executed as Jupyter would (nbclient, on an ipykernel of this
 environment): every cell runs without error, the sweep shows one progress bar — a widget,
-as in JupyterLab — whose count reaches its configurations, and the cells show what they say.
-The committed file keeps no outputs."""
+as in JupyterLab — whose count reaches its configurations, and the cells show what they say:
+the task file, the tables, the learning curves and `explain.py`'s three pictures. The
+committed file keeps no outputs."""
 
 
 import nbformat
@@ -82,7 +83,17 @@ def test_the_sweep_is_read_into_pandas(executed):
     assert all(model in report for model in MODELS), report
 
 
-def test_the_learning_curves_are_drawn(executed):
-    images = [o for o in cell(executed, "learning_curves").outputs
-              if o.output_type == "display_data" and "image/png" in o.data]
-    assert len(images) == 1
+def images(c):
+    return [o for o in c.outputs if o.output_type == "display_data" and "image/png" in o.data]
+
+
+@pytest.mark.parametrize("drawn", ["plots.learning_curves", "explain.policy_figure",
+                                   "explain.meaning_figure", "explain.arbitration_figure"])
+def test_each_picture_is_drawn_once(executed, drawn):
+    assert len(images(cell(executed, drawn))) == 1
+
+
+def test_the_arbitration_share_is_a_share_per_episode(executed):
+    shown = cell(executed, "explain.arbitration_figure").outputs
+    [table] = [o.data["text/plain"] for o in shown if o.output_type == "execute_result"]
+    assert "shape: (5, 2)" in table and "im_share" in table
