@@ -224,9 +224,14 @@ class _SweepBar:
         self.bar = None
         self.tqdm = None
         if wanted is not False:
-            from tqdm.auto import tqdm
-
-            self.tqdm = tqdm
+            try:
+                from tqdm.auto import tqdm
+            except ImportError:
+                # A dependency, but a module installed without its dependencies still runs.
+                if wanted:
+                    raise
+            else:
+                self.tqdm = tqdm
 
     def __call__(self, done: int, total: int, session_steps: int, lines: list[str]) -> None:
         if self.bar is not None:
@@ -275,12 +280,12 @@ def sweep(
     """
     bar = _SweepBar(progress)
     try:
-        dir = _tics.sweep(
+        out_dir = _tics.sweep(
             os.fspath(path), None if out is None else os.fspath(out), shard, threads, force, bar
         )
     finally:
         bar.close()
-    return read(dir)
+    return read(out_dir)
 
 
 def report(
