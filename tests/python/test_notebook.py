@@ -8,6 +8,7 @@ committed file keeps no outputs."""
 import nbformat
 import pytest
 from conftest import ANALYSIS
+from ipykernel.kernelspec import write_kernel_spec
 from nbclient import NotebookClient
 
 NOTEBOOK = ANALYSIS / "tour.ipynb"
@@ -28,12 +29,18 @@ def text_of(outputs, name="stdout"):
 
 
 @pytest.fixture(scope="module")
-def executed():
-    nb = nbformat.read(NOTEBOOK, as_version=4)
-    client = NotebookClient(nb, timeout=300, kernel_name="python3", store_widget_state=True,
-                            resources={"metadata": {"path": str(ANALYSIS)}})
-    # A cell that raises makes `execute` raise CellExecutionError, naming the cell.
-    client.execute()
+def executed(tmp_path_factory):
+    # The kernel is this interpreter's, whatever `python3` kernels the user has installed:
+    # JUPYTER_PATH is searched before their own folders.
+    jupyter = tmp_path_factory.mktemp("jupyter")
+    write_kernel_spec(jupyter / "kernels" / "python3")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("JUPYTER_PATH", str(jupyter))
+        nb = nbformat.read(NOTEBOOK, as_version=4)
+        client = NotebookClient(nb, timeout=300, kernel_name="python3", store_widget_state=True,
+                                resources={"metadata": {"path": str(ANALYSIS)}})
+        # A cell that raises makes `execute` raise CellExecutionError, naming the cell.
+        client.execute()
     return nb
 
 
