@@ -4,13 +4,8 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::sync::Arc;
 
-use arrow_array::{
-    Array, BooleanArray, Float64Array, RecordBatch, StringArray, UInt32Array, UInt64Array,
-};
-use arrow_schema::DataType;
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use tics::shell::table::{Column, DataType, Reader, Table};
 
 use tics::engine::{self, EngineKind, RunOptions};
 use tics::shell::dataset;
@@ -45,33 +40,24 @@ fn tics(dir: &Path, args: &[&str]) -> std::process::Output {
         .unwrap()
 }
 
-fn read(path: &Path) -> (Vec<RecordBatch>, BTreeMap<String, String>) {
-    let builder = ParquetRecordBatchReaderBuilder::try_new(File::open(path).unwrap()).unwrap();
-    let metadata = builder
-        .metadata()
-        .file_metadata()
+/// A file's row groups and its `tics.*` footer keys.
+fn read(path: &Path) -> (Vec<Table>, BTreeMap<String, String>) {
+    let reader = Reader::open(File::open(path).unwrap()).unwrap();
+    let metadata = reader
         .key_value_metadata()
-        .cloned()
-        .unwrap_or_default()
-        .into_iter()
+        .iter()
         .filter(|kv| kv.key.starts_with("tics."))
-        .map(|kv| (kv.key, kv.value.unwrap_or_default()))
+        .map(|kv| (kv.key.clone(), kv.value.clone().unwrap_or_default()))
         .collect();
-    // The schema carries the provenance too, wall time included: compare the data alone.
-    let batches = builder
-        .build()
-        .unwrap()
-        .map(|b| {
-            let b = b.unwrap();
-            let schema = b
-                .schema()
-                .as_ref()
-                .clone()
-                .with_metadata(std::collections::HashMap::new());
-            b.with_schema(std::sync::Arc::new(schema)).unwrap()
-        })
+    let batches = (0..reader.num_row_groups())
+        .map(|i| reader.read_row_group(i).unwrap())
         .collect();
     (batches, metadata)
+}
+
+/// Row `i` of `column`, `None` where it is null.
+fn cell<T: Copy>(column: &Column, values: &[T], i: usize) -> Option<T> {
+    column.is_valid(i).then(|| values[i])
 }
 
 /// Every Parquet file under `root`, by path relative to it.
@@ -202,11 +188,11 @@ fn schemas_are_pinned() {
     ] {
         curves.push((name, Float64, false));
     }
-    let fields = |schema: arrow_schema::SchemaRef| -> Vec<(String, DataType, bool)> {
+    let fields = |schema: tics::shell::table::SchemaRef| -> Vec<(String, DataType, bool)> {
         schema
             .fields()
             .iter()
-            .map(|f| (f.name().clone(), f.data_type().clone(), f.is_nullable()))
+            .map(|f| (f.name.clone(), f.data_type, f.nullable))
             .collect()
     };
     let owned = |v: Vec<(&str, DataType, bool)>| -> Vec<(String, DataType, bool)> {
@@ -253,43 +239,25 @@ fn parquet_round_trip_keeps_the_experiment() {
     assert_eq!(b.schema().fields(), dataset::sessions_schema().fields());
     let criteria = &domain.criteria;
     assert_eq!(b.num_rows(), experiment.sessions.len() * criteria.len());
-    let col = |name: &str| b.column_by_name(name).unwrap().clone();
-    let arr = |name: &str| col(name);
-    let session = arr("session");
-    let session = session.as_any().downcast_ref::<UInt32Array>().unwrap();
-    let criterion = arr("criterion");
-    let criterion = criterion.as_any().downcast_ref::<StringArray>().unwrap();
-    let converged = arr("converged");
-    let converged = converged.as_any().downcast_ref::<BooleanArray>().unwrap();
-    let episode = arr("convergence_episode");
-    let episode = episode.as_any().downcast_ref::<UInt32Array>().unwrap();
-    let steps = arr("steps_to_convergence");
-    let steps = steps.as_any().downcast_ref::<UInt64Array>().unwrap();
-    let feedback = arr("feedback_to_convergence");
-    let feedback = feedback.as_any().downcast_ref::<UInt64Array>().unwrap();
-    let u64col = |name: &str| {
-        arr(name)
-            .as_any()
-            .downcast_ref::<UInt64Array>()
-            .unwrap()
-            .values()
-            .to_vec()
-    };
+    let arr = |name: &str| b.column_by_name(name).unwrap();
+    let u32col = |name: &str| (arr(name), arr(name).u32s().unwrap());
+    let u64col = |name: &str| (arr(name), arr(name).u64s().unwrap());
+    let session = arr("session").u32s().unwrap();
+    let criterion = arr("criterion").strs().unwrap();
+    let converged = arr("converged").bools().unwrap();
+    let episode = u32col("convergence_episode");
+    let steps = u64col("steps_to_convergence");
+    let feedback = u64col("feedback_to_convergence");
     let (instructions, feedback_total, steps_total) = (
-        u64col("instructions_total"),
-        u64col("feedback_total"),
-        u64col("steps_total"),
+        u64col("instructions_total").1,
+        u64col("feedback_total").1,
+        u64col("steps_total").1,
     );
-    let cut = arr("episodes_cut");
-    let cut = cut.as_any().downcast_ref::<UInt32Array>().unwrap();
-    let diverged = arr("diverged");
-    let diverged = diverged.as_any().downcast_ref::<BooleanArray>().unwrap();
-    let negative = arr("negative_feedback_total");
-    let negative = negative.as_any().downcast_ref::<UInt64Array>().unwrap();
-    let visited = arr("states_visited");
-    let visited = visited.as_any().downcast_ref::<UInt32Array>().unwrap();
-    let learned = arr("values_learned");
-    let learned = learned.as_any().downcast_ref::<UInt32Array>().unwrap();
+    let cut = arr("episodes_cut").u32s().unwrap();
+    let diverged = arr("diverged").bools().unwrap();
+    let negative = u64col("negative_feedback_total");
+    let visited = u32col("states_visited");
+    let learned = u32col("values_learned");
     // Sorting names no undesired state: null, not 0.
     for name in ["undesired_states_visited", "undesired_steps"] {
         assert_eq!(arr(name).null_count(), b.num_rows(), "{name}");
@@ -299,20 +267,20 @@ fn parquet_round_trip_keeps_the_experiment() {
     let mut row = 0;
     for s in &experiment.sessions {
         for (c, crit) in criteria.iter().enumerate() {
-            assert_eq!(session.value(row), s.session);
+            assert_eq!(session[row], s.session);
             assert_eq!(criterion.value(row), crit.name);
             let conv = s.convergence[c];
-            assert_eq!(converged.value(row), conv.is_some());
-            let opt32 = |a: &UInt32Array| a.is_valid(row).then(|| a.value(row));
-            let opt64 = |a: &UInt64Array| a.is_valid(row).then(|| a.value(row));
+            assert_eq!(converged[row], conv.is_some());
+            let opt32 = |(c, v): (&Column, &[u32])| cell(c, v, row);
+            let opt64 = |(c, v): (&Column, &[u64])| cell(c, v, row);
             assert_eq!(opt32(episode), conv.map(|k| k.episode));
             assert_eq!(opt64(steps), conv.map(|k| k.steps));
             assert_eq!(opt64(feedback), conv.map(|k| k.feedback));
             assert_eq!(instructions[row], s.instructions_total);
             assert_eq!(feedback_total[row], s.feedback_total);
             assert_eq!(steps_total[row], s.steps_total);
-            assert_eq!(cut.value(row), s.episodes_cut);
-            assert_eq!(diverged.value(row), s.diverged);
+            assert_eq!(cut[row], s.episodes_cut);
+            assert_eq!(diverged[row], s.diverged);
             assert_eq!(opt64(negative), s.behaviour.negative_feedback_total);
             assert_eq!(opt32(visited), s.behaviour.states_visited);
             assert_eq!(opt32(learned), s.behaviour.values_learned);
@@ -332,15 +300,7 @@ fn parquet_round_trip_keeps_the_experiment() {
     assert_eq!(b.schema().fields(), dataset::curves_schema().fields());
     let curves = experiment.curves.curves();
     assert_eq!(b.num_rows(), curves.len());
-    let f = |name: &str| -> Arc<dyn Array> { b.column_by_name(name).unwrap().clone() };
-    let floats = |name: &str| {
-        f(name)
-            .as_any()
-            .downcast_ref::<Float64Array>()
-            .unwrap()
-            .values()
-            .to_vec()
-    };
+    let floats = |name: &str| b.column_by_name(name).unwrap().f64s().unwrap().to_vec();
     assert_eq!(
         floats("steps_median"),
         curves.iter().map(|c| c.median).collect::<Vec<_>>()
@@ -743,9 +703,8 @@ fn bad_files_are_redone_on_resume_and_named_by_the_report() {
     // A real Parquet file, of the right shape, that tics did not write: no provenance.
     let (batches, _) = read(&dir.join("sessions/experiment=alpha/config-0004.parquet"));
     let file = File::create(&foreign).unwrap();
-    let mut writer = parquet::arrow::ArrowWriter::try_new(file, batches[0].schema(), None).unwrap();
-    writer.write(&batches[0]).unwrap();
-    writer.close().unwrap();
+    let props = parquet::file::properties::WriterProperties::builder().build();
+    tics::shell::table::write(file, batches[0].schema().clone(), &batches, props).unwrap();
 
     let report = tics(w, &["report", "dir"]);
     let stderr = String::from_utf8_lossy(&report.stderr);
@@ -834,8 +793,7 @@ fn a_map_is_recorded_relative_to_the_sweep_file() {
     let map = batches[0]
         .column_by_name("map")
         .unwrap()
-        .as_any()
-        .downcast_ref::<StringArray>()
+        .strs()
         .unwrap()
         .value(0)
         .to_string();
@@ -926,45 +884,26 @@ fn report_ci_appends_interval_columns_and_cells() {
 }
 
 /// The columns of `batches` (one file's), concatenated over batches.
-fn column_u32(batches: &[RecordBatch], name: &str) -> Vec<u32> {
+fn column_u32(batches: &[Table], name: &str) -> Vec<u32> {
     batches
         .iter()
-        .flat_map(|b| {
-            b.column_by_name(name)
-                .unwrap()
-                .as_any()
-                .downcast_ref::<UInt32Array>()
-                .unwrap()
-                .values()
-                .to_vec()
-        })
+        .flat_map(|b| b.column_by_name(name).unwrap().u32s().unwrap().to_vec())
         .collect()
 }
 
-fn column_f64(batches: &[RecordBatch], name: &str) -> Vec<f64> {
+fn column_f64(batches: &[Table], name: &str) -> Vec<f64> {
     batches
         .iter()
-        .flat_map(|b| {
-            b.column_by_name(name)
-                .unwrap()
-                .as_any()
-                .downcast_ref::<Float64Array>()
-                .unwrap()
-                .values()
-                .to_vec()
-        })
+        .flat_map(|b| b.column_by_name(name).unwrap().f64s().unwrap().to_vec())
         .collect()
 }
 
-fn column_text(batches: &[RecordBatch], name: &str) -> Vec<String> {
+fn column_text(batches: &[Table], name: &str) -> Vec<String> {
     batches
         .iter()
         .flat_map(|b| {
-            let a = b.column_by_name(name).unwrap();
-            let a = a.as_any().downcast_ref::<StringArray>().unwrap();
-            (0..a.len())
-                .map(|i| a.value(i).to_string())
-                .collect::<Vec<_>>()
+            let a = b.column_by_name(name).unwrap().strs().unwrap();
+            a.iter().map(str::to_string).collect::<Vec<_>>()
         })
         .collect()
 }
@@ -984,16 +923,13 @@ fn the_episodes_schema_is_pinned() {
     let fields: Vec<(String, DataType, bool)> = dataset::episodes_schema()
         .fields()
         .iter()
-        .map(|f| (f.name().clone(), f.data_type().clone(), f.is_nullable()))
+        .map(|f| (f.name.clone(), f.data_type, f.nullable))
         .collect();
     // The configuration columns are those of the other datasets.
     let sessions = dataset::sessions_schema();
-    let config = sessions
-        .fields()
-        .iter()
-        .take_while(|f| f.name() != "session");
+    let config = sessions.fields().iter().take_while(|f| f.name != "session");
     let mut expected: Vec<(String, DataType, bool)> = config
-        .map(|f| (f.name().clone(), f.data_type().clone(), f.is_nullable()))
+        .map(|f| (f.name.clone(), f.data_type, f.nullable))
         .collect();
     assert_eq!(expected.len(), 30);
     expected.push(("stable_episodes".to_string(), UInt32, false));
@@ -1228,4 +1164,91 @@ fn tics_run_writes_the_episodes_of_its_configuration() {
         "mine"
     );
     assert_eq!(read(&file).0, batches);
+}
+
+/// Results written by the previous writer, Arrow's (`tests/fixtures/README.md`), read as
+/// they did: the same columns, report and merged curves, and — while the results version is
+/// the fixture's — the same rows as this version writes.
+#[test]
+fn files_written_by_arrows_writer_still_read() {
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures");
+    let work = tempfile::tempdir().unwrap();
+    let w = work.path();
+    let old = w.join("old");
+    for f in parquet_files(&fixtures.join("arrow-written")) {
+        std::fs::create_dir_all(old.join(&f).parent().unwrap()).unwrap();
+        std::fs::copy(fixtures.join("arrow-written").join(&f), old.join(&f)).unwrap();
+    }
+    std::fs::copy(
+        fixtures.join("arrow-written/sweep.toml"),
+        old.join("sweep.toml"),
+    )
+    .unwrap();
+    let files = parquet_files(&old);
+    assert_eq!(files.len(), 7);
+    for f in &files {
+        let reader = Reader::open(File::open(old.join(f)).unwrap()).unwrap();
+        assert!(
+            reader
+                .key_value_metadata()
+                .iter()
+                .any(|kv| kv.key == "ARROW:schema"),
+            "{}: not a file of Arrow's writer",
+            f.display()
+        );
+        let kind = match f.iter().next().unwrap().to_str().unwrap() {
+            "sessions" => dataset::Kind::Sessions,
+            "curves" => dataset::Kind::Curves,
+            _ => dataset::Kind::Episodes,
+        };
+        assert_eq!(reader.schema(), &kind.schema(), "{}", f.display());
+        assert!(reader.read_all().unwrap().num_rows() > 0);
+    }
+
+    let report = tics(w, &["report", "old", "--format", "csv"]);
+    assert!(
+        report.status.success(),
+        "{}",
+        String::from_utf8_lossy(&report.stderr)
+    );
+    let expected = std::fs::read_to_string(fixtures.join("arrow-written.report.csv")).unwrap();
+    assert_eq!(String::from_utf8(report.stdout).unwrap(), expected);
+
+    // Curves merged from the old parts' histograms, as the old version merged them.
+    let merged = tics(w, &["report", "old", "--curves", "curves.parquet"]);
+    assert!(
+        merged.status.success(),
+        "{}",
+        String::from_utf8_lossy(&merged.stderr)
+    );
+    assert_eq!(
+        read(&w.join("curves.parquet")).0,
+        read(&fixtures.join("arrow-written.curves.parquet")).0
+    );
+
+    if store::RESULTS_VERSION == 5 {
+        std::fs::copy(fixtures.join("arrow-written.toml"), w.join("s.toml")).unwrap();
+        for args in [
+            &["--configs", "0"][..],
+            &["--configs", "1", "--session-range", "0..2"],
+            &["--configs", "1", "--session-range", "2..4"],
+        ] {
+            let mut all = vec!["sweep", "s.toml", "--out", "new", "--no-report"];
+            all.extend_from_slice(args);
+            let out = tics(w, &all);
+            assert!(
+                out.status.success(),
+                "{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        assert_eq!(parquet_files(&w.join("new")), files);
+        for f in &files {
+            let (old_rows, old_meta) = read(&old.join(f));
+            let (new_rows, new_meta) = read(&w.join("new").join(f));
+            assert_eq!(old_rows, new_rows, "{}", f.display());
+            let keys = |m: &BTreeMap<String, String>| m.keys().cloned().collect::<Vec<_>>();
+            assert_eq!(keys(&old_meta), keys(&new_meta), "{}", f.display());
+        }
+    }
 }

@@ -6,9 +6,8 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use arrow_array::RecordBatch;
-use arrow_select::concat::concat_batches;
 use common::{command, dataset_files, rows, succeeded, tics};
+use tics::shell::table::Table;
 
 /// Four configurations of 37 sessions; 1 and 2 are the ones split.
 const SWEEP: &str = r#"
@@ -35,9 +34,9 @@ fn setup() -> tempfile::TempDir {
 }
 
 /// Every row of `files` under `root`, one batch, in the order given.
-fn all_rows(root: &Path, files: &[PathBuf]) -> RecordBatch {
-    let batches: Vec<RecordBatch> = files.iter().flat_map(|f| rows(&root.join(f))).collect();
-    concat_batches(&batches[0].schema(), &batches).unwrap()
+fn all_rows(root: &Path, files: &[PathBuf]) -> Table {
+    let batches: Vec<Table> = files.iter().flat_map(|f| rows(&root.join(f))).collect();
+    Table::concat(batches[0].schema().clone(), &batches).unwrap()
 }
 
 fn report(dir: &Path, out: &str, extra: &[&str]) -> String {

@@ -6,8 +6,8 @@ mod common;
 
 use std::path::Path;
 
-use arrow_select::concat::concat_batches;
 use common::{dataset_files, rows, succeeded, tics};
+use tics::shell::table::Table;
 
 fn plan_json(dir: &Path, sweep: &str, workers: &str, file: &str) -> serde_json::Value {
     succeeded(&tics(
@@ -174,9 +174,9 @@ fn the_shards_of_a_plan_run_the_quick_sweep_exactly_once() {
                 .iter()
                 .flat_map(|p| rows(&sharded_dir.join(p)))
                 .collect();
-            let joined = concat_batches(&joined[0].schema(), &joined).unwrap();
+            let joined = Table::concat(joined[0].schema().clone(), &joined).unwrap();
             let expected = rows(&single_dir.join(&f));
-            let expected = concat_batches(&expected[0].schema(), &expected).unwrap();
+            let expected = Table::concat(expected[0].schema().clone(), &expected).unwrap();
             assert_eq!(joined, expected, "{}", f.display());
         }
     }

@@ -4,9 +4,10 @@
 //! things with the same messages; the Python half (`python/tics/__init__.py`) gives them
 //! their signatures, derived from the core's table of parameters, and their docstrings.
 //!
-//! * Tables cross over through the Arrow C stream interface (the "PyCapsule interface"): an
-//!   [`ArrowStream`] hands its record batch's buffers to whoever calls
-//!   `__arrow_c_stream__` — `pyarrow.table`, polars, DuckDB — without a copy.
+//! * Tables cross over as Parquet files in memory (`bytes`), written by the writer that
+//!   writes the results files ([`tics::shell::table`]), so that they have the dataset's
+//!   column types; the Python half reads them with `pyarrow.parquet`. The crate needs no
+//!   Arrow library for it, and the tables are small beside the simulation that makes them.
 //! * A simulation runs on a thread of its own with the GIL released, its sessions on the
 //!   crate's workers. The calling thread wakes every [`TICK`] to let Python run its signal
 //!   handlers — Ctrl-C raises `KeyboardInterrupt`, which sets the run's cancel flag
@@ -20,16 +21,10 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use arrow_array::ffi_stream::FFI_ArrowArrayStream;
-use arrow_array::{
-    ArrayRef, Float64Array, RecordBatch, RecordBatchIterator, StringArray, UInt32Array, UInt64Array,
-};
-use arrow_schema::ArrowError;
-use arrow_schema::{DataType, Field, Schema};
 use clap::ValueEnum;
 use pyo3::exceptions::{PyOSError, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyCapsule, PyDict, PyList};
+use pyo3::types::{PyBytes, PyDict, PyList};
 
 use tics::config::{Config, Value, ValueKind, PARAMETERS};
 use tics::domain::Domain;
@@ -37,6 +32,7 @@ use tics::engine::{self, EngineKind, Experiment, RunOptions};
 use tics::measure::{samples, CriterionIntervals, CriterionSummary, Interval};
 use tics::shell::report::{self, Format, Options};
 use tics::shell::sweep::{Point, Selection, Shard, Sweep};
+use tics::shell::table::{self, Column, DataType, Field, Schema, Table};
 use tics::shell::{cli, dataset, maps, store};
 
 /// How often the calling thread looks for Ctrl-C and reports progress while a simulation
@@ -74,33 +70,13 @@ fn text_of(value: &Bound<'_, PyAny>) -> PyResult<String> {
     value.str()?.extract()
 }
 
-/// A table on its way to Python. `pyarrow.table(stream)` (or any reader of the Arrow
-/// PyCapsule interface) calls `__arrow_c_stream__` and takes the batch's buffers as they are.
-#[pyclass(frozen, module = "tics._tics")]
-struct ArrowStream {
-    batch: RecordBatch,
-}
-
-#[pymethods]
-impl ArrowStream {
-    /// A capsule `arrow_array_stream` holding one record batch; each call hands out a new
-    /// stream over the same buffers.
-    #[pyo3(signature = (requested_schema = None))]
-    fn __arrow_c_stream__<'py>(
-        &self,
-        py: Python<'py>,
-        requested_schema: Option<&Bound<'py, PyAny>>,
-    ) -> PyResult<Bound<'py, PyCapsule>> {
-        // The protocol lets a producer keep its own schema: the dataset's is the contract.
-        let _ = requested_schema;
-        let reader = RecordBatchIterator::new([Ok(self.batch.clone())], self.batch.schema());
-        let stream = FFI_ArrowArrayStream::new(Box::new(reader));
-        PyCapsule::new_with_value(py, stream, c"arrow_array_stream")
-    }
-
-    fn __len__(&self) -> usize {
-        self.batch.num_rows()
-    }
+/// `table` as the bytes of a Parquet file, for the Python half to read; `what` names it in
+/// an error.
+fn parquet_bytes(table: Result<Table, tics::Error>, what: &str) -> Result<Vec<u8>, tics::Error> {
+    table::to_bytes(&table?).map_err(|e| tics::Error::Dataset {
+        path: PathBuf::new(),
+        message: format!("cannot build the {what} table: {e}"),
+    })
 }
 
 /// A worker's panic, in words.
@@ -252,7 +228,7 @@ fn summary_batch(
     experiment: &Experiment,
     domain: &Domain,
     ci: Option<f64>,
-) -> Result<RecordBatch, ArrowError> {
+) -> Result<Table, tics::Error> {
     let samples = samples(&domain.criteria, &experiment.sessions);
     let summaries: Vec<CriterionSummary> = samples.iter().map(|s| s.summary()).collect();
     let mut fields = vec![
@@ -260,20 +236,14 @@ fn summary_batch(
         Field::new("sessions", DataType::UInt32, false),
         Field::new("not_converged", DataType::UInt32, false),
     ];
-    let mut columns: Vec<ArrayRef> = vec![
-        Arc::new(StringArray::from_iter_values(
-            summaries.iter().map(|s| s.criterion.as_str()),
-        )),
-        Arc::new(UInt32Array::from_iter_values(
-            summaries.iter().map(|s| s.sessions),
-        )),
-        Arc::new(UInt32Array::from_iter_values(
-            summaries.iter().map(|s| s.not_converged),
-        )),
+    let mut columns = vec![
+        Column::from_values(summaries.iter().map(|s| s.criterion.as_str())),
+        Column::from_values(summaries.iter().map(|s| s.sessions)),
+        Column::from_values(summaries.iter().map(|s| s.not_converged)),
     ];
     let mut floats = |name: &str, values: Vec<Option<f64>>| {
         fields.push(Field::new(name, DataType::Float64, true));
-        columns.push(Arc::new(Float64Array::from(values)));
+        columns.push(Column::from_options(values));
     };
     let percentiles: [fn(&CriterionSummary) -> Option<f64>; 3] = [|s| s.p50, |s| s.p90, |s| s.p99];
     for (q, figure) in PERCENTILES.iter().zip(percentiles) {
@@ -286,9 +256,7 @@ fn summary_batch(
     ];
     for (name, count) in counts {
         fields.push(Field::new(name, DataType::UInt64, true));
-        columns.push(Arc::new(UInt64Array::from(
-            summaries.iter().map(count).collect::<Vec<_>>(),
-        )));
+        columns.push(Column::from_options(summaries.iter().map(count)));
     }
     if let Some(ci) = ci {
         let intervals: Vec<CriterionIntervals> = samples
@@ -297,7 +265,7 @@ fn summary_batch(
             .collect();
         let mut floats = |name: &str, values: Vec<Option<f64>>| {
             fields.push(Field::new(name, DataType::Float64, true));
-            columns.push(Arc::new(Float64Array::from(values)));
+            columns.push(Column::from_options(values));
         };
         let pair = |name: &str, of: &Ends| {
             let (lo, hi): (Vec<_>, Vec<_>) = intervals.iter().map(of).unzip();
@@ -320,20 +288,23 @@ fn summary_batch(
             floats(&name, values);
         }
     }
-    RecordBatch::try_new(Arc::new(Schema::new(fields)), columns)
+    Table::new(Arc::new(Schema::new(fields)), columns).map_err(|e| tics::Error::Dataset {
+        path: PathBuf::new(),
+        message: format!("cannot build the summary table: {e}"),
+    })
 }
 
-/// What a run hands back: its three tables, built off the GIL.
+/// What a run hands back: its three tables as Parquet files, built off the GIL.
 struct Tables {
     experiment: Experiment,
-    sessions: RecordBatch,
-    curves: RecordBatch,
-    summary: RecordBatch,
+    sessions: Vec<u8>,
+    curves: Vec<u8>,
+    summary: Vec<u8>,
 }
 
 /// `tics run`: one configuration. `parameters` maps the table's field names to values (read
 /// as their flags' texts); the others keep their defaults. Returns a dict of the three tables
-/// (as [`ArrowStream`]s), the figures `tics run --json` prints beside its criteria, and the
+/// (as Parquet files, `bytes`), the figures `tics run --json` prints beside its criteria, and the
 /// warnings for parameters the model ignores.
 #[pyfunction]
 #[pyo3(signature = (parameters, engine, threads, ci, progress))]
@@ -399,36 +370,21 @@ fn run<'py>(
         let experiment = engine::run(&config, &domain, &options)?;
         let wall = started.elapsed().as_secs_f64();
         let tables = Tables {
-            sessions: dataset::sessions_batch(&point, &domain, &experiment)?,
-            curves: dataset::curves_batch(&point, &experiment)?,
-            summary: summary_batch(&experiment, &domain, ci).map_err(|e| tics::Error::Dataset {
-                path: PathBuf::new(),
-                message: format!("cannot build the summary table: {e}"),
-            })?,
+            sessions: parquet_bytes(
+                dataset::sessions_batch(&point, &domain, &experiment),
+                "sessions",
+            )?,
+            curves: parquet_bytes(dataset::curves_batch(&point, &experiment), "curves")?,
+            summary: parquet_bytes(summary_batch(&experiment, &domain, ci), "summary")?,
             experiment,
         };
         Ok::<_, tics::Error>((tables, wall))
     })?;
     let (tables, wall) = tables.map_err(|e| py_error(&e))?;
     let out = PyDict::new(py);
-    out.set_item(
-        "sessions",
-        ArrowStream {
-            batch: tables.sessions,
-        },
-    )?;
-    out.set_item(
-        "curves",
-        ArrowStream {
-            batch: tables.curves,
-        },
-    )?;
-    out.set_item(
-        "summary",
-        ArrowStream {
-            batch: tables.summary,
-        },
-    )?;
+    out.set_item("sessions", PyBytes::new(py, &tables.sessions))?;
+    out.set_item("curves", PyBytes::new(py, &tables.curves))?;
+    out.set_item("summary", PyBytes::new(py, &tables.summary))?;
     let experiment = &tables.experiment;
     out.set_item("session_steps", experiment.session_steps)?;
     out.set_item("wall_seconds", wall)?;
@@ -598,7 +554,6 @@ fn _tics(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(check, m)?)?;
     m.add_function(wrap_pyfunction!(write_curves, m)?)?;
     m.add_function(wrap_pyfunction!(parameters, m)?)?;
-    m.add_class::<ArrowStream>()?;
     m.add("__version__", store::VERSION)?;
     Ok(())
 }

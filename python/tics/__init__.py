@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any, NamedTuple, Optional, Union
 
 import pyarrow as pa
+import pyarrow.parquet as pq
 
 from . import _tics
 
@@ -59,9 +60,9 @@ class Result:
     summary: pa.Table
 
     def __init__(self, raw: dict[str, Any]):
-        self.sessions = pa.table(raw["sessions"])
-        self.curves = pa.table(raw["curves"])
-        self.summary = pa.table(raw["summary"])
+        self.sessions = _table(raw["sessions"])
+        self.curves = _table(raw["curves"])
+        self.summary = _table(raw["summary"])
         self.domain: str = raw["domain"]
         self.session_steps: int = raw["session_steps"]
         self.wall_seconds: float = raw["wall_seconds"]
@@ -89,6 +90,12 @@ class Result:
             f"{self.curves.num_rows} episodes, {self.session_steps} session-steps "
             f"in {self.wall_seconds:.2f} s>"
         )
+
+
+def _table(parquet: bytes) -> pa.Table:
+    """A table the compiled half hands over as a Parquet file in memory, with the dataset's
+    column types (the writer of the results files wrote it)."""
+    return pq.read_table(pa.BufferReader(parquet))
 
 
 class Frames(NamedTuple):

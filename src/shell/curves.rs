@@ -10,9 +10,6 @@ use std::fs::File;
 use std::path::Path;
 use std::sync::Arc;
 
-use arrow_array::{ArrayRef, RecordBatch, StringArray};
-use arrow_schema::{DataType, Field, Schema, SchemaRef};
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::file::metadata::KeyValue;
 
 use crate::engine::SessionRange;
@@ -21,31 +18,32 @@ use crate::shell::dataset::{
     curve_statistics, curves_schema, Kind, CURVE_HISTOGRAM, CURVE_STATISTICS,
 };
 use crate::shell::store::{self, tiles, Entry, Store};
+use crate::shell::table::{Column, DataType, Field, Reader, Schema, SchemaRef, Table};
 use crate::Error;
 
 /// The schema of the merged curves: the curves dataset's columns after `experiment`, which
 /// the dataset keeps in its partitions' names.
 pub fn schema() -> SchemaRef {
     let mut fields = vec![Field::new("experiment", DataType::Utf8, false)];
-    fields.extend(curves_schema().fields().iter().map(|f| f.as_ref().clone()));
+    fields.extend(curves_schema().fields().iter().cloned());
     Arc::new(Schema::new(fields))
 }
 
 /// `batch` (of [`curves_schema`]) with its experiment's column in front.
-fn with_experiment(batch: &RecordBatch, experiment: &str) -> Result<RecordBatch, Error> {
-    let mut columns: Vec<ArrayRef> = vec![Arc::new(StringArray::from(vec![
-        experiment;
-        batch.num_rows()
-    ]))];
-    columns.extend(batch.columns().iter().cloned());
-    RecordBatch::try_new(schema(), columns)
+fn with_experiment(batch: Table, experiment: &str) -> Result<Table, Error> {
+    let mut columns = vec![Column::from_values(std::iter::repeat_n(
+        experiment,
+        batch.num_rows(),
+    ))];
+    columns.extend(batch.into_columns());
+    Table::new(schema(), columns)
         .map_err(|e| Error::dataset(experiment, format!("cannot merge curves: {e}")))
 }
 
 /// Every configuration's curves in `dir` ([`schema`]), one batch each, sorted by experiment
 /// and `config_index`; the
 /// warnings name configurations whose parts do not cover their sessions yet (left out).
-pub fn merged(dir: &Path) -> Result<(Vec<RecordBatch>, Vec<String>), Error> {
+pub fn merged(dir: &Path) -> Result<(Vec<Table>, Vec<String>), Error> {
     let store = Store::open(dir)?;
     let grid = store.manifest_sweep();
     let mut configs: BTreeMap<(String, u32), Vec<&Entry>> = BTreeMap::new();
@@ -69,9 +67,7 @@ pub fn merged(dir: &Path) -> Result<(Vec<RecordBatch>, Vec<String>), Error> {
             .iter()
             .find(|e| e.name.is_some_and(|n| n.part.is_none()))
         {
-            let rows = arrow_select::concat::concat_batches(&curves_schema(), &read(&whole.path)?)
-                .map_err(|e| Error::dataset(&whole.path, format!("cannot read: {e}")))?;
-            batches.push(with_experiment(&rows, &experiment)?);
+            batches.push(with_experiment(read(&whole.path)?, &experiment)?);
             continue;
         }
         let ranges: Vec<SessionRange> = entries
@@ -94,32 +90,25 @@ pub fn merged(dir: &Path) -> Result<(Vec<RecordBatch>, Vec<String>), Error> {
             ));
             continue;
         }
-        batches.push(with_experiment(&merge_parts(&entries)?, &experiment)?);
+        batches.push(with_experiment(merge_parts(&entries)?, &experiment)?);
     }
     Ok((batches, warnings))
 }
 
-/// The rows of a curves file.
-fn read(path: &Path) -> Result<Vec<RecordBatch>, Error> {
+/// The rows of a curves file, of [`curves_schema`].
+fn read(path: &Path) -> Result<Table, Error> {
     let bad = |e: &dyn std::fmt::Display| Error::dataset(path, format!("cannot read: {e}"));
     let file = File::open(path).map_err(|e| Error::io(path, e))?;
-    let reader = ParquetRecordBatchReaderBuilder::try_new(file)
-        .and_then(|b| b.build())
+    let rows = Reader::open(file)
+        .and_then(|r| r.read_all())
         .map_err(|e| bad(&e))?;
-    reader
-        .map(|batch| {
-            batch
-                .map_err(|e| bad(&e))?
-                .with_schema(curves_schema())
-                .map_err(|e| bad(&e))
-        })
-        .collect()
+    Table::new(curves_schema(), rows.into_columns()).map_err(|e| bad(&e))
 }
 
 /// One configuration's curves from its parts: the first part's rows (the configuration
 /// columns and episodes, the same in every part) with the statistics of the merged
 /// histograms.
-fn merge_parts(parts: &[&Entry]) -> Result<RecordBatch, Error> {
+fn merge_parts(parts: &[&Entry]) -> Result<Table, Error> {
     let mut merged: Option<CurveAccumulator> = None;
     for part in parts {
         let path = &part.path;
@@ -146,8 +135,7 @@ fn merge_parts(parts: &[&Entry]) -> Result<RecordBatch, Error> {
     }
     let first = &parts[0].path;
     let merged = merged.ok_or_else(|| Error::dataset(first, "has no parts to merge"))?;
-    let rows = arrow_select::concat::concat_batches(&curves_schema(), &read(first)?)
-        .map_err(|e| Error::dataset(first, format!("cannot read: {e}")))?;
+    let rows = read(first)?;
     let curves = merged.curves();
     if curves.len() != rows.num_rows() {
         return Err(Error::dataset(
@@ -159,17 +147,17 @@ fn merge_parts(parts: &[&Entry]) -> Result<RecordBatch, Error> {
             ),
         ));
     }
-    let mut columns: Vec<ArrayRef> =
-        rows.columns()[..rows.num_columns() - CURVE_STATISTICS].to_vec();
+    let mut columns = rows.into_columns();
+    columns.truncate(columns.len() - CURVE_STATISTICS);
     columns.extend(curve_statistics(&curves));
-    RecordBatch::try_new(curves_schema(), columns)
+    Table::new(curves_schema(), columns)
         .map_err(|e| Error::dataset(first, format!("cannot merge: {e}")))
 }
 
 /// Writes `batches` to the output file `path` ([`store::write_parquet_output`]), with the
 /// version of `tics` that merged them.
-pub fn write(path: &Path, batches: &[RecordBatch]) -> Result<(), Error> {
-    let batch = arrow_select::concat::concat_batches(&schema(), batches)
+pub fn write(path: &Path, batches: &[Table]) -> Result<(), Error> {
+    let batch = Table::concat(schema(), batches)
         .map_err(|e| Error::dataset(path, format!("cannot write: {e}")))?;
     let metadata = vec![
         KeyValue::new("tics.version".into(), store::VERSION.to_string()),

@@ -17,16 +17,14 @@
 use std::path::Path;
 use std::sync::Arc;
 
-use arrow_array::{
-    ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt32Array, UInt64Array,
+use crate::config::{
+    Column as ColumnKind, Config, Parameter, Relevance, Value, ValueKind, PARAMETERS,
 };
-use arrow_schema::{DataType, Field, Schema, SchemaRef};
-
-use crate::config::{Column, Config, Parameter, Relevance, Value, ValueKind, PARAMETERS};
 use crate::domain::Domain;
 use crate::engine::{Experiment, SessionEpisodes};
 use crate::measure::CurveAccumulator;
 use crate::shell::sweep::Point;
+use crate::shell::table::{Column, DataType, Field, Schema, SchemaRef, Table};
 use crate::Error;
 use parquet::file::metadata::KeyValue;
 
@@ -36,7 +34,7 @@ use parquet::file::metadata::KeyValue;
 pub fn config_parameters() -> Vec<&'static Parameter> {
     let mut parameters: Vec<&Parameter> = PARAMETERS
         .iter()
-        .filter(|p| p.column == Column::Config)
+        .filter(|p| p.column == ColumnKind::Config)
         .collect();
     parameters.sort_by_key(|p| p.kind);
     parameters
@@ -45,10 +43,12 @@ pub fn config_parameters() -> Vec<&'static Parameter> {
 /// The parameters each dataset writes beside its measures ([`Column::Measures`]), in table
 /// order.
 fn measure_parameters() -> impl Iterator<Item = &'static Parameter> {
-    PARAMETERS.iter().filter(|p| p.column == Column::Measures)
+    PARAMETERS
+        .iter()
+        .filter(|p| p.column == ColumnKind::Measures)
 }
 
-/// The Arrow type of a parameter's column.
+/// The type of a parameter's column.
 pub fn data_type(kind: ValueKind) -> DataType {
     match kind {
         ValueKind::Text => DataType::Utf8,
@@ -141,10 +141,12 @@ pub fn episodes_schema() -> SchemaRef {
 
 /// The configuration columns for `rows` rows: `config_index`, then the recorded configuration
 /// ([`Point::recorded_config`]), null where its model ignores a parameter.
-fn config_columns(point: &Point, rows: usize) -> Vec<ArrayRef> {
+fn config_columns(point: &Point, rows: usize) -> Vec<Column> {
     let config = point.recorded_config();
-    let mut columns: Vec<ArrayRef> =
-        vec![Arc::new(UInt32Array::from(vec![point.config_index; rows]))];
+    let mut columns = vec![Column::from_values(std::iter::repeat_n(
+        point.config_index,
+        rows,
+    ))];
     columns.extend(
         config_parameters()
             .into_iter()
@@ -155,30 +157,24 @@ fn config_columns(point: &Point, rows: usize) -> Vec<ArrayRef> {
 
 /// The column of parameter `p` in `config`, `rows` times its value: null when the model ignores
 /// it or the configuration leaves it unset.
-fn parameter_column(p: &Parameter, config: &Config, rows: usize) -> ArrayRef {
+fn parameter_column(p: &Parameter, config: &Config, rows: usize) -> Column {
     let value = config.uses(p.relevance).then(|| p.get(config)).flatten();
-    let repeat = |v: Option<Value>| std::iter::repeat_n(v, rows);
-    match p.kind {
-        ValueKind::Text => Arc::new(StringArray::from_iter(repeat(value).map(|v| match v {
-            Some(Value::Text(text)) => Some(text),
-            _ => None,
-        }))),
-        ValueKind::Float => Arc::new(Float64Array::from_iter(repeat(value).map(|v| match v {
-            Some(Value::Float(x)) => Some(x),
-            _ => None,
-        }))),
-        ValueKind::Int => Arc::new(UInt32Array::from_iter(repeat(value).map(|v| match v {
-            Some(Value::Int(x)) => Some(x),
-            _ => None,
-        }))),
-        ValueKind::Seed => Arc::new(UInt64Array::from_iter(repeat(value).map(|v| match v {
-            Some(Value::Seed(x)) => Some(x),
-            _ => None,
-        }))),
+    use std::iter::repeat_n as repeat;
+    match (p.kind, value) {
+        (ValueKind::Text, Some(Value::Text(text))) => {
+            Column::from_values(repeat(text.as_str(), rows))
+        }
+        (ValueKind::Float, Some(Value::Float(x))) => Column::from_values(repeat(x, rows)),
+        (ValueKind::Int, Some(Value::Int(x))) => Column::from_values(repeat(x, rows)),
+        (ValueKind::Seed, Some(Value::Seed(x))) => Column::from_values(repeat(x, rows)),
+        (ValueKind::Text, _) => Column::from_options(repeat(None::<&str>, rows)),
+        (ValueKind::Float, _) => Column::from_options(repeat(None::<f64>, rows)),
+        (ValueKind::Int, _) => Column::from_options(repeat(None::<u32>, rows)),
+        (ValueKind::Seed, _) => Column::from_options(repeat(None::<u64>, rows)),
     }
 }
 
-pub(super) fn arrow_error(path: &Path, e: impl std::fmt::Display) -> Error {
+pub(super) fn table_error(path: &Path, e: impl std::fmt::Display) -> Error {
     Error::dataset(path, format!("cannot build the Parquet data: {e}"))
 }
 
@@ -188,7 +184,7 @@ pub fn sessions_batch(
     point: &Point,
     domain: &Domain,
     experiment: &Experiment,
-) -> Result<RecordBatch, Error> {
+) -> Result<Table, Error> {
     let criteria = &domain.criteria;
     let rows = experiment.sessions.len() * criteria.len();
     let mut columns = config_columns(point, rows);
@@ -200,27 +196,21 @@ pub fn sessions_batch(
             .map(|(s, c)| f(s, c))
             .collect::<Vec<_>>()
     };
-    let u32s = |v: Vec<Option<u64>>| -> ArrayRef {
-        Arc::new(
-            v.into_iter()
-                .map(|x| x.map(|x| x as u32))
-                .collect::<UInt32Array>(),
-        )
-    };
-    let u64s = |v: Vec<Option<u64>>| -> ArrayRef { Arc::new(UInt64Array::from(v)) };
+    let u32s =
+        |v: Vec<Option<u64>>| Column::from_options(v.into_iter().map(|x| x.map(|x| x as u32)));
+    let u64s = |v: Vec<Option<u64>>| Column::from_options(v);
     columns.push(u32s(each(&|s, _| Some(u64::from(s.session)))));
-    columns.push(Arc::new(StringArray::from_iter_values(
+    columns.push(Column::from_values(
         experiment
             .sessions
             .iter()
             .flat_map(|_| criteria.iter().map(|c| c.name.as_str())),
-    )));
-    columns.push(Arc::new(BooleanArray::from(
+    ));
+    columns.push(Column::from_values(
         each(&|s, c| Some(u64::from(s.convergence[c].is_some())))
             .into_iter()
-            .map(|x| x == Some(1))
-            .collect::<Vec<bool>>(),
-    )));
+            .map(|x| x == Some(1)),
+    ));
     let recorded = point.recorded_config();
     columns.extend(measure_parameters().map(|p| parameter_column(p, &recorded, rows)));
     columns.push(u32s(each(&|s, c| {
@@ -232,12 +222,12 @@ pub fn sessions_batch(
     columns.push(u64s(each(&|s, _| Some(s.feedback_total))));
     columns.push(u64s(each(&|s, _| Some(s.steps_total))));
     columns.push(u32s(each(&|s, _| Some(u64::from(s.episodes_cut)))));
-    columns.push(Arc::new(BooleanArray::from_iter(
+    columns.push(Column::from_values(
         experiment
             .sessions
             .iter()
-            .flat_map(|s| criteria.iter().map(|_| Some(s.diverged))),
-    )));
+            .flat_map(|s| criteria.iter().map(|_| s.diverged)),
+    ));
     columns.push(u64s(each(&|s, _| s.behaviour.negative_feedback_total)));
     columns.push(u32s(each(&|s, _| {
         s.behaviour.states_visited.map(u64::from)
@@ -249,7 +239,7 @@ pub fn sessions_batch(
     columns.push(u32s(each(&|s, _| {
         s.behaviour.values_learned.map(u64::from)
     })));
-    RecordBatch::try_new(sessions_schema(), columns).map_err(|e| arrow_error(Path::new(""), e))
+    Table::new(sessions_schema(), columns).map_err(|e| table_error(Path::new(""), e))
 }
 
 /// The footer key under which a part's curves file keeps its per-episode histograms
@@ -262,27 +252,25 @@ pub fn histogram_metadata(curves: &CurveAccumulator) -> KeyValue {
 }
 
 /// The learning curves of one configuration, one row per episode.
-pub fn curves_batch(point: &Point, experiment: &Experiment) -> Result<RecordBatch, Error> {
+pub fn curves_batch(point: &Point, experiment: &Experiment) -> Result<Table, Error> {
     curves_batch_of(point, &experiment.curves)
 }
 
 /// The rows of `accumulator`'s curves.
-fn curves_batch_of(point: &Point, accumulator: &CurveAccumulator) -> Result<RecordBatch, Error> {
+fn curves_batch_of(point: &Point, accumulator: &CurveAccumulator) -> Result<Table, Error> {
     let curves = accumulator.curves();
     let rows = curves.len();
     let mut columns = config_columns(point, rows);
     let recorded = point.recorded_config();
     columns.extend(measure_parameters().map(|p| parameter_column(p, &recorded, rows)));
-    columns.push(Arc::new(UInt32Array::from_iter_values(
-        curves.iter().map(|c| c.episode),
-    )));
+    columns.push(Column::from_values(curves.iter().map(|c| c.episode)));
     columns.extend(curve_statistics(&curves));
-    RecordBatch::try_new(curves_schema(), columns).map_err(|e| arrow_error(Path::new(""), e))
+    Table::new(curves_schema(), columns).map_err(|e| table_error(Path::new(""), e))
 }
 
 /// The statistics columns of a curves file, the last [`CURVE_STATISTICS`] of
 /// [`curves_schema`], from `curves` (one point per episode).
-pub fn curve_statistics(curves: &[crate::measure::CurvePoint]) -> Vec<ArrayRef> {
+pub fn curve_statistics(curves: &[crate::measure::CurvePoint]) -> Vec<Column> {
     let stats: [fn(&crate::measure::CurvePoint) -> f64; CURVE_STATISTICS] = [
         |c| c.median,
         |c| c.min,
@@ -295,7 +283,7 @@ pub fn curve_statistics(curves: &[crate::measure::CurvePoint]) -> Vec<ArrayRef> 
     ];
     stats
         .into_iter()
-        .map(|stat| Arc::new(Float64Array::from_iter_values(curves.iter().map(stat))) as ArrayRef)
+        .map(|stat| Column::from_values(curves.iter().map(stat)))
         .collect()
 }
 
@@ -303,13 +291,13 @@ pub fn curve_statistics(curves: &[crate::measure::CurvePoint]) -> Vec<ArrayRef> 
 pub const CURVE_STATISTICS: usize = 8;
 
 /// The episodes of one configuration, one row per (session, episode) in that order, as
-/// batches of whole sessions of about `rows_per_batch` rows each, made one at a time, so
+/// tables (batches of rows) of whole sessions of about `rows_per_batch` rows each, made one at a time, so
 /// that writing 10^6 rows never holds a second copy of them.
 pub fn episodes_batches<'a>(
     point: &'a Point,
     experiment: &'a Experiment,
     rows_per_batch: usize,
-) -> impl Iterator<Item = Result<RecordBatch, Error>> + 'a {
+) -> impl Iterator<Item = Result<Table, Error>> + 'a {
     let episodes = experiment.episodes.first().map_or(1, SessionEpisodes::len);
     let sessions_per_batch = (rows_per_batch / episodes.max(1)).max(1);
     let recorded = point.recorded_config();
@@ -324,35 +312,33 @@ fn episodes_batch(
     point: &Point,
     recorded: &Config,
     sessions: &[SessionEpisodes],
-) -> Result<RecordBatch, Error> {
+) -> Result<Table, Error> {
     let rows = sessions.iter().map(SessionEpisodes::len).sum();
     let mut columns = config_columns(point, rows);
     columns.extend(measure_parameters().map(|p| parameter_column(p, recorded, rows)));
-    let u32s = |column: fn(&SessionEpisodes) -> &[u32]| -> ArrayRef {
-        Arc::new(UInt32Array::from_iter_values(
-            sessions.iter().flat_map(|s| column(s).iter().copied()),
-        ))
+    let u32s = |column: fn(&SessionEpisodes) -> &[u32]| {
+        Column::from_values(sessions.iter().flat_map(|s| column(s).iter().copied()))
     };
-    columns.push(Arc::new(UInt32Array::from_iter_values(
+    columns.push(Column::from_values(
         sessions
             .iter()
             .flat_map(|s| std::iter::repeat_n(s.session, s.len())),
-    )));
-    columns.push(Arc::new(UInt32Array::from_iter_values(
+    ));
+    columns.push(Column::from_values(
         sessions.iter().flat_map(|s| 0..s.len() as u32),
-    )));
+    ));
     columns.push(u32s(|s| &s.steps));
-    columns.push(Arc::new(StringArray::from_iter_values(
+    columns.push(Column::from_values(
         sessions
             .iter()
             .flat_map(|s| s.outcome.iter().map(|o| o.name())),
-    )));
-    columns.push(Arc::new(Float64Array::from_iter_values(
+    ));
+    columns.push(Column::from_values(
         sessions.iter().flat_map(|s| s.return_.iter().copied()),
-    )));
+    ));
     columns.push(u32s(|s| &s.feedback));
     columns.push(u32s(|s| &s.instructions));
-    RecordBatch::try_new(episodes_schema(), columns).map_err(|e| arrow_error(Path::new(""), e))
+    Table::new(episodes_schema(), columns).map_err(|e| table_error(Path::new(""), e))
 }
 
 /// Which of a configuration's files.

@@ -7,6 +7,7 @@
 //! * [`sweep`] expands sweep files to a grid of configurations (SPEC §7);
 //! * [`dataset`] lays their results out as a Hive-partitioned Parquet dataset, and [`store`]
 //!   owns the results directory: what is complete, partial, superseded, foreign or corrupt;
+//! * [`table`] holds the dataset's tables in memory and reads and writes them as Parquet;
 //! * [`report`] reads a dataset back into the paper's tables, and [`behaviour`] into the
 //!   robot experiment's table of what sessions did;
 //! * [`curves`] gives each configuration's learning curves, a split one's parts merged;
@@ -25,4 +26,5 @@ mod parameter_table;
 pub mod report;
 pub mod store;
 pub mod sweep;
+pub mod table;
 pub mod workload;

@@ -28,10 +28,6 @@ use std::fmt::Write as _;
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
-use arrow_array::RecordBatch;
-use arrow_array::{Array, BooleanArray, Float64Array, StringArray, UInt32Array, UInt64Array};
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
-
 use crate::config::{Parameter, Relevance, Value, ValueKind, PARAMETERS};
 use crate::engine::SessionRange;
 use crate::measure::{
@@ -40,6 +36,7 @@ use crate::measure::{
 };
 use crate::shell::dataset::Kind;
 use crate::shell::store::{tiles, Entry, FileName, Store, MANIFEST, RESULTS_VERSION};
+use crate::shell::table::{Column, Reader, Strings, Table};
 use crate::Error;
 
 /// The parameters that may be an experiment's swept one, in order of precedence: the table's
@@ -515,10 +512,17 @@ fn refuse_several_sweeps(store: &Store, dir: &Path) -> Result<(), Error> {
     ))
 }
 
-fn column<'a, T: 'static>(batch: &'a RecordBatch, name: &str, path: &Path) -> Result<&'a T, Error> {
+/// Column `name` of `batch`, of the type `view` takes (`Column::u64s`, …): the column and
+/// its values.
+fn column<'a, T: ?Sized>(
+    batch: &'a Table,
+    name: &str,
+    path: &Path,
+    view: impl Fn(&'a Column) -> Option<&'a T>,
+) -> Result<(&'a Column, &'a T), Error> {
     batch
         .column_by_name(name)
-        .and_then(|c| c.as_any().downcast_ref::<T>())
+        .and_then(|c| Some((c, view(c)?)))
         .ok_or_else(|| {
             Error::dataset(
                 path,
@@ -527,29 +531,30 @@ fn column<'a, T: 'static>(batch: &'a RecordBatch, name: &str, path: &Path) -> Re
         })
 }
 
-fn optional(array: &UInt64Array, i: usize) -> Option<u64> {
-    array.is_valid(i).then(|| array.value(i))
+fn optional((column, values): (&Column, &[u64]), i: usize) -> Option<u64> {
+    column.is_valid(i).then(|| values[i])
 }
 
 /// Parameter `p`'s value in the first row of `batch`, from its column; `None` where the column
 /// is null, which only a parameter that may be unset or ignored can be.
-fn first_value(batch: &RecordBatch, p: &Parameter, path: &Path) -> Result<Option<Value>, Error> {
-    fn cell<A: Array + 'static, T>(
-        batch: &RecordBatch,
+fn first_value(batch: &Table, p: &Parameter, path: &Path) -> Result<Option<Value>, Error> {
+    fn cell<'a, A: ?Sized + 'a, T>(
+        batch: &'a Table,
         p: &Parameter,
         path: &Path,
+        view: impl Fn(&'a Column) -> Option<&'a A>,
         value: impl Fn(&A) -> T,
     ) -> Result<Option<T>, Error> {
-        let array = column::<A>(batch, p.field, path)?;
-        Ok(array.is_valid(0).then(|| value(array)))
+        let (column, values) = column(batch, p.field, path, view)?;
+        Ok(column.is_valid(0).then(|| value(values)))
     }
     let value = match p.kind {
-        ValueKind::Text => cell(batch, p, path, |a: &StringArray| {
+        ValueKind::Text => cell(batch, p, path, Column::strs, |a: &Strings| {
             Value::Text(a.value(0).to_string())
         })?,
-        ValueKind::Float => cell(batch, p, path, |a: &Float64Array| Value::Float(a.value(0)))?,
-        ValueKind::Int => cell(batch, p, path, |a: &UInt32Array| Value::Int(a.value(0)))?,
-        ValueKind::Seed => cell(batch, p, path, |a: &UInt64Array| Value::Seed(a.value(0)))?,
+        ValueKind::Float => cell(batch, p, path, Column::f64s, |a| Value::Float(a[0]))?,
+        ValueKind::Int => cell(batch, p, path, Column::u32s, |a| Value::Int(a[0]))?,
+        ValueKind::Seed => cell(batch, p, path, Column::u64s, |a| Value::Seed(a[0]))?,
     };
     if value.is_none() && !p.optional && p.relevance == Relevance::Always {
         return Err(Error::dataset(
@@ -567,23 +572,20 @@ fn first_value(batch: &RecordBatch, p: &Parameter, path: &Path) -> Result<Option
 fn read_file(experiment: &str, path: &Path) -> Result<ConfigRecord, Error> {
     let bad = |e: &dyn std::fmt::Display| Error::dataset(path, format!("cannot read: {e}"));
     let file = File::open(path).map_err(|e| Error::io(path, e))?;
-    let reader = ParquetRecordBatchReaderBuilder::try_new(file)
-        .map_err(|e| bad(&e))?
-        .build()
-        .map_err(|e| bad(&e))?;
+    let reader = Reader::open(file).map_err(|e| bad(&e))?;
     let mut record: Option<ConfigRecord> = None;
     // In the domain's criterion order, as the rows first name them.
     let mut samples: Vec<SampleBuilder> = Vec::new();
-    for batch in reader {
-        let batch = batch.map_err(|e| bad(&e))?;
+    for group in 0..reader.num_row_groups() {
+        let batch = reader.read_row_group(group).map_err(|e| bad(&e))?;
         if batch.num_rows() == 0 {
             continue;
         }
-        let criterion = column::<StringArray>(&batch, "criterion", path)?;
-        let converged = column::<BooleanArray>(&batch, "converged", path)?;
-        let steps = column::<UInt64Array>(&batch, "steps_to_convergence", path)?;
-        let feedback = column::<UInt64Array>(&batch, "feedback_to_convergence", path)?;
-        let instructions = column::<UInt64Array>(&batch, "instructions_total", path)?;
+        let (_, criterion) = column(&batch, "criterion", path, Column::strs)?;
+        let (_, converged) = column(&batch, "converged", path, Column::bools)?;
+        let steps = column(&batch, "steps_to_convergence", path, Column::u64s)?;
+        let feedback = column(&batch, "feedback_to_convergence", path, Column::u64s)?;
+        let (_, instructions) = column(&batch, "instructions_total", path, Column::u64s)?;
         if record.is_none() {
             let parameters = PARAMETERS
                 .iter()
@@ -591,7 +593,7 @@ fn read_file(experiment: &str, path: &Path) -> Result<ConfigRecord, Error> {
                 .collect::<Result<_, _>>()?;
             record = Some(ConfigRecord {
                 experiment: experiment.to_string(),
-                config_index: column::<UInt32Array>(&batch, "config_index", path)?.value(0),
+                config_index: column(&batch, "config_index", path, Column::u32s)?.1[0],
                 parameters,
                 criteria: Vec::new(),
                 behaviour: BehaviourSample::default(),
@@ -607,7 +609,7 @@ fn read_file(experiment: &str, path: &Path) -> Result<ConfigRecord, Error> {
                     samples.len() - 1
                 }
             };
-            let reached = match (converged.value(i), optional(steps, i), optional(feedback, i)) {
+            let reached = match (converged[i], optional(steps, i), optional(feedback, i)) {
                 (true, Some(steps), Some(feedback)) => Some(Converged { steps, feedback }),
                 (false, None, None) => None,
                 _ => {
@@ -617,7 +619,7 @@ fn read_file(experiment: &str, path: &Path) -> Result<ConfigRecord, Error> {
                     ))
                 }
             };
-            samples[c].push(reached, instructions.value(i));
+            samples[c].push(reached, instructions[i]);
             if c == 0 {
                 if let (Some(columns), Some(record)) = (&behaviour, record.as_mut()) {
                     record
@@ -639,7 +641,7 @@ type MeasureColumn<'a> = Box<dyn Fn(usize) -> Option<u64> + 'a>;
 /// Readers of the [`MEASURES`] columns of `batch`, or `None` for a file written before they
 /// existed (results version 4 or earlier, merged only with `--allow-mixed`).
 fn behaviour_columns<'a>(
-    batch: &'a RecordBatch,
+    batch: &'a Table,
     path: &Path,
 ) -> Result<Option<[MeasureColumn<'a>; MEASURES.len()]>, Error> {
     if batch.column_by_name("values_learned").is_none() {
@@ -650,11 +652,10 @@ fn behaviour_columns<'a>(
         let array = batch
             .column_by_name(m.column)
             .ok_or_else(|| Error::dataset(path, format!("has no `{}` column", m.column)))?;
-        let read: MeasureColumn<'a> = if let Some(a) = array.as_any().downcast_ref::<UInt64Array>()
-        {
-            Box::new(move |i| a.is_valid(i).then(|| a.value(i)))
-        } else if let Some(a) = array.as_any().downcast_ref::<UInt32Array>() {
-            Box::new(move |i| a.is_valid(i).then(|| u64::from(a.value(i))))
+        let read: MeasureColumn<'a> = if let Some(a) = array.u64s() {
+            Box::new(move |i| array.is_valid(i).then(|| a[i]))
+        } else if let Some(a) = array.u32s() {
+            Box::new(move |i| array.is_valid(i).then(|| u64::from(a[i])))
         } else {
             return Err(Error::dataset(
                 path,

@@ -7,10 +7,8 @@ pub mod store;
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-use std::sync::Arc;
 
-use arrow_array::RecordBatch;
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use tics::shell::table::{Reader, Table};
 
 /// The `tics` binary, run in `dir`.
 pub fn command(dir: &Path, args: &[&str]) -> Command {
@@ -62,21 +60,12 @@ pub fn hidden_files(root: &Path) -> Vec<PathBuf> {
     files_where(root, &|n| n.starts_with('.'))
 }
 
-/// A Parquet file's rows, without the provenance (which holds the wall time).
-pub fn rows(path: &Path) -> Vec<RecordBatch> {
-    let builder = ParquetRecordBatchReaderBuilder::try_new(File::open(path).unwrap()).unwrap();
-    builder
-        .build()
-        .unwrap()
-        .map(|b| {
-            let b = b.unwrap();
-            let schema = b
-                .schema()
-                .as_ref()
-                .clone()
-                .with_metadata(std::collections::HashMap::<String, String>::new());
-            b.with_schema(Arc::new(schema)).unwrap()
-        })
+/// A Parquet file's rows, a table per row group, without the provenance (which holds the
+/// wall time).
+pub fn rows(path: &Path) -> Vec<Table> {
+    let reader = Reader::open(File::open(path).unwrap()).unwrap();
+    (0..reader.num_row_groups())
+        .map(|i| reader.read_row_group(i).unwrap())
         .collect()
 }
 

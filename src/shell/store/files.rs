@@ -4,22 +4,18 @@
 //! file. Files the user names for output (`--plan-out`) follow the same rule, and are refused
 //! when the path holds anything but a regular file.
 
-use std::collections::HashMap;
 use std::fs::{self, File};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, Mutex};
+use std::sync::Mutex;
 use std::time::{SystemTime, UNIX_EPOCH};
 
-use arrow_array::RecordBatch;
-use arrow_schema::SchemaRef;
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
-use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
 
-use crate::shell::dataset::arrow_error;
+use crate::shell::dataset::table_error;
+use crate::shell::table::{Reader, SchemaRef, Table, Writer};
 use crate::Error;
 
 /// Rows per Parquet row group. A paper configuration has at most 2000 session rows and 1000
@@ -34,9 +30,10 @@ pub const ZSTD_LEVEL: i32 = 3;
 
 /// How every file is written: zstd, dictionaries (strings and the constant configuration
 /// columns shrink to almost nothing), [`ROW_GROUP_ROWS`], and the provenance as the
-/// footer's key-value metadata.
-fn writer_properties(path: &Path, metadata: Vec<KeyValue>) -> Result<WriterProperties, Error> {
-    let level = ZstdLevel::try_new(ZSTD_LEVEL).map_err(|e| arrow_error(path, e))?;
+/// footer's key-value metadata (DuckDB's `parquet_kv_metadata`, pyarrow's
+/// `ParquetFile(..).metadata.metadata` and `read_schema(..).metadata`).
+pub fn writer_properties(path: &Path, metadata: Vec<KeyValue>) -> Result<WriterProperties, Error> {
+    let level = ZstdLevel::try_new(ZSTD_LEVEL).map_err(|e| table_error(path, e))?;
     Ok(WriterProperties::builder()
         .set_compression(Compression::ZSTD(level))
         .set_dictionary_enabled(true)
@@ -110,32 +107,29 @@ impl Drop for Temporary {
     }
 }
 
-/// Publishes `batches` as the results file `path`, so that `path` either does not exist or
-/// is complete: a temporary file of its own in the same directory, fsync, then linked into
-/// place ([`place_new`]: never over a published file), fsync of the directory.
-pub fn write_parquet(
-    path: &Path,
-    batches: &[RecordBatch],
-    metadata: Vec<KeyValue>,
-) -> Result<(), Error> {
+/// Publishes `batches` (tables of one schema) as the results file `path`, so that `path`
+/// either does not exist or is complete: a temporary file of its own in the same directory,
+/// fsync, then linked into place ([`place_new`]: never over a published file), fsync of the
+/// directory.
+pub fn write_parquet(path: &Path, batches: &[Table], metadata: Vec<KeyValue>) -> Result<(), Error> {
     let Some(first) = batches.first() else {
-        return Err(arrow_error(path, "no data to write"));
+        return Err(table_error(path, "no data to write"));
     };
-    write_parquet_batches(
+    write_batches(
         path,
-        first.schema(),
-        batches.iter().cloned().map(Ok),
+        first.schema().clone(),
+        batches.iter().map(Ok),
         metadata,
+        Placement::New,
     )
 }
 
-/// [`write_parquet`] for batches of `schema` made one at a time, so that a large file is
-/// written without holding all of its rows as Arrow arrays at once. A batch that fails
-/// leaves no file.
+/// [`write_parquet`] for tables of `schema` made one at a time, so that a large file is
+/// written without holding all of its rows at once. A table that fails leaves no file.
 pub fn write_parquet_batches(
     path: &Path,
     schema: SchemaRef,
-    batches: impl IntoIterator<Item = Result<RecordBatch, Error>>,
+    batches: impl IntoIterator<Item = Result<Table, Error>>,
     metadata: Vec<KeyValue>,
 ) -> Result<(), Error> {
     write_batches(path, schema, batches, metadata, Placement::New)
@@ -146,14 +140,14 @@ pub fn write_parquet_batches(
 /// ([`check_output_path`]).
 pub fn write_parquet_output(
     path: &Path,
-    batch: RecordBatch,
+    batch: Table,
     metadata: Vec<KeyValue>,
     flag: &str,
 ) -> Result<(), Error> {
     check_output_path(path, flag)?;
     write_batches(
         path,
-        batch.schema(),
+        batch.schema().clone(),
         [Ok(batch)],
         metadata,
         Placement::Replace,
@@ -168,10 +162,10 @@ enum Placement {
     Replace,
 }
 
-fn write_batches(
+fn write_batches<T: std::borrow::Borrow<Table>>(
     path: &Path,
     schema: SchemaRef,
-    batches: impl IntoIterator<Item = Result<RecordBatch, Error>>,
+    batches: impl IntoIterator<Item = Result<T, Error>>,
     metadata: Vec<KeyValue>,
     placement: Placement,
 ) -> Result<(), Error> {
@@ -180,24 +174,14 @@ fn write_batches(
     let tmp = Temporary::new(temporary_path(path));
     // Errors name the file being published, which is what the user knows.
     let file = File::create(&tmp.0).map_err(|e| Error::io(path, e))?;
-    // The provenance goes in the footer's key-value metadata (DuckDB's
-    // `parquet_kv_metadata`, pyarrow's `ParquetFile(..).metadata.metadata`) and on the
-    // embedded Arrow schema (`pyarrow.parquet.read_schema(..).metadata`, arrow-rs).
-    let provenance: HashMap<String, String> = metadata
-        .iter()
-        .filter_map(|kv| kv.value.clone().map(|v| (kv.key.clone(), v)))
-        .collect();
     let props = writer_properties(path, metadata)?;
-    let schema = Arc::new(schema.as_ref().clone().with_metadata(provenance));
-    let mut writer = ArrowWriter::try_new(file, schema.clone(), Some(props))
-        .map_err(|e| write_error(path, e))?;
+    let mut writer = Writer::new(file, schema, props).map_err(|e| write_error(path, e))?;
     for batch in batches {
-        let batch = batch?
-            .with_schema(schema.clone())
-            .map_err(|e| arrow_error(&tmp.0, e))?;
-        writer.write(&batch).map_err(|e| write_error(path, e))?;
+        writer
+            .write(batch?.borrow())
+            .map_err(|e| write_error(path, e))?;
     }
-    let file = writer.into_inner().map_err(|e| write_error(path, e))?;
+    let file = writer.close().map_err(|e| write_error(path, e))?;
     file.sync_all().map_err(|e| Error::io(path, e))?;
     drop(file);
     match placement {
@@ -226,9 +210,11 @@ fn write_error(path: &Path, e: parquet::errors::ParquetError) -> Error {
         parquet::errors::ParquetError::External(inner) => {
             match inner.downcast::<std::io::Error>() {
                 Ok(io) => Error::io(path, *io),
-                Err(other) => arrow_error(path, other),
+                Err(other) => table_error(path, other),
             }
         }
+        // The tables did not fit the schema: a bug, not the disk.
+        parquet::errors::ParquetError::General(message) => table_error(path, message),
         other => Error::io(path, std::io::Error::other(other.to_string())),
     }
 }
@@ -244,11 +230,11 @@ pub(super) fn sync_dir(dir: &Path) -> Result<(), Error> {
 /// Reads every row of `path`, so that a file with a sound footer but damaged pages is found.
 pub(super) fn read_all(path: &Path) -> Result<(), String> {
     let file = File::open(path).map_err(|e| format!("cannot be opened: {e}"))?;
-    let reader = ParquetRecordBatchReaderBuilder::try_new(file)
-        .and_then(|b| b.build())
-        .map_err(|e| format!("cannot be read: {e}"))?;
-    for batch in reader {
-        batch.map_err(|e| format!("has rows that cannot be read: {e}"))?;
+    let reader = Reader::open(file).map_err(|e| format!("cannot be read: {e}"))?;
+    for group in 0..reader.num_row_groups() {
+        reader
+            .read_row_group(group)
+            .map_err(|e| format!("has rows that cannot be read: {e}"))?;
     }
     Ok(())
 }

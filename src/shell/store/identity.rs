@@ -7,8 +7,8 @@ use std::collections::HashMap;
 use std::fs::File;
 use std::path::Path;
 
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::file::metadata::KeyValue;
+use parquet::file::reader::{FileReader, SerializedFileReader};
 
 use crate::domain::Domain;
 use crate::engine::SessionRange;
@@ -183,10 +183,11 @@ pub fn inspect(path: &Path) -> Result<FileInfo, String> {
     if size == 0 {
         return Err("is empty (zero bytes)".to_string());
     }
-    let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| {
+    // The footer alone: whether the pages can be read is `read_all`'s question.
+    let reader = SerializedFileReader::new(file).map_err(|e| {
         format!("is not a complete Parquet file ({size} bytes; truncated or foreign): {e}")
     })?;
-    let meta = builder.metadata().file_metadata();
+    let meta = reader.metadata().file_metadata();
     let metadata = meta
         .key_value_metadata()
         .map(|kv| {

@@ -6,16 +6,14 @@
 
 use std::fs::{self, File};
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
-use arrow_array::{RecordBatch, UInt32Array};
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::file::metadata::KeyValue;
 
 use super::files::{process_alive, sync_dir, temporary_owner, write_parquet_batches};
 use crate::engine::SessionRange;
 use crate::shell::dataset::Kind;
 use crate::shell::sweep::{Point, Sweep};
+use crate::shell::table::{Column, Reader, Table};
 use crate::Error;
 
 /// A sweep's results directory.
@@ -167,13 +165,15 @@ impl ResultsDir {
     ) -> Result<(), Error> {
         let bad = |e: &dyn std::fmt::Display| Error::dataset(from, format!("cannot read: {e}"));
         let file = File::open(from).map_err(|e| Error::io(from, e))?;
-        let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| bad(&e))?;
-        let mut metadata: Vec<KeyValue> = builder
-            .metadata()
-            .file_metadata()
+        let reader = Reader::open(file).map_err(|e| bad(&e))?;
+        // An older tics (Arrow's writer) also kept the schema, with the provenance on it, as
+        // `ARROW:schema`: left behind, it would carry the old provenance.
+        let mut metadata: Vec<KeyValue> = reader
             .key_value_metadata()
+            .iter()
+            .filter(|kv| kv.key != "ARROW:schema")
             .cloned()
-            .unwrap_or_default();
+            .collect();
         for kv in &mut metadata {
             let value = match kv.key.as_str() {
                 "tics.sweep" => sweep.text.clone(),
@@ -183,15 +183,13 @@ impl ResultsDir {
             };
             kv.value = Some(value);
         }
-        // Batch by batch: an episodes file may hold 10^6 rows.
-        let batches = builder.build().map_err(|e| bad(&e))?.map(|batch| {
-            let batch = batch.map_err(|e| bad(&e))?;
-            let mut columns = batch.columns().to_vec();
-            columns[0] = Arc::new(UInt32Array::from(vec![
-                point.config_index;
-                batch.num_rows()
-            ]));
-            RecordBatch::try_new(kind.schema(), columns).map_err(|e| bad(&e))
+        // Row group by row group: an episodes file may hold 10^6 rows.
+        let batches = (0..reader.num_row_groups()).map(|group| {
+            let batch = reader.read_row_group(group).map_err(|e| bad(&e))?;
+            let rows = batch.num_rows();
+            let mut columns = batch.into_columns();
+            columns[0] = Column::from_values(std::iter::repeat_n(point.config_index, rows));
+            Table::new(kind.schema(), columns).map_err(|e| bad(&e))
         });
         write_parquet_batches(&self.path(kind, point), kind.schema(), batches, metadata)
     }

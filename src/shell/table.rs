@@ -1,0 +1,1091 @@
+//! The dataset's tables in memory and as Parquet files (SPEC §5's measures; the columns are
+//! [`super::dataset`]'s): a [`Schema`] of named, typed, nullable columns, a [`Table`] of
+//! [`Column`]s, and the [`Writer`] and [`Reader`] of Parquet files built on parquet's own
+//! low-level API, so that the crate compiles without Arrow (its arrays, kernels and IPC took
+//! most of a clean build's critical path).
+//!
+//! The files keep the Parquet types Arrow's writer gave each column, so that pyarrow, polars
+//! and DuckDB read the same column types as before: `u32` as INT32 annotated INTEGER(32,
+//! unsigned), `u64` as INT64 INTEGER(64, unsigned), text as BYTE_ARRAY STRING, BOOLEAN,
+//! DOUBLE; a nullable column OPTIONAL (definition level 1 where a value is present), the
+//! others REQUIRED. Files written by Arrow's writer (which adds an `ARROW:schema` footer key
+//! that this reader does not need) read the same.
+//!
+//! To write: [`Table::new`] from a schema and columns, then [`write`] (or a [`Writer`] for
+//! a file written table by table). To read: [`Reader::open`] and [`Reader::read_all`].
+
+use std::fmt;
+use std::io::Write;
+use std::sync::Arc;
+
+use bytes::Bytes;
+use parquet::basic::{LogicalType, Repetition, Type as PhysicalType};
+use parquet::column::reader::{ColumnReader, ColumnReaderImpl};
+use parquet::column::writer::ColumnWriter;
+use parquet::data_type::{ByteArray, DataType as ParquetDataType};
+use parquet::errors::{ParquetError, Result};
+use parquet::file::metadata::KeyValue;
+use parquet::file::properties::WriterProperties;
+use parquet::file::reader::{ChunkReader, FileReader, RowGroupReader, SerializedFileReader};
+use parquet::file::writer::SerializedFileWriter;
+use parquet::schema::types::{ColumnDescriptor, Type};
+
+/// A column's type: the five the datasets use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum DataType {
+    UInt32,
+    UInt64,
+    Float64,
+    Boolean,
+    Utf8,
+}
+
+impl fmt::Display for DataType {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            DataType::UInt32 => "u32",
+            DataType::UInt64 => "u64",
+            DataType::Float64 => "f64",
+            DataType::Boolean => "bool",
+            DataType::Utf8 => "text",
+        })
+    }
+}
+
+/// A named column of a schema; `nullable` columns may hold nulls.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Field {
+    pub name: String,
+    pub data_type: DataType,
+    pub nullable: bool,
+}
+
+impl Field {
+    pub fn new(name: impl Into<String>, data_type: DataType, nullable: bool) -> Field {
+        Field {
+            name: name.into(),
+            data_type,
+            nullable,
+        }
+    }
+
+    pub fn name(&self) -> &String {
+        &self.name
+    }
+
+    pub fn data_type(&self) -> &DataType {
+        &self.data_type
+    }
+
+    pub fn is_nullable(&self) -> bool {
+        self.nullable
+    }
+}
+
+/// A table's columns, in order.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Schema {
+    pub fields: Vec<Field>,
+}
+
+/// Schemas are shared by the tables of a file.
+pub type SchemaRef = Arc<Schema>;
+
+impl Schema {
+    pub fn new(fields: Vec<Field>) -> Schema {
+        Schema { fields }
+    }
+
+    pub fn fields(&self) -> &[Field] {
+        &self.fields
+    }
+
+    pub fn index_of(&self, name: &str) -> Option<usize> {
+        self.fields.iter().position(|f| f.name == name)
+    }
+
+    pub fn field_with_name(&self, name: &str) -> Option<&Field> {
+        self.fields.iter().find(|f| f.name == name)
+    }
+}
+
+/// A text column's values, in one buffer.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Strings {
+    text: String,
+    /// Where each value ends in `text`.
+    ends: Vec<usize>,
+}
+
+impl Strings {
+    pub fn push(&mut self, value: &str) {
+        self.text.push_str(value);
+        self.ends.push(self.text.len());
+    }
+
+    pub fn len(&self) -> usize {
+        self.ends.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.ends.is_empty()
+    }
+
+    fn range(&self, i: usize) -> std::ops::Range<usize> {
+        let start = if i == 0 { 0 } else { self.ends[i - 1] };
+        start..self.ends[i]
+    }
+
+    /// Value `i` (panics when out of range, as a slice does).
+    pub fn value(&self, i: usize) -> &str {
+        &self.text[self.range(i)]
+    }
+
+    pub fn iter(&self) -> impl Iterator<Item = &str> + '_ {
+        (0..self.len()).map(|i| self.value(i))
+    }
+}
+
+impl<'a> FromIterator<&'a str> for Strings {
+    fn from_iter<I: IntoIterator<Item = &'a str>>(iter: I) -> Strings {
+        let mut strings = Strings::default();
+        for s in iter {
+            strings.push(s);
+        }
+        strings
+    }
+}
+
+/// A column's values, one per row; a null row holds the type's default (0, `false`, "").
+#[derive(Clone, Debug)]
+pub enum Values {
+    UInt32(Vec<u32>),
+    UInt64(Vec<u64>),
+    Float64(Vec<f64>),
+    Boolean(Vec<bool>),
+    Utf8(Strings),
+}
+
+impl PartialEq for Values {
+    /// Floats compare by their bits: a table equals itself even with a NaN in it.
+    fn eq(&self, other: &Values) -> bool {
+        match (self, other) {
+            (Values::UInt32(a), Values::UInt32(b)) => a == b,
+            (Values::UInt64(a), Values::UInt64(b)) => a == b,
+            (Values::Float64(a), Values::Float64(b)) => {
+                a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+            }
+            (Values::Boolean(a), Values::Boolean(b)) => a == b,
+            (Values::Utf8(a), Values::Utf8(b)) => a == b,
+            _ => false,
+        }
+    }
+}
+
+impl Values {
+    pub fn data_type(&self) -> DataType {
+        match self {
+            Values::UInt32(_) => DataType::UInt32,
+            Values::UInt64(_) => DataType::UInt64,
+            Values::Float64(_) => DataType::Float64,
+            Values::Boolean(_) => DataType::Boolean,
+            Values::Utf8(_) => DataType::Utf8,
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        match self {
+            Values::UInt32(v) => v.len(),
+            Values::UInt64(v) => v.len(),
+            Values::Float64(v) => v.len(),
+            Values::Boolean(v) => v.len(),
+            Values::Utf8(v) => v.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    fn empty(data_type: DataType) -> Values {
+        match data_type {
+            DataType::UInt32 => Values::UInt32(Vec::new()),
+            DataType::UInt64 => Values::UInt64(Vec::new()),
+            DataType::Float64 => Values::Float64(Vec::new()),
+            DataType::Boolean => Values::Boolean(Vec::new()),
+            DataType::Utf8 => Values::Utf8(Strings::default()),
+        }
+    }
+
+    /// Appends rows `range` of `other`, of the same type.
+    fn extend_from(&mut self, other: &Values, range: std::ops::Range<usize>) {
+        match (self, other) {
+            (Values::UInt32(a), Values::UInt32(b)) => a.extend_from_slice(&b[range]),
+            (Values::UInt64(a), Values::UInt64(b)) => a.extend_from_slice(&b[range]),
+            (Values::Float64(a), Values::Float64(b)) => a.extend_from_slice(&b[range]),
+            (Values::Boolean(a), Values::Boolean(b)) => a.extend_from_slice(&b[range]),
+            (Values::Utf8(a), Values::Utf8(b)) => range.for_each(|i| a.push(b.value(i))),
+            (a, b) => unreachable!("appending {} to {}", b.data_type(), a.data_type()),
+        }
+    }
+
+    /// The default value at every null of `valid`, so that equal columns have equal values.
+    fn clear_nulls(&mut self, valid: &[bool]) {
+        fn clear<T: Default>(v: &mut [T], valid: &[bool]) {
+            for (x, _) in v.iter_mut().zip(valid).filter(|(_, ok)| !**ok) {
+                *x = T::default();
+            }
+        }
+        match self {
+            Values::UInt32(v) => clear(v, valid),
+            Values::UInt64(v) => clear(v, valid),
+            Values::Float64(v) => clear(v, valid),
+            Values::Boolean(v) => clear(v, valid),
+            Values::Utf8(v) => {
+                if v.iter().zip(valid).any(|(s, ok)| !ok && !s.is_empty()) {
+                    *v = v
+                        .iter()
+                        .zip(valid)
+                        .map(|(s, ok)| if *ok { s } else { "" })
+                        .collect();
+                }
+            }
+        }
+    }
+}
+
+/// A type of the values a [`Column`] holds.
+pub trait Element: Sized {
+    /// `items` as a column's values.
+    fn values(items: impl Iterator<Item = Self>) -> Values;
+    /// The value a null row holds.
+    fn null() -> Self;
+}
+
+macro_rules! element {
+    ($t:ty, $variant:ident) => {
+        impl Element for $t {
+            fn values(items: impl Iterator<Item = $t>) -> Values {
+                Values::$variant(items.collect())
+            }
+            fn null() -> $t {
+                <$t>::default()
+            }
+        }
+    };
+}
+element!(u32, UInt32);
+element!(u64, UInt64);
+element!(f64, Float64);
+element!(bool, Boolean);
+
+impl<'a> Element for &'a str {
+    fn values(items: impl Iterator<Item = &'a str>) -> Values {
+        Values::Utf8(items.collect())
+    }
+    fn null() -> &'a str {
+        ""
+    }
+}
+
+impl Element for String {
+    fn values(items: impl Iterator<Item = String>) -> Values {
+        let mut strings = Strings::default();
+        items.for_each(|s| strings.push(&s));
+        Values::Utf8(strings)
+    }
+    fn null() -> String {
+        String::new()
+    }
+}
+
+/// One column of a table: a value per row, and which rows are null.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Column {
+    values: Values,
+    /// Whether each row has a value; `None` when all do.
+    valid: Option<Vec<bool>>,
+}
+
+impl Column {
+    /// A column without nulls.
+    pub fn new(values: Values) -> Column {
+        Column {
+            values,
+            valid: None,
+        }
+    }
+
+    /// A column with a null where `valid` is false (`valid` has a flag per value).
+    pub fn with_nulls(mut values: Values, valid: Vec<bool>) -> Column {
+        assert_eq!(values.len(), valid.len(), "a validity flag per value");
+        if valid.iter().all(|ok| *ok) {
+            return Column::new(values);
+        }
+        values.clear_nulls(&valid);
+        Column {
+            values,
+            valid: Some(valid),
+        }
+    }
+
+    /// The column of `items`, none null.
+    pub fn from_values<T: Element>(items: impl IntoIterator<Item = T>) -> Column {
+        Column::new(T::values(items.into_iter()))
+    }
+
+    /// The column of `items`, null where an item is `None`.
+    pub fn from_options<T: Element>(items: impl IntoIterator<Item = Option<T>>) -> Column {
+        let mut valid = Vec::new();
+        let values = T::values(items.into_iter().map(|x| {
+            valid.push(x.is_some());
+            x.unwrap_or_else(T::null)
+        }));
+        Column::with_nulls(values, valid)
+    }
+
+    pub fn values(&self) -> &Values {
+        &self.values
+    }
+
+    pub fn data_type(&self) -> DataType {
+        self.values.data_type()
+    }
+
+    pub fn len(&self) -> usize {
+        self.values.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.values.is_empty()
+    }
+
+    /// Whether row `i` has a value.
+    pub fn is_valid(&self, i: usize) -> bool {
+        self.valid.as_ref().is_none_or(|v| v[i])
+    }
+
+    pub fn null_count(&self) -> usize {
+        self.valid
+            .as_ref()
+            .map_or(0, |v| v.iter().filter(|ok| !**ok).count())
+    }
+
+    /// The values of a `u32` column (0 at nulls), `None` for another type.
+    pub fn u32s(&self) -> Option<&[u32]> {
+        match &self.values {
+            Values::UInt32(v) => Some(v),
+            _ => None,
+        }
+    }
+
+    pub fn u64s(&self) -> Option<&[u64]> {
+        match &self.values {
+            Values::UInt64(v) => Some(v),
+            _ => None,
+        }
+    }
+
+    pub fn f64s(&self) -> Option<&[f64]> {
+        match &self.values {
+            Values::Float64(v) => Some(v),
+            _ => None,
+        }
+    }
+
+    pub fn bools(&self) -> Option<&[bool]> {
+        match &self.values {
+            Values::Boolean(v) => Some(v),
+            _ => None,
+        }
+    }
+
+    pub fn strs(&self) -> Option<&Strings> {
+        match &self.values {
+            Values::Utf8(v) => Some(v),
+            _ => None,
+        }
+    }
+
+    fn empty(data_type: DataType) -> Column {
+        Column::new(Values::empty(data_type))
+    }
+
+    /// Appends rows `range` of `other`, a column of the same type.
+    fn extend_from(&mut self, other: &Column, range: std::ops::Range<usize>) {
+        let before = self.len();
+        self.values.extend_from(&other.values, range.clone());
+        if self.valid.is_some() || other.valid.is_some() {
+            let valid = self.valid.get_or_insert_with(|| vec![true; before]);
+            valid.extend(range.map(|i| other.is_valid(i)));
+            if valid.iter().all(|ok| *ok) {
+                self.valid = None;
+            }
+        }
+    }
+
+    /// Rows `start..start + len`.
+    pub fn slice(&self, start: usize, len: usize) -> Column {
+        let mut out = Column::empty(self.data_type());
+        out.extend_from(self, start..start + len);
+        out
+    }
+}
+
+/// Rows of a schema's columns, all of one length.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Table {
+    schema: SchemaRef,
+    columns: Vec<Column>,
+    rows: usize,
+}
+
+impl Table {
+    /// `columns` as rows of `schema`: as many as it has fields, each of its field's type and
+    /// of one length, with nulls only in nullable fields.
+    pub fn new(schema: SchemaRef, columns: Vec<Column>) -> Result<Table> {
+        if columns.len() != schema.fields.len() {
+            return Err(general(format!(
+                "{} columns for a schema of {}",
+                columns.len(),
+                schema.fields.len()
+            )));
+        }
+        let rows = columns.first().map_or(0, Column::len);
+        for (field, column) in schema.fields.iter().zip(&columns) {
+            if column.data_type() != field.data_type {
+                return Err(general(format!(
+                    "column `{}` is of type {}, its field of {}",
+                    field.name,
+                    column.data_type(),
+                    field.data_type
+                )));
+            }
+            if column.len() != rows {
+                return Err(general(format!(
+                    "column `{}` has {} rows, the first column {rows}",
+                    field.name,
+                    column.len()
+                )));
+            }
+            if !field.nullable && column.null_count() > 0 {
+                return Err(general(format!(
+                    "column `{}` is not nullable but has nulls",
+                    field.name
+                )));
+            }
+        }
+        Ok(Table {
+            schema,
+            columns,
+            rows,
+        })
+    }
+
+    /// No rows of `schema`.
+    pub fn empty(schema: SchemaRef) -> Table {
+        let columns = schema
+            .fields
+            .iter()
+            .map(|f| Column::empty(f.data_type))
+            .collect();
+        Table {
+            schema,
+            columns,
+            rows: 0,
+        }
+    }
+
+    /// The rows of `tables`, all of `schema`, one after the other.
+    pub fn concat(schema: SchemaRef, tables: &[Table]) -> Result<Table> {
+        let mut out = Table::empty(schema);
+        for table in tables {
+            out.append(table)?;
+        }
+        Ok(out)
+    }
+
+    /// Appends the rows of `other`, of the same schema.
+    pub fn append(&mut self, other: &Table) -> Result<()> {
+        self.append_rows(other, 0..other.rows)
+    }
+
+    fn append_rows(&mut self, other: &Table, range: std::ops::Range<usize>) -> Result<()> {
+        if other.schema.fields != self.schema.fields {
+            return Err(general("the tables have different schemas".to_string()));
+        }
+        for (column, from) in self.columns.iter_mut().zip(&other.columns) {
+            column.extend_from(from, range.clone());
+        }
+        self.rows += range.len();
+        Ok(())
+    }
+
+    /// Rows `start..start + len`.
+    pub fn slice(&self, start: usize, len: usize) -> Table {
+        Table {
+            schema: self.schema.clone(),
+            columns: self.columns.iter().map(|c| c.slice(start, len)).collect(),
+            rows: len,
+        }
+    }
+
+    pub fn schema(&self) -> &SchemaRef {
+        &self.schema
+    }
+
+    pub fn num_rows(&self) -> usize {
+        self.rows
+    }
+
+    pub fn num_columns(&self) -> usize {
+        self.columns.len()
+    }
+
+    pub fn columns(&self) -> &[Column] {
+        &self.columns
+    }
+
+    pub fn column(&self, i: usize) -> &Column {
+        &self.columns[i]
+    }
+
+    pub fn column_by_name(&self, name: &str) -> Option<&Column> {
+        self.schema.index_of(name).map(|i| &self.columns[i])
+    }
+
+    pub fn into_columns(self) -> Vec<Column> {
+        self.columns
+    }
+}
+
+fn general(message: String) -> ParquetError {
+    ParquetError::General(message)
+}
+
+/// The Parquet schema of `schema`, with the types Arrow's writer gave its columns.
+pub fn parquet_schema(schema: &Schema) -> Result<Type> {
+    let fields = schema
+        .fields
+        .iter()
+        .map(|f| {
+            let (physical, logical) = match f.data_type {
+                DataType::UInt32 => (PhysicalType::INT32, Some(LogicalType::integer(32, false))),
+                DataType::UInt64 => (PhysicalType::INT64, Some(LogicalType::integer(64, false))),
+                DataType::Float64 => (PhysicalType::DOUBLE, None),
+                DataType::Boolean => (PhysicalType::BOOLEAN, None),
+                DataType::Utf8 => (PhysicalType::BYTE_ARRAY, Some(LogicalType::String)),
+            };
+            let repetition = if f.nullable {
+                Repetition::OPTIONAL
+            } else {
+                Repetition::REQUIRED
+            };
+            Type::primitive_type_builder(&f.name, physical)
+                .with_repetition(repetition)
+                .with_logical_type(logical)
+                .build()
+                .map(Arc::new)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Type::group_type_builder("schema")
+        .with_fields(fields)
+        .build()
+}
+
+/// The type of a file's column, from its Parquet type; an error for a type this crate does
+/// not write (nested columns included).
+fn field_of(column: &ColumnDescriptor) -> Result<Field> {
+    let name = column.path().string();
+    let unsigned = |bits: i8| {
+        matches!(column.logical_type_ref(),
+            Some(LogicalType::Integer(t)) if t.bit_width == bits && !t.is_signed)
+    };
+    let string = matches!(column.logical_type_ref(), Some(LogicalType::String))
+        || column.converted_type() == parquet::basic::ConvertedType::UTF8;
+    let data_type = match column.physical_type() {
+        PhysicalType::INT32 if unsigned(32) => DataType::UInt32,
+        PhysicalType::INT64 if unsigned(64) => DataType::UInt64,
+        PhysicalType::DOUBLE => DataType::Float64,
+        PhysicalType::BOOLEAN => DataType::Boolean,
+        PhysicalType::BYTE_ARRAY if string => DataType::Utf8,
+        other => {
+            return Err(general(format!(
+                "column `{name}` is of Parquet type {other} ({:?}), which tics does not write",
+                column.logical_type_ref()
+            )))
+        }
+    };
+    if column.max_rep_level() > 0 || column.path().parts().len() > 1 {
+        return Err(general(format!(
+            "column `{name}` is nested, which tics does not write"
+        )));
+    }
+    Ok(Field::new(name, data_type, column.max_def_level() > 0))
+}
+
+/// Writes tables of one schema to a Parquet file, in row groups of the properties' maximum
+/// row count (the last one shorter), as Arrow's writer cut them: however the rows come in
+/// tables, the file is the same.
+pub struct Writer<W: Write + Send> {
+    inner: SerializedFileWriter<W>,
+    schema: SchemaRef,
+    /// Rows not yet written, fewer than a row group.
+    pending: Table,
+    row_group_rows: usize,
+}
+
+impl<W: Write + Send> Writer<W> {
+    pub fn new(sink: W, schema: SchemaRef, properties: WriterProperties) -> Result<Self> {
+        let row_group_rows = properties
+            .max_row_group_row_count()
+            .unwrap_or(usize::MAX)
+            .max(1);
+        let parquet = Arc::new(parquet_schema(&schema)?);
+        Ok(Writer {
+            inner: SerializedFileWriter::new(sink, parquet, Arc::new(properties))?,
+            pending: Table::empty(schema.clone()),
+            schema,
+            row_group_rows,
+        })
+    }
+
+    /// Adds the rows of `table`, of the writer's schema.
+    pub fn write(&mut self, table: &Table) -> Result<()> {
+        if table.schema.fields != self.schema.fields {
+            return Err(general(
+                "a table of another schema than the file's".to_string(),
+            ));
+        }
+        let mut start = 0;
+        while start < table.rows {
+            let take = (self.row_group_rows - self.pending.rows).min(table.rows - start);
+            if self.pending.rows == 0 && take == self.row_group_rows {
+                // A whole row group of this table: written without a copy.
+                if take == table.rows {
+                    self.write_row_group(table)?;
+                } else {
+                    self.write_row_group(&table.slice(start, take))?;
+                }
+            } else {
+                self.pending.append_rows(table, start..start + take)?;
+                if self.pending.rows == self.row_group_rows {
+                    let full =
+                        std::mem::replace(&mut self.pending, Table::empty(self.schema.clone()));
+                    self.write_row_group(&full)?;
+                }
+            }
+            start += take;
+        }
+        Ok(())
+    }
+
+    fn write_row_group(&mut self, table: &Table) -> Result<()> {
+        let mut group = self.inner.next_row_group()?;
+        for column in &table.columns {
+            let mut writer = group
+                .next_column()?
+                .ok_or_else(|| general("more columns than the schema".to_string()))?;
+            write_column(writer.untyped(), column)?;
+            writer.close()?;
+        }
+        group.close()?;
+        Ok(())
+    }
+
+    /// Writes the rows still pending and the footer, and hands back the sink.
+    pub fn close(mut self) -> Result<W> {
+        if self.pending.rows > 0 {
+            let rest = std::mem::replace(&mut self.pending, Table::empty(self.schema.clone()));
+            self.write_row_group(&rest)?;
+        }
+        self.inner.into_inner()
+    }
+}
+
+/// Writes `column` into a column chunk: the values present, and a definition level per row
+/// for a nullable one.
+fn write_column(writer: &mut ColumnWriter<'_>, column: &Column) -> Result<()> {
+    let levels: Option<Vec<i16>> = column
+        .valid
+        .as_ref()
+        .map(|v| v.iter().map(|&ok| i16::from(ok)).collect());
+    let present = |i: &usize| column.is_valid(*i);
+    let rows = 0..column.len();
+    let defs = levels.as_deref();
+    // A REQUIRED column takes no levels; an OPTIONAL one without nulls all ones.
+    let ones;
+    let defs = match (defs, writer_is_optional(writer)) {
+        (None, true) => {
+            ones = vec![1i16; column.len()];
+            Some(ones.as_slice())
+        }
+        (defs, _) => defs,
+    };
+    let written = match (writer, &column.values) {
+        (ColumnWriter::Int32ColumnWriter(w), Values::UInt32(v)) => {
+            let v: Vec<i32> = rows.filter(present).map(|i| v[i] as i32).collect();
+            w.write_batch(&v, defs, None)?
+        }
+        (ColumnWriter::Int64ColumnWriter(w), Values::UInt64(v)) => {
+            let v: Vec<i64> = rows.filter(present).map(|i| v[i] as i64).collect();
+            w.write_batch(&v, defs, None)?
+        }
+        (ColumnWriter::DoubleColumnWriter(w), Values::Float64(v)) => {
+            let v: Vec<f64> = rows.filter(present).map(|i| v[i]).collect();
+            w.write_batch(&v, defs, None)?
+        }
+        (ColumnWriter::BoolColumnWriter(w), Values::Boolean(v)) => {
+            let v: Vec<bool> = rows.filter(present).map(|i| v[i]).collect();
+            w.write_batch(&v, defs, None)?
+        }
+        (ColumnWriter::ByteArrayColumnWriter(w), Values::Utf8(s)) => {
+            // One buffer, sliced: no allocation per value.
+            let text = Bytes::from(s.text.clone().into_bytes());
+            let v: Vec<ByteArray> = rows
+                .filter(present)
+                .map(|i| ByteArray::from(text.slice(s.range(i))))
+                .collect();
+            w.write_batch(&v, defs, None)?
+        }
+        _ => {
+            return Err(general(
+                "a column of another type than its field".to_string(),
+            ))
+        }
+    };
+    debug_assert_eq!(written, column.len() - column.null_count());
+    Ok(())
+}
+
+fn writer_is_optional(writer: &ColumnWriter<'_>) -> bool {
+    let max_def = match writer {
+        ColumnWriter::BoolColumnWriter(w) => w.get_descriptor().max_def_level(),
+        ColumnWriter::Int32ColumnWriter(w) => w.get_descriptor().max_def_level(),
+        ColumnWriter::Int64ColumnWriter(w) => w.get_descriptor().max_def_level(),
+        ColumnWriter::Int96ColumnWriter(w) => w.get_descriptor().max_def_level(),
+        ColumnWriter::FloatColumnWriter(w) => w.get_descriptor().max_def_level(),
+        ColumnWriter::DoubleColumnWriter(w) => w.get_descriptor().max_def_level(),
+        ColumnWriter::ByteArrayColumnWriter(w) => w.get_descriptor().max_def_level(),
+        ColumnWriter::FixedLenByteArrayColumnWriter(w) => w.get_descriptor().max_def_level(),
+    };
+    max_def > 0
+}
+
+/// Writes `tables` (each of `schema`) as one Parquet file to `sink`, with `properties`
+/// (their key-value metadata goes in the footer); returns the sink.
+pub fn write<W: Write + Send>(
+    sink: W,
+    schema: SchemaRef,
+    tables: &[Table],
+    properties: WriterProperties,
+) -> Result<W> {
+    let mut writer = Writer::new(sink, schema, properties)?;
+    for table in tables {
+        writer.write(table)?;
+    }
+    writer.close()
+}
+
+/// `table` as the bytes of a Parquet file with parquet's default properties (no compression,
+/// dictionaries): how the Python module hands tables over.
+pub fn to_bytes(table: &Table) -> Result<Vec<u8>> {
+    let properties = WriterProperties::builder().build();
+    write(
+        Vec::new(),
+        table.schema.clone(),
+        std::slice::from_ref(table),
+        properties,
+    )
+}
+
+/// A Parquet file of the types this crate writes, read row group by row group.
+pub struct Reader<R: ChunkReader + 'static> {
+    inner: SerializedFileReader<R>,
+    schema: SchemaRef,
+}
+
+impl<R: ChunkReader + 'static> Reader<R> {
+    /// Reads the footer of `file`; an error when it is not Parquet or has a column of a type
+    /// [`DataType`] does not have.
+    pub fn open(file: R) -> Result<Self> {
+        let inner = SerializedFileReader::new(file)?;
+        let descr = inner.metadata().file_metadata().schema_descr();
+        let fields = descr
+            .columns()
+            .iter()
+            .map(|c| field_of(c))
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Reader {
+            inner,
+            schema: Arc::new(Schema::new(fields)),
+        })
+    }
+
+    pub fn schema(&self) -> &SchemaRef {
+        &self.schema
+    }
+
+    /// The footer's key-value metadata.
+    pub fn key_value_metadata(&self) -> &[KeyValue] {
+        self.inner
+            .metadata()
+            .file_metadata()
+            .key_value_metadata()
+            .map_or(&[], Vec::as_slice)
+    }
+
+    pub fn num_rows(&self) -> u64 {
+        u64::try_from(self.inner.metadata().file_metadata().num_rows()).unwrap_or(0)
+    }
+
+    pub fn num_row_groups(&self) -> usize {
+        self.inner.num_row_groups()
+    }
+
+    /// The rows of row group `i`.
+    pub fn read_row_group(&self, i: usize) -> Result<Table> {
+        let group = self.inner.get_row_group(i)?;
+        let rows = usize::try_from(group.metadata().num_rows())
+            .map_err(|_| general(format!("row group {i} has a negative row count")))?;
+        let columns = self
+            .schema
+            .fields
+            .iter()
+            .enumerate()
+            .map(|(c, field)| read_column(group.as_ref(), c, field, rows))
+            .collect::<Result<Vec<_>>>()?;
+        Table::new(self.schema.clone(), columns)
+    }
+
+    /// Every row of the file.
+    pub fn read_all(&self) -> Result<Table> {
+        let mut table = Table::empty(self.schema.clone());
+        for i in 0..self.num_row_groups() {
+            let group = self.read_row_group(i)?;
+            if table.rows == 0 {
+                table = group;
+            } else {
+                table.append(&group)?;
+            }
+        }
+        Ok(table)
+    }
+}
+
+/// Reads column `c` of `group`, `rows` rows of `field`'s type.
+fn read_column(group: &dyn RowGroupReader, c: usize, field: &Field, rows: usize) -> Result<Column> {
+    let chunk = group.get_column_reader(c)?;
+    let bad = || general(format!("column `{}` does not hold its type", field.name));
+    let (values, levels) = match (chunk, field.data_type) {
+        (ColumnReader::Int32ColumnReader(r), DataType::UInt32) => {
+            let (v, levels) = read_chunk(r, field, rows)?;
+            let v = spread(v.into_iter().map(|x| x as u32), &levels, rows);
+            (Values::UInt32(v), levels)
+        }
+        (ColumnReader::Int64ColumnReader(r), DataType::UInt64) => {
+            let (v, levels) = read_chunk(r, field, rows)?;
+            let v = spread(v.into_iter().map(|x| x as u64), &levels, rows);
+            (Values::UInt64(v), levels)
+        }
+        (ColumnReader::DoubleColumnReader(r), DataType::Float64) => {
+            let (v, levels) = read_chunk(r, field, rows)?;
+            (
+                Values::Float64(spread(v.into_iter(), &levels, rows)),
+                levels,
+            )
+        }
+        (ColumnReader::BoolColumnReader(r), DataType::Boolean) => {
+            let (v, levels) = read_chunk(r, field, rows)?;
+            (
+                Values::Boolean(spread(v.into_iter(), &levels, rows)),
+                levels,
+            )
+        }
+        (ColumnReader::ByteArrayColumnReader(r), DataType::Utf8) => {
+            let (v, levels) = read_chunk(r, field, rows)?;
+            let mut present = v.iter();
+            let mut strings = Strings::default();
+            for i in 0..rows {
+                if levels.as_ref().is_none_or(|l| l[i] > 0) {
+                    let bytes = present.next().ok_or_else(bad)?;
+                    let text = std::str::from_utf8(bytes.data()).map_err(|_| {
+                        general(format!(
+                            "column `{}` holds text that is not UTF-8",
+                            field.name
+                        ))
+                    })?;
+                    strings.push(text);
+                } else {
+                    strings.push("");
+                }
+            }
+            (Values::Utf8(strings), levels)
+        }
+        _ => return Err(bad()),
+    };
+    Ok(match levels {
+        Some(levels) => Column::with_nulls(values, levels.iter().map(|&l| l > 0).collect()),
+        None => Column::new(values),
+    })
+}
+
+/// The `rows` values of a chunk from its present values and definition levels: the type's
+/// default at a null.
+fn spread<T: Default>(
+    present: impl Iterator<Item = T>,
+    levels: &Option<Vec<i16>>,
+    rows: usize,
+) -> Vec<T> {
+    match levels {
+        None => present.collect(),
+        Some(levels) => {
+            let mut present = present;
+            let mut out = Vec::with_capacity(rows);
+            for &l in levels {
+                out.push(if l > 0 {
+                    present.next().unwrap_or_default()
+                } else {
+                    T::default()
+                });
+            }
+            out
+        }
+    }
+}
+
+/// A column chunk's present values, and its definition levels when the column is nullable;
+/// an error unless it holds exactly `rows` rows.
+fn read_chunk<T: ParquetDataType>(
+    mut reader: ColumnReaderImpl<T>,
+    field: &Field,
+    rows: usize,
+) -> Result<(Vec<T::T>, Option<Vec<i16>>)> {
+    let mut values = Vec::with_capacity(rows);
+    let mut levels = field.nullable.then(|| Vec::with_capacity(rows));
+    let mut read = 0;
+    while read < rows {
+        let (records, _, _) =
+            reader.read_records(rows - read, levels.as_mut(), None, &mut values)?;
+        if records == 0 {
+            break;
+        }
+        read += records;
+    }
+    let present = levels
+        .as_ref()
+        .map_or(read, |l| l.iter().filter(|&&l| l > 0).count());
+    if read != rows || values.len() != present {
+        return Err(general(format!(
+            "column `{}` holds {read} of its row group's {rows} rows",
+            field.name
+        )));
+    }
+    Ok((values, levels))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn schema() -> SchemaRef {
+        Arc::new(Schema::new(vec![
+            Field::new("a", DataType::UInt32, false),
+            Field::new("b", DataType::UInt64, true),
+            Field::new("c", DataType::Float64, true),
+            Field::new("d", DataType::Boolean, false),
+            Field::new("e", DataType::Utf8, true),
+            Field::new("f", DataType::Utf8, false),
+        ]))
+    }
+
+    fn table(rows: u32) -> Table {
+        let n = 0..rows;
+        Table::new(
+            schema(),
+            vec![
+                Column::from_values(n.clone().map(|i| i.wrapping_mul(2_654_435_761))),
+                Column::from_options(
+                    n.clone()
+                        .map(|i| (i % 3 != 0).then_some(u64::MAX - u64::from(i))),
+                ),
+                Column::from_options(
+                    n.clone()
+                        .map(|i| (i % 5 != 1).then_some(f64::from(i) / 7.0)),
+                ),
+                Column::from_values(n.clone().map(|i| i % 2 == 0)),
+                Column::from_options(n.clone().map(|i| (i % 4 != 2).then(|| format!("é{i}")))),
+                Column::from_values(n.map(|i| if i % 2 == 0 { "x" } else { "" })),
+            ],
+        )
+        .unwrap()
+    }
+
+    fn round_trip(tables: &[Table], row_group_rows: usize) -> (Table, usize, Vec<KeyValue>) {
+        let props = WriterProperties::builder()
+            .set_max_row_group_row_count(Some(row_group_rows))
+            .set_key_value_metadata(Some(vec![KeyValue::new("k".into(), "v".to_string())]))
+            .build();
+        let bytes = write(Vec::new(), schema(), tables, props).unwrap();
+        let reader = Reader::open(Bytes::from(bytes)).unwrap();
+        assert_eq!(reader.schema(), &schema());
+        let kv = reader.key_value_metadata().to_vec();
+        (reader.read_all().unwrap(), reader.num_row_groups(), kv)
+    }
+
+    #[test]
+    fn tables_read_back_as_written_with_nulls_extremes_and_metadata() {
+        let t = table(1000);
+        let (back, groups, kv) = round_trip(std::slice::from_ref(&t), 300);
+        assert_eq!(back, t);
+        assert_eq!(groups, 4);
+        assert_eq!(kv, vec![KeyValue::new("k".into(), "v".to_string())]);
+        assert_eq!(
+            back.column_by_name("b").unwrap().u64s().unwrap()[1],
+            u64::MAX - 1
+        );
+        assert!(!back.column_by_name("b").unwrap().is_valid(0));
+        assert_eq!(
+            back.column_by_name("e").unwrap().strs().unwrap().value(1),
+            "é1"
+        );
+    }
+
+    #[test]
+    fn row_groups_do_not_depend_on_how_the_rows_came() {
+        let t = table(700);
+        let pieces = [
+            t.slice(0, 1),
+            t.slice(1, 350),
+            t.slice(351, 0),
+            t.slice(351, 349),
+        ];
+        let (back, groups, _) = round_trip(&pieces, 256);
+        assert_eq!(back, t);
+        assert_eq!(groups, 3);
+        let (_, groups, _) = round_trip(&[], 256);
+        assert_eq!(groups, 0);
+    }
+
+    #[test]
+    fn concat_and_slice_keep_rows_and_nulls() {
+        let t = table(50);
+        let joined = Table::concat(schema(), &[t.slice(0, 20), t.slice(20, 30)]).unwrap();
+        assert_eq!(joined, t);
+        assert_eq!(t.slice(3, 1).column(1).null_count(), 1);
+    }
+
+    #[test]
+    fn mismatched_columns_are_refused() {
+        let columns = table(3).into_columns();
+        let mut wrong_type = columns.clone();
+        wrong_type[0] = Column::from_values([1u64, 2, 3]);
+        assert!(Table::new(schema(), wrong_type).is_err());
+        let mut short = columns.clone();
+        short[5] = Column::from_values(["a"]);
+        assert!(Table::new(schema(), short).is_err());
+        let mut null_in_required = columns;
+        null_in_required[0] = Column::from_options([Some(1u32), None, Some(3)]);
+        assert!(Table::new(schema(), null_in_required).is_err());
+    }
+}
