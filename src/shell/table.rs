@@ -954,13 +954,16 @@ fn spread<T: Default>(
     }
 }
 
+/// A column chunk as read: its present values, and its definition levels when nullable.
+type Chunk<T> = (Vec<T>, Option<Vec<i16>>);
+
 /// A column chunk's present values, and its definition levels when the column is nullable;
 /// an error unless it holds exactly `rows` rows.
 fn read_chunk<T: ParquetDataType>(
     mut reader: ColumnReaderImpl<T>,
     field: &Field,
     rows: usize,
-) -> Result<(Vec<T::T>, Option<Vec<i16>>)> {
+) -> Result<Chunk<T::T>> {
     let mut values = Vec::with_capacity(rows);
     let mut levels = field.nullable.then(|| Vec::with_capacity(rows));
     let mut read = 0;
