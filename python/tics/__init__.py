@@ -94,8 +94,9 @@ class Result:
 
 def _table(parquet: bytes) -> pa.Table:
     """A table the compiled half hands over as a Parquet file in memory, with the dataset's
-    column types (the writer of the results files wrote it)."""
-    return pq.read_table(pa.BufferReader(parquet))
+    column types (the writer of the results files wrote it). ``ParquetFile`` rather than
+    ``read_table``, which imports ``pyarrow.dataset`` on its first call (over a second)."""
+    return pq.ParquetFile(pa.BufferReader(parquet)).read()
 
 
 class Frames(NamedTuple):
