@@ -7,7 +7,6 @@ mod common;
 
 use std::path::Path;
 
-use arrow_array::{Array, Float64Array, StringArray, UInt32Array};
 use tics::config::{Config, DomainKind, LearnerKind};
 use tics::engine::snapshot::{replay, table_sizes, SnapshotSpec};
 use tics::engine::{run_job, EngineKind, Job, RunOptions};
@@ -226,15 +225,12 @@ fn read_rows(path: &Path) -> Rows {
         value: Vec::new(),
     };
     for batch in common::rows(path) {
+        let column = |name: &str| batch.column_by_name(name).unwrap();
         let u32s = |name: &str| {
-            let column = batch.column_by_name(name).unwrap();
-            let a = column
-                .as_any()
-                .downcast_ref::<UInt32Array>()
-                .unwrap()
-                .clone();
-            (0..a.len())
-                .map(|i| a.is_valid(i).then(|| a.value(i)))
+            let c = column(name);
+            let values = c.u32s().unwrap();
+            (0..c.len())
+                .map(|i| c.is_valid(i).then(|| values[i]))
                 .collect::<Vec<_>>()
         };
         rows.session
@@ -242,14 +238,12 @@ fn read_rows(path: &Path) -> Rows {
         rows.episode.extend(u32s("episode"));
         rows.index.extend(u32s("index"));
         rows.action.extend(u32s("action"));
-        let t = batch.column_by_name("table").unwrap();
-        let t = t.as_any().downcast_ref::<StringArray>().unwrap();
         rows.table
-            .extend((0..t.len()).map(|i| t.value(i).to_string()));
-        let v = batch.column_by_name("value").unwrap();
-        let v = v.as_any().downcast_ref::<Float64Array>().unwrap();
+            .extend(column("table").strs().unwrap().iter().map(str::to_string));
+        let v = column("value");
+        let values = v.f64s().unwrap();
         rows.value
-            .extend((0..v.len()).map(|i| v.is_valid(i).then(|| v.value(i))));
+            .extend((0..v.len()).map(|i| v.is_valid(i).then(|| values[i])));
     }
     rows
 }

@@ -4,9 +4,10 @@
 //! things with the same messages; the Python half (`python/tics/__init__.py`) gives them
 //! their signatures, derived from the core's table of parameters, and their docstrings.
 //!
-//! * Tables cross over through the Arrow C stream interface (the "PyCapsule interface"): an
-//!   [`ArrowStream`] hands its record batch's buffers to whoever calls
-//!   `__arrow_c_stream__` — `pyarrow.table`, polars, DuckDB — without a copy.
+//! * Tables cross over as Parquet files in memory (`bytes`), written by the writer that
+//!   writes the results files ([`tics::shell::table`]), so that they have the dataset's
+//!   column types; the Python half reads them with `pyarrow.parquet`. The crate needs no
+//!   Arrow library for it, and the tables are small beside the simulation that makes them.
 //! * A simulation runs on a thread of its own with the GIL released, its sessions on the
 //!   crate's workers. The calling thread wakes every [`TICK`] to let Python run its signal
 //!   handlers — Ctrl-C raises `KeyboardInterrupt`, which sets the run's cancel flag
@@ -20,16 +21,10 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use arrow_array::ffi_stream::FFI_ArrowArrayStream;
-use arrow_array::{
-    ArrayRef, Float64Array, RecordBatch, RecordBatchIterator, StringArray, UInt32Array, UInt64Array,
-};
-use arrow_schema::ArrowError;
-use arrow_schema::{DataType, Field, Schema};
 use clap::ValueEnum;
 use pyo3::exceptions::{PyOSError, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyCapsule, PyDict, PyList};
+use pyo3::types::{PyBytes, PyDict, PyList};
 
 use tics::config::{Config, Value, ValueKind, PARAMETERS};
 use tics::domain::Domain;
@@ -38,6 +33,7 @@ use tics::engine::{self, EngineKind, Experiment, RunOptions};
 use tics::measure::{samples, CriterionIntervals, CriterionSummary, Interval};
 use tics::shell::report::{self, Format, Options};
 use tics::shell::sweep::{Point, Selection, Shard, Sweep};
+use tics::shell::table::{self, Column, DataType, Field, KeyValue, Schema, Table};
 use tics::shell::{cli, dataset, maps, store};
 
 /// How often the calling thread looks for Ctrl-C and reports progress while a simulation
@@ -75,33 +71,17 @@ fn text_of(value: &Bound<'_, PyAny>) -> PyResult<String> {
     value.str()?.extract()
 }
 
-/// A table on its way to Python. `pyarrow.table(stream)` (or any reader of the Arrow
-/// PyCapsule interface) calls `__arrow_c_stream__` and takes the batch's buffers as they are.
-#[pyclass(frozen, module = "tics._tics")]
-struct ArrowStream {
-    batch: RecordBatch,
-}
-
-#[pymethods]
-impl ArrowStream {
-    /// A capsule `arrow_array_stream` holding one record batch; each call hands out a new
-    /// stream over the same buffers.
-    #[pyo3(signature = (requested_schema = None))]
-    fn __arrow_c_stream__<'py>(
-        &self,
-        py: Python<'py>,
-        requested_schema: Option<&Bound<'py, PyAny>>,
-    ) -> PyResult<Bound<'py, PyCapsule>> {
-        // The protocol lets a producer keep its own schema: the dataset's is the contract.
-        let _ = requested_schema;
-        let reader = RecordBatchIterator::new([Ok(self.batch.clone())], self.batch.schema());
-        let stream = FFI_ArrowArrayStream::new(Box::new(reader));
-        PyCapsule::new_with_value(py, stream, c"arrow_array_stream")
-    }
-
-    fn __len__(&self) -> usize {
-        self.batch.num_rows()
-    }
+/// `table` as the bytes of a Parquet file, for the Python half to read; `what` names it in
+/// an error.
+fn parquet_bytes(
+    table: Result<Table, tics::Error>,
+    metadata: Vec<KeyValue>,
+    what: &str,
+) -> Result<Vec<u8>, tics::Error> {
+    table::to_bytes(&table?, metadata).map_err(|e| tics::Error::Dataset {
+        path: PathBuf::new(),
+        message: format!("cannot build the {what} table: {e}"),
+    })
 }
 
 /// A worker's panic, in words.
@@ -269,7 +249,7 @@ fn summary_batch(
     experiment: &Experiment,
     domain: &Domain,
     ci: Option<f64>,
-) -> Result<RecordBatch, ArrowError> {
+) -> Result<Table, tics::Error> {
     let samples = samples(&domain.criteria, &experiment.sessions);
     let summaries: Vec<CriterionSummary> = samples.iter().map(|s| s.summary()).collect();
     let mut fields = vec![
@@ -277,20 +257,14 @@ fn summary_batch(
         Field::new("sessions", DataType::UInt32, false),
         Field::new("not_converged", DataType::UInt32, false),
     ];
-    let mut columns: Vec<ArrayRef> = vec![
-        Arc::new(StringArray::from_iter_values(
-            summaries.iter().map(|s| s.criterion.as_str()),
-        )),
-        Arc::new(UInt32Array::from_iter_values(
-            summaries.iter().map(|s| s.sessions),
-        )),
-        Arc::new(UInt32Array::from_iter_values(
-            summaries.iter().map(|s| s.not_converged),
-        )),
+    let mut columns = vec![
+        Column::from_values(summaries.iter().map(|s| s.criterion.as_str())),
+        Column::from_values(summaries.iter().map(|s| s.sessions)),
+        Column::from_values(summaries.iter().map(|s| s.not_converged)),
     ];
     let mut floats = |name: &str, values: Vec<Option<f64>>| {
         fields.push(Field::new(name, DataType::Float64, true));
-        columns.push(Arc::new(Float64Array::from(values)));
+        columns.push(Column::from_options(values));
     };
     let percentiles: [fn(&CriterionSummary) -> Option<f64>; 3] = [|s| s.p50, |s| s.p90, |s| s.p99];
     for (q, figure) in PERCENTILES.iter().zip(percentiles) {
@@ -303,9 +277,7 @@ fn summary_batch(
     ];
     for (name, count) in counts {
         fields.push(Field::new(name, DataType::UInt64, true));
-        columns.push(Arc::new(UInt64Array::from(
-            summaries.iter().map(count).collect::<Vec<_>>(),
-        )));
+        columns.push(Column::from_options(summaries.iter().map(count)));
     }
     if let Some(ci) = ci {
         let intervals: Vec<CriterionIntervals> = samples
@@ -314,7 +286,7 @@ fn summary_batch(
             .collect();
         let mut floats = |name: &str, values: Vec<Option<f64>>| {
             fields.push(Field::new(name, DataType::Float64, true));
-            columns.push(Arc::new(Float64Array::from(values)));
+            columns.push(Column::from_options(values));
         };
         let pair = |name: &str, of: &Ends| {
             let (lo, hi): (Vec<_>, Vec<_>) = intervals.iter().map(of).unzip();
@@ -337,22 +309,25 @@ fn summary_batch(
             floats(&name, values);
         }
     }
-    RecordBatch::try_new(Arc::new(Schema::new(fields)), columns)
+    Table::new(Arc::new(Schema::new(fields)), columns).map_err(|e| tics::Error::Dataset {
+        path: PathBuf::new(),
+        message: format!("cannot build the summary table: {e}"),
+    })
 }
 
-/// What a run hands back: its three tables, built off the GIL.
+/// What a run hands back: its three tables as Parquet files, built off the GIL.
 struct Tables {
     experiment: Experiment,
-    episodes: Option<RecordBatch>,
-    snapshots: Option<RecordBatch>,
-    sessions: RecordBatch,
-    curves: RecordBatch,
-    summary: RecordBatch,
+    episodes: Option<Vec<u8>>,
+    snapshots: Option<Vec<u8>>,
+    sessions: Vec<u8>,
+    curves: Vec<u8>,
+    summary: Vec<u8>,
 }
 
 /// `tics run`: one configuration. `parameters` maps the table's field names to values (read
 /// as their flags' texts); the others keep their defaults. Returns a dict of the three tables
-/// (as [`ArrowStream`]s), the figures `tics run --json` prints beside its criteria, and the
+/// (as Parquet files, `bytes`), the figures `tics run --json` prints beside its criteria, and the
 /// warnings for parameters the model ignores.
 ///
 /// `record_episodes` adds the episodes table (a row per session and episode, the columns of
@@ -448,61 +423,58 @@ fn run<'py>(
         let experiment = engine::run_job(job, &options)?;
         let wall = started.elapsed().as_secs_f64();
         let episodes = if record_episodes {
-            let mut batches = dataset::episodes_batches(&point, &experiment, usize::MAX);
-            Some(
-                batches
-                    .next()
-                    .transpose()?
-                    .unwrap_or_else(|| RecordBatch::new_empty(dataset::episodes_schema())),
-            )
+            let batches = dataset::episodes_batches(&point, &experiment, usize::MAX)
+                .collect::<Result<Vec<_>, _>>()?;
+            let table = Table::concat(dataset::episodes_schema(), &batches).map_err(|e| {
+                tics::Error::Dataset {
+                    path: PathBuf::new(),
+                    message: format!("cannot build the episodes table: {e}"),
+                }
+            });
+            Some(parquet_bytes(table, Vec::new(), "episodes")?)
         } else {
             None
         };
         let snapshots = match &snapshot {
             Some(spec) => {
                 let replayed = snapshot::replay(&config, &domain, spec, 0..spec.sessions);
-                Some(dataset::snapshots_table(&point, &domain, spec, &replayed)?)
+                let (table, metadata) = dataset::snapshots_table(&point, &domain, spec, &replayed)?;
+                Some(parquet_bytes(Ok(table), metadata, "snapshots")?)
             }
             None => None,
         };
         let tables = Tables {
             episodes,
             snapshots,
-            sessions: dataset::sessions_batch(&point, &domain, &experiment)?,
-            curves: dataset::curves_batch(&point, &experiment)?,
-            summary: summary_batch(&experiment, &domain, ci).map_err(|e| tics::Error::Dataset {
-                path: PathBuf::new(),
-                message: format!("cannot build the summary table: {e}"),
-            })?,
+            sessions: parquet_bytes(
+                dataset::sessions_batch(&point, &domain, &experiment),
+                Vec::new(),
+                "sessions",
+            )?,
+            curves: parquet_bytes(
+                dataset::curves_batch(&point, &experiment),
+                Vec::new(),
+                "curves",
+            )?,
+            summary: parquet_bytes(
+                summary_batch(&experiment, &domain, ci),
+                Vec::new(),
+                "summary",
+            )?,
             experiment,
         };
         Ok::<_, tics::Error>((tables, wall))
     })?;
     let (tables, wall) = tables.map_err(|e| py_error(&e))?;
     let out = PyDict::new(py);
-    out.set_item(
-        "sessions",
-        ArrowStream {
-            batch: tables.sessions,
-        },
-    )?;
-    out.set_item(
-        "curves",
-        ArrowStream {
-            batch: tables.curves,
-        },
-    )?;
-    out.set_item(
-        "summary",
-        ArrowStream {
-            batch: tables.summary,
-        },
-    )?;
-    if let Some(batch) = tables.episodes {
-        out.set_item("episodes", ArrowStream { batch })?;
+    out.set_item("sessions", PyBytes::new(py, &tables.sessions))?;
+    out.set_item("curves", PyBytes::new(py, &tables.curves))?;
+    out.set_item("summary", PyBytes::new(py, &tables.summary))?;
+    if let Some(bytes) = &tables.episodes {
+        out.set_item("episodes", PyBytes::new(py, bytes))?;
     }
-    if let Some(batch) = tables.snapshots {
-        out.set_item("snapshots", ArrowStream { batch })?;
+    if let Some(bytes) = &tables.snapshots {
+        out.set_item("snapshots", PyBytes::new(py, bytes))?;
     }
     let experiment = &tables.experiment;
     out.set_item("session_steps", experiment.session_steps)?;
@@ -730,7 +702,6 @@ fn _tics(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(check, m)?)?;
     m.add_function(wrap_pyfunction!(write_curves, m)?)?;
     m.add_function(wrap_pyfunction!(parameters, m)?)?;
-    m.add_class::<ArrowStream>()?;
     m.add("__version__", store::VERSION)?;
     Ok(())
 }

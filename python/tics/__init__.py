@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any, NamedTuple, Optional, Union
 
 import pyarrow as pa
+import pyarrow.parquet as pq
 
 from . import _tics
 
@@ -67,12 +68,12 @@ class Result:
     summary: pa.Table
 
     def __init__(self, raw: dict[str, Any]):
-        self.sessions = pa.table(raw["sessions"])
-        self.curves = pa.table(raw["curves"])
-        self.summary = pa.table(raw["summary"])
-        self.episodes: Optional[pa.Table] = pa.table(raw["episodes"]) if "episodes" in raw else None
+        self.sessions = _table(raw["sessions"])
+        self.curves = _table(raw["curves"])
+        self.summary = _table(raw["summary"])
+        self.episodes: Optional[pa.Table] = _table(raw["episodes"]) if "episodes" in raw else None
         self.snapshots: Optional[pa.Table] = (
-            pa.table(raw["snapshots"]) if "snapshots" in raw else None
+            _table(raw["snapshots"]) if "snapshots" in raw else None
         )
         self.domain: str = raw["domain"]
         self.session_steps: int = raw["session_steps"]
@@ -101,6 +102,13 @@ class Result:
             f"{self.curves.num_rows} episodes, {self.session_steps} session-steps "
             f"in {self.wall_seconds:.2f} s>"
         )
+
+
+def _table(parquet: bytes) -> pa.Table:
+    """A table the compiled half hands over as a Parquet file in memory, with the dataset's
+    column types (the writer of the results files wrote it). ``ParquetFile`` rather than
+    ``read_table``, which imports ``pyarrow.dataset`` on its first call (over a second)."""
+    return pq.ParquetFile(pa.BufferReader(parquet)).read()
 
 
 class Frames(NamedTuple):
