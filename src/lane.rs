@@ -33,8 +33,12 @@ pub trait Lane:
     fn splat(value: f32) -> Self;
     /// `self > other ? self : other`, so that every lane type agrees on signed zeros and NaN.
     fn max(self, other: Self) -> Self;
+    /// `self < other ? self : other`.
+    fn min(self, other: Self) -> Self;
     fn gt(self, other: Self) -> Self::Mask;
     fn lt(self, other: Self) -> Self::Mask;
+    /// `self ≥ other`, false where either is NaN.
+    fn ge(self, other: Self) -> Self::Mask;
     fn eq(self, other: Self) -> Self::Mask;
     fn select(mask: Self::Mask, if_true: Self, if_false: Self) -> Self;
     /// `select(mask, value, 0.0)`: `value` where the mask is set, `+0.0` elsewhere.
@@ -63,12 +67,24 @@ impl Lane for f32 {
         }
     }
     #[inline(always)]
+    fn min(self, other: Self) -> Self {
+        if self < other {
+            self
+        } else {
+            other
+        }
+    }
+    #[inline(always)]
     fn gt(self, other: Self) -> bool {
         self > other
     }
     #[inline(always)]
     fn lt(self, other: Self) -> bool {
         self < other
+    }
+    #[inline(always)]
+    fn ge(self, other: Self) -> bool {
+        self >= other
     }
     #[inline(always)]
     fn eq(self, other: Self) -> bool {
@@ -131,12 +147,28 @@ macro_rules! wide_lane {
                 }
             }
             #[inline(always)]
+            fn min(self, other: Self) -> Self {
+                // MINPS, as MAXPS for `max`.
+                #[cfg(target_feature = "sse")]
+                {
+                    self.fast_min(other)
+                }
+                #[cfg(not(target_feature = "sse"))]
+                {
+                    self.simd_lt(other).select(self, other)
+                }
+            }
+            #[inline(always)]
             fn gt(self, other: Self) -> Self {
                 self.simd_gt(other)
             }
             #[inline(always)]
             fn lt(self, other: Self) -> Self {
                 self.simd_lt(other)
+            }
+            #[inline(always)]
+            fn ge(self, other: Self) -> Self {
+                self.simd_ge(other)
             }
             #[inline(always)]
             fn eq(self, other: Self) -> Self {
@@ -216,6 +248,32 @@ mod tests {
         assert!(exp(f32::NEG_INFINITY) > 0.0);
     }
 
+    /// What the arbitration's bounds rest on ([`crate::learner::shaping`]): on every `f32` of
+    /// `[−87, 0]` the exponential is within 5·10^−7 of `e^x` and at most 1, and `e^±0` is 1.
+    /// About 10^9 values, some 30 s: `cargo test --release --lib -- --ignored exp_error`.
+    #[test]
+    #[ignore]
+    fn exp_error_everywhere_on_the_clamped_axis() {
+        assert_eq!(exp(0.0f32), 1.0);
+        assert_eq!(exp(-0.0f32), 1.0);
+        let last = (-87.0f32).to_bits();
+        let mut worst = 0.0f64;
+        let mut bits = (-0.0f32).to_bits();
+        while bits <= last {
+            let chunk: [f32; 16] =
+                std::array::from_fn(|k| f32::from_bits((bits + k as u32).min(last)));
+            let got = exp(Wide::new(chunk)).to_array();
+            for (x, e) in chunk.into_iter().zip(got) {
+                let exact = f64::from(x).exp();
+                let error = ((f64::from(e) - exact) / exact).abs();
+                worst = worst.max(error);
+                assert!(error < 5e-7 && e <= 1.0, "exp({x}) = {e}, want {exact}");
+            }
+            bits += 16;
+        }
+        eprintln!("largest relative error on [-87, 0]: {worst:e}");
+    }
+
     #[test]
     fn wide_lanes_match_scalar_bit_for_bit() {
         let inputs: Vec<f32> = (0..16 * 64)
@@ -230,7 +288,7 @@ mod tests {
     }
 
     #[test]
-    fn max_agrees_across_lane_types_on_signed_zeros_and_nan() {
+    fn max_and_min_agree_across_lane_types_on_signed_zeros_and_nan() {
         let values = [
             0.0f32,
             -0.0,
@@ -250,6 +308,14 @@ mod tests {
             for (l, got) in lanes.to_array().into_iter().enumerate() {
                 let want = Lane::max(std::hint::black_box(a), values[l % 8]);
                 assert_eq!(got.to_bits(), want.to_bits(), "max({a}, {})", values[l % 8]);
+            }
+            let lanes = Lane::min(
+                std::hint::black_box(Wide::splat(a)),
+                std::hint::black_box(Wide::new(std::array::from_fn(|l| values[l % 8]))),
+            );
+            for (l, got) in lanes.to_array().into_iter().enumerate() {
+                let want = Lane::min(std::hint::black_box(a), values[l % 8]);
+                assert_eq!(got.to_bits(), want.to_bits(), "min({a}, {})", values[l % 8]);
             }
         }
         assert_eq!(Lane::max(0.0f32, -0.0).to_bits(), (-0.0f32).to_bits());

@@ -25,6 +25,7 @@ use crate::learner::instruction::pu;
 use crate::learner::q_robot::towards;
 use crate::learner::shaping::{
     candidates, confidence, greedy_value, instruction_model_acts, instruction_model_acts_at_ties,
+    instruction_model_acts_bounded,
 };
 use crate::learner::task_model::{actor_change, critic, td_error};
 use crate::learner::Learner;
@@ -105,6 +106,26 @@ unsafe fn load_rows<const N: usize>(rows: &[*const f32; HALF], n: usize) -> [Hal
     })
 }
 
+/// The rows of [`HALF`] lanes as one lane vector per action: by [`transpose_rows`] for a
+/// domain of exactly `N` actions (`EXACT`), else by [`load_rows`] for its `n`.
+///
+/// # Safety
+/// Each of `rows` points at `n` readable values (`N` when `EXACT`).
+#[inline(always)]
+unsafe fn gather<const N: usize, const EXACT: bool>(
+    rows: &[*const f32; HALF],
+    n: usize,
+) -> [Half; N] {
+    // SAFETY: the caller's.
+    unsafe {
+        if EXACT {
+            transpose_rows(rows)
+        } else {
+            load_rows(rows, n)
+        }
+    }
+}
+
 /// The lanes of `set`, bits `0..8`, as an all-ones/all-zeros mask vector.
 #[inline(always)]
 fn half_mask(set: LaneSet) -> Half {
@@ -121,8 +142,17 @@ fn mask_bytes(set: LaneSet) -> u8x16 {
     (halves & bits).simd_eq(bits)
 }
 
-/// A half of lanes whose two models' candidates differ in some signalled lane: what SPEC
-/// §4.4's arbitration reads there.
+/// Up to this many actions, the decision tries [`instruction_model_acts_bounded`] in line,
+/// where the two models disagree; wider rows leave it to [`arbitrate`].
+///
+/// PERF (`benches/instructions.sh`): in maze RL+PU (4 actions) the models disagree in most
+/// halves, and the call, with its rows passed through memory, cost some 3 instructions a
+/// step; with 8 actions the rows take all 16 registers, and the bounds in line cost sorting
+/// FB+PU's common path about 1.5 a step, where it rarely disagrees.
+const BOUNDS_IN_LINE: usize = 4;
+
+/// A half of lanes where SPEC §4.4's arbitration is not yet decided in every lane: what it
+/// reads there.
 #[derive(Clone, Copy)]
 struct Disagreement<const N: usize> {
     task: [Half; N],
@@ -130,18 +160,22 @@ struct Disagreement<const N: usize> {
     signal: [Half; N],
     signal_ties: Half,
     has_signal: Half,
-    /// The signalled lanes where the candidates differ.
-    disagree: Half,
+    /// Whether the instruction model acts, in the lanes decided so far.
+    acts: Half,
+    /// The disagreeing lanes not yet decided.
+    left: Half,
 }
 
-/// SPEC §4.4's arbitration in the halves of lanes that `halves` holds: whether the
+/// SPEC §4.4's arbitration in the lanes of each half that are left to decide: whether the
 /// instruction model acts, per half (meaningful in its disagreeing lanes).
 ///
-/// PERF (`benches/instructions.sh`, maze RL+PU): out of line, so that the common step, where
-/// the models agree, keeps no values for it. Where one policy of each disagreeing lane of a
-/// half is tied at its top, as a row is until it is learned, one exponential decides; any
-/// other half computes both confidences. (Moving the lanes left in both halves into one vector, so
-/// that the confidences ran once, cost more in the moves than it saved: maze RL+PU 178 →
+/// PERF (`benches/instructions.sh`): out of line, so that the common step, where the models
+/// agree, keeps no values for it. A half whose every open lane has one policy tied at its
+/// top, as a row is until it is learned, is decided by the tie rule, one exponential; then
+/// (for rows wider than [`BOUNDS_IN_LINE`], which tried them already) bounds on both
+/// confidences from one exponential per policy; only the lanes both leave open compute both
+/// confidences, 2·|A| exponentials. (Moving the lanes left in both halves into one vector,
+/// so that the confidences ran once, cost more in the moves than it saved: maze RL+PU 178 →
 /// 198 instructions per step.)
 #[inline(never)]
 fn arbitrate<const N: usize, const EXACT: bool>(
@@ -160,23 +194,30 @@ fn arbitrate<const N: usize, const EXACT: bool>(
     let mut left = [0u32; WIDTH / HALF];
     for (h, half) in halves.iter().enumerate() {
         let Some(d) = half else { continue };
-        left[h] = d.disagree.to_bitmask();
-        // Only when it may spare the half its confidences: every disagreeing lane tied.
-        let untied = d.disagree & !(tied(d.task_ties) | tied(d.signal_ties));
+        acts[h] = d.acts;
+        let mut open = d.left;
+        // Only when it may spare the half the rest: every open lane tied.
+        let untied = open & !(tied(d.task_ties) | tied(d.signal_ties));
         if untied.to_bitmask() == 0 {
             let (known, at_ties) = instruction_model_acts_at_ties(&d.task[..n], &d.signal[..n]);
-            if (d.disagree & !known).to_bitmask() == 0 {
-                acts[h] = d.has_signal & at_ties;
-                left[h] = 0;
-            }
+            acts[h] = (open & known).select(d.has_signal & at_ties, acts[h]);
+            open &= !known;
         }
+        if N > BOUNDS_IN_LINE && open.to_bitmask() != 0 {
+            let (known, bounded) = instruction_model_acts_bounded(&d.task[..n], &d.signal[..n]);
+            acts[h] = (open & known).select(d.has_signal & bounded, acts[h]);
+            open &= !known;
+        }
+        left[h] = open.to_bitmask();
     }
-    let confident = |task: &[Half], signal: &[Half], has_signal: Half| {
-        instruction_model_acts(false, has_signal, confidence(task), confidence(signal))
-    };
     for (h, half) in halves.iter().enumerate() {
         if let Some(d) = half.as_ref().filter(|_| left[h] != 0) {
-            let both = confident(&d.task[..n], &d.signal[..n], d.has_signal);
+            let both = instruction_model_acts(
+                false,
+                d.has_signal,
+                confidence(&d.task[..n]),
+                confidence(&d.signal[..n]),
+            );
             acts[h] = half_mask(left[h]).select(both, acts[h]);
         }
     }
@@ -264,13 +305,7 @@ impl Lanes {
             s.p.as_ptr().wrapping_add(s.learner as usize * n)
         });
         // SAFETY: row `o_t` of `p` is `n` values of the table (see `super::at`).
-        unsafe {
-            if EXACT {
-                transpose_rows(&rows)
-            } else {
-                load_rows(&rows, n)
-            }
-        }
+        unsafe { gather::<N, EXACT>(&rows, n) }
     }
 
     /// The instruction model's rows `p_I(i*(s_t),·)` of lanes `h·8..h·8+8`; a lane of
@@ -292,13 +327,7 @@ impl Lanes {
         });
         // SAFETY: a shown signal is below `|I|`, so its row of `p_I` is `n` values of the
         // table, which has `|I|` rows whenever signals are shown (see `super::at`).
-        unsafe {
-            if EXACT {
-                transpose_rows(&rows)
-            } else {
-                load_rows(&rows, n)
-            }
-        }
+        unsafe { gather::<N, EXACT>(&rows, n) }
     }
 
     /// Phase 2 for lanes `h·8..h·8+8`: the task model's candidates, or those of the model
@@ -332,13 +361,24 @@ impl Lanes {
         } else if plan.im_only {
             (has_signal.select(signal_ties, task_ties), None)
         } else {
+            let mut acts = Half::splat(0.0);
+            let mut left = disagree;
+            if N <= BOUNDS_IN_LINE {
+                let (known, bounded) = instruction_model_acts_bounded(&task[..n], &signal[..n]);
+                acts = has_signal & bounded;
+                left = disagree & !known;
+                if left.to_bitmask() == 0 {
+                    return (acts.select(signal_ties, task_ties), None);
+                }
+            }
             let disagreement = Disagreement {
                 task,
                 task_ties,
                 signal,
                 signal_ties,
                 has_signal,
-                disagree,
+                acts,
+                left,
             };
             (task_ties, Some(disagreement))
         }

@@ -85,6 +85,74 @@ pub fn instruction_model_acts_at_ties<L: Lane>(task: &[L], signal: &[L]) -> (L::
     (known, acts)
 }
 
+/// `N = 1 − e^(p₂−p₁)`, the numerator of [`confidence`]'s `κ` (the same operations, so the
+/// same bits), and bounds `low ≤ S ≤ high` on the true sum of its terms `e^d`, `d = x − p₁`,
+/// from one exponential. With `d̂ = max(d, −1)`, each term is at least `1 + d̂` and at most
+/// `1 + d̂ + d̂²/2` (Taylor's remainders for `d ≥ −1`; `0` and `1/2 > e^−1` below), so
+/// `|A| + Σd̂ ≤ S ≤ |A| + Σd̂ + Σd̂²/2`; and the terms of `p₁` and `p₂` are `1` and
+/// `E = e^(p₂−p₁)`, every other term at most `E`, so `1 + E ≤ S ≤ 1 + (|A| − 1)·E`. In a row
+/// with a NaN, or whose largest value is infinite, some `d` is NaN, and so are both bounds.
+#[inline(always)]
+fn numerator_and_sum<L: Lane>(prefs: &[L]) -> (L, L, L) {
+    // The row's own test of NaN and infinity is in its bounds (below).
+    let (top1, top2, _) = tops(prefs);
+    let one = L::splat(1.0);
+    let second = exp(top2 - top1);
+    let mut sum = L::splat(0.0);
+    let mut squares = L::splat(0.0);
+    for &x in prefs {
+        // `max` keeps its second operand's NaN.
+        let d = L::splat(-1.0).max(x - top1);
+        sum = sum + d;
+        squares = squares + d * d;
+    }
+    let actions = L::splat(prefs.len() as f32);
+    let others = L::splat((prefs.len() - 1) as f32);
+    let line = actions + sum;
+    // In this order, so that a NaN bound stays NaN.
+    let low = (one + second).max(line);
+    let high = (one + others * second).min(line + squares * L::splat(0.5));
+    (one - second, low, high)
+}
+
+/// [`instruction_model_acts`] under `arbitrate`, decided from bounds on the two confidences
+/// that need one exponential per policy instead of [`confidence`]'s |A|. Returns
+/// `(known, acts)`: `acts` is the rule's outcome (where a signal is shown) in the lanes of
+/// `known`, and means nothing elsewhere; a lane whose two confidences are too
+/// close for the bounds to tell apart (or whose rows hold NaN or an infinite largest value)
+/// is not in `known`.
+///
+/// Why it is the rule's outcome, bit for bit. In a row with no NaN whose largest value `p₁`
+/// is finite, [`confidence`] computes `κ = fl(N / S)`, with `N = fl(1 − E)`, `E = e^(p₂−p₁)`
+/// (its selected term, see [`instruction_model_acts_at_ties`]), and `S` the rounded sum of the |A| terms
+/// `exp(x − p₁)`, the term of `p₁` being `e^0 = 1` exactly. [`exp`] is within `c = 5·10^−7` of `e^d` relatively and at most 1 on all of
+/// `[−87, 0]`, and clamps below (checked for every `f32` there,
+/// `exp_error_everywhere_on_the_clamped_axis`), so `N ≥ 0`, and `S` lies within
+/// [`numerator_and_sum`]'s bounds up to a factor `1 ± 2^−14`, which covers `c`, the rounding
+/// of `S`, and that of the bounds' sums (at most `(2|A|² + 4|A|)·2^−24` of `S ≥ 1`, the
+/// summands being in `[−1, 1]`). So `κ_task < κ_IM` surely (the instruction model acts) when
+/// `N_task·high_IM·F < N_IM·low_task`, and surely not when `N_IM·high_task·F ≤
+/// N_task·low_IM`, with `F = 1 + 2^−10`, which covers that factor and the products'
+/// roundings; the products are of values in `[0, 1]` and `[1, |A|]`, so they neither
+/// overflow nor round a positive value to 0. A lane where a `κ` is `+0` (`E = 1`: its
+/// largest value held twice) is decided exactly: `N = 0` makes one side 0, as the rule's
+/// `+0 < κ` holds iff `κ > 0` (`N ≥ 2^−24` makes `κ ≥ 2^−28`, never rounded to 0), and two
+/// zeros keep the task model. A row with a NaN or an infinite largest value has NaN bounds,
+/// so both comparisons are false there: not known.
+///
+/// PERF: in maze RL+PU the rows where the models disagree are mostly nearly flat (`κ`
+/// about 10^−4, early in a session), where the bounds are tight to `d²`: they decide all
+/// but some 0.03 % of the disagreeing lanes (`benches/instructions.sh`).
+#[inline(always)]
+pub fn instruction_model_acts_bounded<L: Lane>(task: &[L], signal: &[L]) -> (L::Mask, L::Mask) {
+    let (n_task, low_task, high_task) = numerator_and_sum(task);
+    let (n_im, low_im, high_im) = numerator_and_sum(signal);
+    let margin = L::splat(1.0 + 1.0 / 1024.0);
+    let acts = (n_task * high_im * margin).lt(n_im * low_task);
+    let keeps = (n_task * low_im).ge(n_im * high_task * margin);
+    (acts | keeps, acts)
+}
+
 /// `top1 − top2` of `values` (0 when the largest is held twice).
 #[inline(always)]
 pub fn gap<L: Lane>(values: &[L]) -> L {
@@ -295,6 +363,169 @@ mod tests {
         assert!(known_lanes > 20_000, "{known_lanes}");
         assert!(
             acting > 2_000 && acting < known_lanes - 2_000,
+            "{acting} of {known_lanes}"
+        );
+    }
+
+    /// Rows from a few values, with ties, signed zeros, infinities and NaN: wherever the
+    /// bounds claim to know the arbitration, it is the rule's outcome through both
+    /// confidences, in `f32` and in 16 lanes alike; and it knows it often.
+    #[test]
+    fn arbitration_at_ties_by_bounds_is_the_rule_bit_for_bit() {
+        use crate::lane::{Wide, WIDTH};
+        const VALUES: [f32; 12] = [
+            0.0,
+            -0.0,
+            0.1,
+            -0.1,
+            1.0e-8,
+            5.0,
+            -5.0,
+            90.0,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            1.0e30,
+        ];
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut pick = |n: usize| {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1);
+            (state >> 33) as usize % n
+        };
+        let (mut known_lanes, mut acting) = (0, 0);
+        for n in [2usize, 4, 8, 9] {
+            for _ in 0..2000 {
+                // Mostly small alphabets, so that ties are common.
+                let rows: Vec<[Vec<f32>; 2]> = (0..WIDTH)
+                    .map(|_| {
+                        let alphabet = 2 + pick(VALUES.len() - 1);
+                        std::array::from_fn(|_| (0..n).map(|_| VALUES[pick(alphabet)]).collect())
+                    })
+                    .collect();
+                let mut want_bits = 0u32;
+                let mut known_bits = 0u32;
+                for (l, [task, signal]) in rows.iter().enumerate() {
+                    let rule =
+                        instruction_model_acts(false, true, confidence(task), confidence(signal));
+                    let (known, acts) = instruction_model_acts_bounded(task, signal);
+                    if known {
+                        assert_eq!(acts, rule, "{task:?} {signal:?}");
+                        known_lanes += 1;
+                        acting += usize::from(rule);
+                        known_bits |= 1 << l;
+                        want_bits |= u32::from(rule) << l;
+                    }
+                }
+                let lanes = |k: usize| -> Vec<Wide> {
+                    (0..n)
+                        .map(|a| Wide::new(std::array::from_fn(|l| rows[l][k][a])))
+                        .collect()
+                };
+                let (known, acts) = instruction_model_acts_bounded(&lanes(0), &lanes(1));
+                assert_eq!(Wide::mask_bits(known), known_bits);
+                assert_eq!(Wide::mask_bits(acts) & known_bits, want_bits);
+            }
+        }
+        // 4 × 2000 × 16 lanes: the bounds cover a good share, both ways.
+        assert!(known_lanes > 20_000, "{known_lanes}");
+        assert!(
+            acting > 2_000 && acting < known_lanes - 2_000,
+            "{acting} of {known_lanes}"
+        );
+    }
+
+    /// Rows of preferences near each other, so that the two confidences are often close,
+    /// besides ties, infinities and NaN: wherever the bounds claim to know the arbitration,
+    /// it is the rule's outcome through both confidences, in `f32` and in 16 lanes alike;
+    /// and they know it in many lanes.
+    #[test]
+    fn arbitration_by_bounds_is_the_rule_bit_for_bit() {
+        use crate::lane::{Wide, WIDTH};
+        const SPECIAL: [f32; 6] = [
+            0.0,
+            -0.0,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            1.0e30,
+        ];
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (state >> 33) as u32
+        };
+        let (mut lanes_seen, mut known_lanes, mut acting) = (0, 0, 0);
+        for n in [2usize, 4, 8, 9, 16] {
+            for round in 0..3000 {
+                let mut row = |base: f32| -> Vec<f32> {
+                    (0..n)
+                        .map(|_| match next() % 16 {
+                            0 => SPECIAL[next() as usize % SPECIAL.len()],
+                            1 | 2 => base,
+                            // Steps of a few ulp to a few units around the row's base.
+                            k => {
+                                let scale = 0.01f32.powi((k % 4) as i32);
+                                base + ((next() % 2001) as f32 - 1000.0) * 1e-3 * scale
+                            }
+                        })
+                        .collect()
+                };
+                let rows: Vec<[Vec<f32>; 2]> = (0..WIDTH)
+                    .map(|l| {
+                        let base = ((l * 37 + round * 11) % 400) as f32 * 0.01 - 2.0;
+                        let task = row(base);
+                        // Every so often the two rows are one (the confidences tie) or a
+                        // value apart by an ulp (they are as close as they get).
+                        let signal = match round % 7 {
+                            0 => task.clone(),
+                            1 => {
+                                let mut near = task.clone();
+                                let a = l % n;
+                                near[a] = f32::from_bits(near[a].to_bits() + 1);
+                                near
+                            }
+                            _ => row(base),
+                        };
+                        [task, signal]
+                    })
+                    .collect();
+                let mut want_bits = 0u32;
+                let mut known_bits = 0u32;
+                for (l, [task, signal]) in rows.iter().enumerate() {
+                    let rule =
+                        instruction_model_acts(false, true, confidence(task), confidence(signal));
+                    let (known, acts) = instruction_model_acts_bounded(task, signal);
+                    lanes_seen += 1;
+                    if known {
+                        assert_eq!(acts, rule, "{task:?} {signal:?}");
+                        known_lanes += 1;
+                        acting += usize::from(rule);
+                        known_bits |= 1 << l;
+                        want_bits |= u32::from(rule) << l;
+                    }
+                }
+                let lanes = |k: usize| -> Vec<Wide> {
+                    (0..n)
+                        .map(|a| Wide::new(std::array::from_fn(|l| rows[l][k][a])))
+                        .collect()
+                };
+                let (known, acts) = instruction_model_acts_bounded(&lanes(0), &lanes(1));
+                assert_eq!(Wide::mask_bits(known), known_bits);
+                assert_eq!(Wide::mask_bits(acts) & known_bits, want_bits);
+            }
+        }
+        // Two rounds in seven are ties or an ulp apart, and most rows of 16 hold a special
+        // value: about half the lanes are decidable at all.
+        assert!(
+            known_lanes * 5 > lanes_seen * 2,
+            "{known_lanes} of {lanes_seen}"
+        );
+        assert!(
+            acting * 5 > known_lanes && acting * 5 < known_lanes * 4,
             "{acting} of {known_lanes}"
         );
     }
