@@ -654,7 +654,7 @@ fn a_slack_criterion_measures_each_episode_against_its_start() {
     let measure = Measure::new(&config, &corridor);
     let converged = |start: u32, steps: u32| {
         let mut recorder = SessionRecorder::new(&measure);
-        recorder.begin_episode(start, &measure);
+        recorder.begin_episode(start);
         let record = EpisodeRecord {
             steps,
             outcome: Outcome::Success,

@@ -202,7 +202,7 @@ impl Session {
         };
         // SAFETY: a start is a state (see `at`).
         self.learner = unsafe { at(&plan.domain.learner_state, self.state as usize) };
-        self.recorder.begin_episode(self.state, &plan.measure);
+        self.recorder.begin_episode(self.state);
         self.pending = None;
         self.episode_steps = 0;
         self.episode_feedback = 0;

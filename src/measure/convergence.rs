@@ -163,8 +163,9 @@ pub struct SessionRecorder {
     /// modulo `W`, and their sum.
     recent: Vec<u32>,
     recent_sum: u64,
-    /// The current episode's [`Measure::allowance`].
-    allowance: u32,
+    /// The state the current episode started in, whose [`Measure::allowance`] a per-start
+    /// criterion reads.
+    start: u32,
 }
 
 impl SessionRecorder {
@@ -184,14 +185,18 @@ impl SessionRecorder {
             episodes_cut: 0,
             recent: vec![0; window],
             recent_sum: 0,
-            allowance: 0,
+            start: 0,
         }
     }
 
     /// The next episode starts in `start`: its per-start thresholds are `start`'s.
-    #[inline]
-    pub fn begin_episode(&mut self, start: u32, measure: &Measure) {
-        self.allowance = measure.allowance(start);
+    ///
+    /// PERF: one store; the allowance is read only by a per-start criterion, when the episode
+    /// is judged, so the criteria of the built-in domains cost nothing for it (looking it up
+    /// here cost sorting RL, whose episodes are short, 3 % of its step; `benches/instructions.sh`).
+    #[inline(always)]
+    pub fn begin_episode(&mut self, start: u32) {
+        self.start = start;
     }
 
     pub fn push(&mut self, record: &EpisodeRecord, measure: &Measure) {
@@ -210,11 +215,18 @@ impl SessionRecorder {
             for (tracker, criterion) in self.trackers.iter_mut().zip(&measure.criteria) {
                 if tracker.converged.is_none() {
                     match trailing {
-                        None => tracker.push(
-                            criterion.is_met(record.outcome, record.steps, self.allowance),
-                            start,
-                            measure.stable_episodes,
-                        ),
+                        None => {
+                            let allowance = if criterion.per_start {
+                                measure.allowance(self.start)
+                            } else {
+                                0
+                            };
+                            tracker.push(
+                                criterion.is_met(record.outcome, record.steps, allowance),
+                                start,
+                                measure.stable_episodes,
+                            )
+                        }
                         // The window is in the mean already: the first episode that meets
                         // it is k*.
                         Some((sum, count)) => {
