@@ -206,7 +206,7 @@ impl CurveAccumulator {
         let bins: usize = shape.next()?.parse().ok()?;
         let mut counts = vec![Vec::<u32>::new(); episodes];
         let mut sums = Vec::with_capacity(episodes);
-        for e in 0..episodes {
+        for row in counts.iter_mut() {
             let mut words = lines.next()?.split(' ');
             let mut next = || words.next();
             sums.push(EpisodeSums {
@@ -223,7 +223,6 @@ impl CurveAccumulator {
                 if bin >= bins {
                     return None;
                 }
-                let row = &mut counts[e];
                 if count > 0 && bin >= row.len() {
                     row.resize(bin + 1, 0);
                 }
