@@ -143,11 +143,11 @@ impl CurveAccumulator {
     #[inline]
     pub fn push(&mut self, episode: u32, record: &EpisodeRecord) {
         let e = episode as usize;
-        let (row, bin) = (&mut self.counts[e], bin_of(record.steps));
-        if bin >= row.len() {
-            row.resize(bin + 1, 0);
+        let bin = bin_of(record.steps);
+        match self.counts[e].get_mut(bin) {
+            Some(count) => *count += 1,
+            None => self.grow(e, bin),
         }
-        row[bin] += 1;
         self.sums[e].merge(&EpisodeSums {
             steps: u64::from(record.steps),
             feedback: u64::from(record.feedback),
@@ -155,6 +155,17 @@ impl CurveAccumulator {
             min: record.steps,
             max: record.steps,
         });
+    }
+
+    /// Counts a length longer than any episode `e` had so far: its row grows to `bin`. Out
+    /// of line, so that the common case of [`CurveAccumulator::push`] stays a load and an add
+    /// in the engines' step.
+    #[cold]
+    #[inline(never)]
+    fn grow(&mut self, e: usize, bin: usize) {
+        let row = &mut self.counts[e];
+        row.resize(bin + 1, 0);
+        row[bin] = 1;
     }
 
     /// Adds another accumulator's counts (the order of merging does not matter).
