@@ -32,13 +32,16 @@ fn status_bytes(field: &str) -> u64 {
 }
 
 /// The three configurations measured: one where curves dominate — 5000 episodes of up to
-/// 100 000 steps, where one bin per step would take 2 GB per accumulator — and one where
-/// per-session results do, and one where recorded episodes do.
+/// 100 000 steps, where one bin per step would take 2 GB per accumulator, walked by a learner
+/// that never learns (FB without feedback), so that its episodes stay long and the curves'
+/// rows near their longest — and one where per-session results do, and one where recorded
+/// episodes do.
 fn measured(which: &str) -> Config {
     match which {
         "curves" => Config {
             domain: DomainKind::Maze,
-            model: "RL".parse().unwrap(),
+            model: "FB".parse().unwrap(),
+            feedback_rate: 0.0,
             sessions: 4,
             episodes: 5000,
             max_steps: 100_000,

@@ -182,21 +182,28 @@ def _docstring() -> str:
     return "\n".join(lines)
 
 
+def _tqdm(wanted: Optional[bool]):
+    """``tqdm.auto.tqdm`` for a progress bar, or None: when ``wanted`` is False, or when tqdm
+    is missing and the bar was not asked for explicitly (a dependency, but a module installed
+    without its dependencies still runs)."""
+    if wanted is False:
+        return None
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:
+        if wanted:
+            raise
+        return None
+    return tqdm
+
+
 class _Bar:
     """A tqdm bar of session-steps, opened once the run has lasted a second."""
 
     def __init__(self, wanted: Optional[bool]):
         self.started = time.monotonic()
         self.bar = None
-        self.tqdm = None
-        if wanted is not False:
-            try:
-                from tqdm.auto import tqdm
-            except ImportError:
-                if wanted:
-                    raise
-            else:
-                self.tqdm = tqdm
+        self.tqdm = _tqdm(wanted)
 
     def __call__(self, done: int, total: int) -> None:
         if self.tqdm is None:
@@ -265,16 +272,7 @@ class _SweepBar:
 
     def __init__(self, wanted: Optional[bool]):
         self.bar = None
-        self.tqdm = None
-        if wanted is not False:
-            try:
-                from tqdm.auto import tqdm
-            except ImportError:
-                # A dependency, but a module installed without its dependencies still runs.
-                if wanted:
-                    raise
-            else:
-                self.tqdm = tqdm
+        self.tqdm = _tqdm(wanted)
 
     def __call__(self, done: int, total: int, session_steps: int, lines: list[str]) -> None:
         if self.bar is not None:

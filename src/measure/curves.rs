@@ -131,11 +131,17 @@ impl CurveAccumulator {
         }
     }
 
-    /// The most bytes an accumulator takes (every episode reaching `max_steps`), for memory
-    /// estimates.
+    /// The most bytes an accumulator takes, for memory estimates: every episode's row grown
+    /// to `max_steps`'s bin (rows grow to their exact length), with its vector's header and
+    /// the allocator's bookkeeping.
     pub fn footprint(episodes: u32, max_steps: u32) -> u64 {
         use std::mem::size_of;
-        let per_episode = bins(max_steps) * size_of::<u32>() + size_of::<EpisodeSums>();
+        // glibc's malloc rounds a block up to 16 bytes and keeps 8 beside it.
+        const ALLOCATION_OVERHEAD: usize = 32;
+        let per_episode = bins(max_steps) * size_of::<u32>()
+            + size_of::<Vec<u32>>()
+            + ALLOCATION_OVERHEAD
+            + size_of::<EpisodeSums>();
         (size_of::<CurveAccumulator>() + episodes as usize * per_episode) as u64
     }
 
@@ -164,6 +170,7 @@ impl CurveAccumulator {
     #[inline(never)]
     fn grow(&mut self, e: usize, bin: usize) {
         let row = &mut self.counts[e];
+        row.reserve_exact(bin + 1 - row.len());
         row.resize(bin + 1, 0);
         row[bin] = 1;
     }
@@ -176,6 +183,7 @@ impl CurveAccumulator {
         assert!(self.same_shape(other), "curves of different shapes");
         for (row, theirs) in self.counts.iter_mut().zip(&other.counts) {
             if theirs.len() > row.len() {
+                row.reserve_exact(theirs.len() - row.len());
                 row.resize(theirs.len(), 0);
             }
             for (count, &c) in row.iter_mut().zip(theirs) {
