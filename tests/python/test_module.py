@@ -10,6 +10,7 @@ import _thread
 import inspect
 import json
 import re
+import signal
 import subprocess
 import threading
 import time
@@ -180,7 +181,18 @@ def test_the_cli_still_prints_a_line_per_configuration(binary, tmp_path):
     assert len(re.findall(r"^\[\d/6\] e config-000\d ", done.stderr, re.M)) == 6
 
 
-def test_ctrl_c_stops_a_sweep_and_says_what_is_kept(tmp_path, monkeypatch, capfd):
+@pytest.fixture
+def ctrl_c_handled():
+    """Python's own Ctrl-C handler on SIGINT for the test's length. A shell starts a background
+    job with SIGINT ignored, Python then installs no handler, and `interrupt_main` (like a real
+    Ctrl-C) does nothing: the test would run the whole simulation and fail, whatever the module
+    does."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+def test_ctrl_c_stops_a_sweep_and_says_what_is_kept(tmp_path, monkeypatch, capfd, ctrl_c_handled):
     # Three maze RL configurations of a million sessions: minutes each, interrupted after
     # half a second, before the first is complete (no timing is asserted: a Ctrl-C that did
     # not stop the sweep would make this test last those minutes).
@@ -296,7 +308,7 @@ def test_no_keyword_arguments_crash_the_interpreter(kwargs):
         result.summary.num_rows
 
 
-def test_ctrl_c_stops_a_long_run_before_it_ends():
+def test_ctrl_c_stops_a_long_run_before_it_ends(ctrl_c_handled):
     # Maze RL without a teacher, 2 million sessions: some ten minutes of simulation on two
     # cores, interrupted after half a second. The progress reports say that the interruption
     # came while it ran; a Ctrl-C that did not stop the simulation would make this test last
