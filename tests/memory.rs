@@ -6,6 +6,7 @@ use std::path::Path;
 use std::process::Command;
 
 use tics::config::{Config, DomainKind};
+use tics::engine::snapshot::{replay, SnapshotSpec};
 use tics::engine::{self, memory, EngineKind, Job, RunOptions};
 
 fn tics(dir: &Path, args: &[&str]) -> std::process::Output {
@@ -31,11 +32,11 @@ fn status_bytes(field: &str) -> u64 {
     kb * 1024
 }
 
-/// The three configurations measured: one where curves dominate — 5000 episodes of up to
+/// The configurations measured: one where curves dominate — 5000 episodes of up to
 /// 100 000 steps, where one bin per step would take 2 GB per accumulator, walked by a learner
 /// that never learns (FB without feedback), so that its episodes stay long and the curves'
 /// rows near their longest — and one where per-session results do, and one where recorded
-/// episodes do.
+/// episodes do, and one where snapshots do.
 fn measured(which: &str) -> Config {
     match which {
         "curves" => Config {
@@ -65,6 +66,16 @@ fn measured(which: &str) -> Config {
             stable_episodes: 1,
             ..Config::default()
         },
+        // Snapshots dominate: 64 sessions' tables at each of 400 episodes' ends.
+        "snapshots" => Config {
+            domain: DomainKind::Maze,
+            model: "RL+FB+PU".parse().unwrap(),
+            sessions: 64,
+            episodes: 400,
+            max_steps: 200,
+            stable_episodes: 1,
+            ..Config::default()
+        },
         other => panic!("no configuration `{other}`"),
     }
 }
@@ -81,10 +92,15 @@ fn measure_one() {
     let which = std::env::var(CHILD).expect("run by another test, which sets TICS_MEMORY_MEASURE");
     let config = measured(&which);
     let domain = config.build_domain(None).unwrap();
+    let spec = SnapshotSpec {
+        episodes: (1..=config.episodes).collect(),
+        sessions: config.sessions,
+    };
     let job = Job {
         record_episodes: which == "episodes",
         ..Job::new(&config, &domain)
-    };
+    }
+    .snapshotted((which == "snapshots").then_some(&spec));
     let estimate = memory::estimate(&[job], EngineKind::Batch, 1);
     let before = status_bytes("VmRSS:");
     let options = RunOptions {
@@ -92,7 +108,12 @@ fn measure_one() {
         ..RunOptions::new(EngineKind::Batch)
     };
     let experiment = engine::run_job(job, &options).unwrap();
+    // As the shell does: the experiment is held while its sessions are replayed.
+    let snapshots = job
+        .snapshot
+        .map(|spec| replay(&config, &domain, spec, 0..spec.sessions));
     let peak = status_bytes("VmHWM:");
+    drop(snapshots);
     assert_eq!(experiment.sessions.len(), config.sessions as usize);
     println!(
         "estimate={} peak={}",
@@ -103,7 +124,7 @@ fn measure_one() {
 
 #[test]
 fn the_estimate_bounds_the_measured_peak_and_is_not_far_above_it() {
-    for which in ["curves", "results", "episodes"] {
+    for which in ["curves", "results", "episodes", "snapshots"] {
         let out = Command::new(std::env::current_exe().unwrap())
             .args(["--exact", "measure_one", "--include-ignored", "--nocapture"])
             .env(CHILD, which)

@@ -387,7 +387,8 @@ fn run<'py>(
     let job = engine::Job {
         record_episodes,
         ..engine::Job::new(&config, &domain)
-    };
+    }
+    .snapshotted(snapshot.as_ref());
     cli::ensure_fits(&[job], engine, threads).map_err(|e| py_anyhow(&e))?;
     // As `tics run`'s bar: a guess that only paces the bar.
     let total = u64::from(config.sessions)

@@ -15,6 +15,10 @@
 //!   `episodes` but hardly with `max_steps`;
 //! * **results** — a [`SessionResult`] per session of every configuration held, with its
 //!   per-criterion vector, allowing for a growing vector's spare room and its move;
+//! * **snapshots** — the tables the shell copies from each snapshotted session at its chosen
+//!   episodes (SPEC §5.1), with the replayed sessions' episodes and per-episode counts, of
+//!   the configuration being written (the writer replays one at a time), and the replay's
+//!   own sessions, one per core;
 //! * **base** — the program, its allocator and thread stacks: a fixed
 //!   [`BASE_BYTES`], about what a one-session run measures (6 MB with `/usr/bin/time -v`).
 //!
@@ -36,6 +40,7 @@ use std::mem::size_of;
 
 use super::episodes::SessionEpisodes;
 use super::schedule::IN_FLIGHT;
+use super::snapshot::{n_signals, table_sizes, SessionSnapshot, SnapshotSpec, Tables};
 use super::{EngineKind, Job, Plan, Session};
 use crate::config::Config;
 use crate::domain::{Domain, Outcome};
@@ -58,12 +63,14 @@ pub struct Estimate {
     pub results: u64,
     /// The recorded episodes' rows, kept like the results (0 when nothing records them).
     pub episodes: u64,
+    /// The snapshots of the replayed sessions (0 when nothing is snapshotted).
+    pub snapshots: u64,
     pub base: u64,
 }
 
 impl Estimate {
     pub fn total(&self) -> u64 {
-        self.tables + self.curves + self.results + self.episodes + self.base
+        self.tables + self.curves + self.results + self.episodes + self.snapshots + self.base
     }
 
     /// Refuses a run whose estimate exceeds `available` bytes, with the figures and the flag
@@ -72,7 +79,18 @@ impl Estimate {
         if self.total() <= available {
             return Ok(());
         }
-        let (name, advice) = if self.episodes >= self.tables.max(self.curves).max(self.results) {
+        let largest = [self.tables, self.curves, self.results, self.episodes]
+            .into_iter()
+            .max()
+            .unwrap_or(0);
+        let (name, advice) = if self.snapshots >= largest {
+            (
+                "snapshot-episodes",
+                "snapshot fewer episodes or fewer sessions (`snapshot-episodes` and \
+                 `snapshot-sessions` in a sweep file, --snapshot-episodes): each snapshot \
+                 copies the session's tables",
+            )
+        } else if self.episodes >= self.tables.max(self.curves).max(self.results) {
             (
                 "record-episodes",
                 "record the episodes of fewer configurations (`record-episodes` in a sweep \
@@ -101,14 +119,15 @@ impl Estimate {
             name,
             format!(
                 "the run needs about {} of memory but {} is available (learning curves {}, \
-                 session tables {}, session results {}, recorded episodes {}, program {}); \
-                 {advice}",
+                 session tables {}, session results {}, recorded episodes {}, snapshots {}, \
+                 program {}); {advice}",
                 bytes(self.total()),
                 bytes(available),
                 bytes(self.curves),
                 bytes(self.tables),
                 bytes(self.results),
                 bytes(self.episodes),
+                bytes(self.snapshots),
                 bytes(self.base),
             ),
         ))
@@ -160,14 +179,52 @@ pub fn estimate(jobs: &[Job], engine: EngineKind, threads: usize) -> Estimate {
         .map(|j| u64::from(j.sessions.len()) * episodes_bytes(j.config.episodes))
         .max()
         .unwrap_or(0);
+    let snapshotted = jobs
+        .iter()
+        .filter_map(|j| Some((j, j.snapshot?)))
+        .map(|(j, spec)| {
+            let n = spec.sessions_among(j.sessions.start, j.sessions.end).len() as u64;
+            n * snapshot_bytes(j.config, j.domain, spec)
+        })
+        .max()
+        .unwrap_or(0);
+    // The replay runs its sessions on every core, one session each.
+    let replaying = jobs
+        .iter()
+        .filter(|j| j.snapshot.is_some())
+        .map(|j| {
+            let cores = std::thread::available_parallelism().map_or(1, |n| n.get()) as u64;
+            cores
+                * (session_bytes(j.config, j.domain)
+                    + CurveAccumulator::footprint(j.config.episodes, j.config.max_steps))
+        })
+        .max()
+        .unwrap_or(0);
     Estimate {
         tables: largest(&|c, d| workers * lanes * session_bytes(c, d) + domain_bytes(d)),
         curves: (workers + held - 1)
             * largest(&|c, _| CurveAccumulator::footprint(c.episodes, c.max_steps)),
         results: held * largest(&|c, d| u64::from(c.sessions) * result_bytes(d)),
         episodes: held * recorded,
+        // The writer replays and writes one configuration's snapshots at a time.
+        snapshots: snapshotted + replaying,
         base: BASE_BYTES,
     }
+}
+
+/// One replayed session's snapshots ([`SessionSnapshot`]): its four tables at each chosen
+/// episode, its count of Instruction-Model steps per episode, its teacher's signals and its
+/// recorded episodes.
+fn snapshot_bytes(config: &Config, domain: &Domain, spec: &SnapshotSpec) -> u64 {
+    let per_snapshot: usize = table_sizes(config, domain)
+        .iter()
+        .map(|&n| allocation(n * size_of::<f32>()))
+        .sum::<usize>()
+        + size_of::<Tables>();
+    let heap = spec.episodes.len() * per_snapshot
+        + allocation(config.episodes as usize * size_of::<u32>())
+        + allocation(n_signals(config, domain));
+    (size_of::<SessionSnapshot>() + heap) as u64 + episodes_bytes(config.episodes)
 }
 
 /// What one lane's [`Session`] holds, measured on one built for `config`.
@@ -241,6 +298,7 @@ fn allocation(n: usize) -> usize {
 mod tests {
     use super::*;
     use crate::config::DomainKind;
+    use crate::engine::SessionRange;
 
     fn config(sessions: u32, episodes: u32, max_steps: u32) -> Config {
         Config {
@@ -359,6 +417,48 @@ mod tests {
         let message = four.check(four.total() - 1).unwrap_err().to_string();
         assert!(message.contains("record-episodes"), "{message}");
         assert!(message.contains("recorded episodes"), "{message}");
+    }
+
+    #[test]
+    fn snapshots_grow_with_chosen_episodes_times_sessions_and_are_named_when_they_dominate() {
+        let c = config(100, 1000, 100);
+        let domain = c.build_domain(None).unwrap();
+        let of = |spec: Option<&SnapshotSpec>| {
+            estimate(
+                &[Job::new(&c, &domain).snapshotted(spec)],
+                EngineKind::Batch,
+                2,
+            )
+        };
+        let one = SnapshotSpec {
+            episodes: vec![1],
+            sessions: 1,
+        };
+        let all = SnapshotSpec {
+            episodes: (1..=1000).collect(),
+            sessions: 64,
+        };
+        let (none, one, all) = (of(None), of(Some(&one)), of(Some(&all)));
+        assert_eq!(none.snapshots, 0);
+        // Every further snapshot copies the four tables.
+        let tables = table_sizes(&c, &domain).iter().sum::<usize>() * size_of::<f32>();
+        assert!(all.snapshots - one.snapshots >= (64 * 1000 - 1) * tables as u64);
+        assert_eq!(all.total() - all.snapshots, none.total());
+        let error = all.check(all.total() - 1).unwrap_err().to_string();
+        assert!(error.contains("snapshot-episodes"), "{error}");
+        // Sessions outside the snapshotted ones hold no snapshot, only the replay's sessions.
+        let spec = SnapshotSpec {
+            episodes: (1..=1000).collect(),
+            sessions: 64,
+        };
+        let job = Job::new(&c, &domain)
+            .sessions(SessionRange {
+                start: 64,
+                end: 100,
+            })
+            .snapshotted(Some(&spec));
+        let rest = estimate(&[job], EngineKind::Batch, 2);
+        assert!(rest.snapshots < one.snapshots, "{rest:?} {one:?}");
     }
 
     #[test]

@@ -102,8 +102,8 @@ impl RunOptions<'_> {
     }
 }
 
-/// One configuration to run on a domain, which of its sessions, and whether to keep every
-/// episode's row.
+/// One configuration to run on a domain, which of its sessions, whether to keep every
+/// episode's row, and which sessions the shell snapshots afterwards (SPEC §5.1).
 #[derive(Clone, Copy, Debug)]
 pub struct Job<'a> {
     pub config: &'a Config,
@@ -114,6 +114,9 @@ pub struct Job<'a> {
     /// and `k` alone (SPEC §6), so sessions `A..B` run alone are those sessions of the
     /// whole run, bit for bit.
     pub sessions: SessionRange,
+    /// The snapshots the shell replays of these sessions once they have run
+    /// ([`snapshot::replay`]): not part of the run, but of the memory it needs.
+    pub snapshot: Option<&'a snapshot::SnapshotSpec>,
 }
 
 /// Sessions `start..end` of a configuration (half-open, 0-based).
@@ -155,6 +158,7 @@ impl<'a> Job<'a> {
             domain,
             record_episodes: false,
             sessions: SessionRange::all(config.sessions),
+            snapshot: None,
         }
     }
 
@@ -167,6 +171,14 @@ impl<'a> Job<'a> {
     pub fn recording_episodes(self) -> Self {
         Job {
             record_episodes: true,
+            ..self
+        }
+    }
+
+    /// The same job, whose sessions are snapshotted as `spec` says once they have run.
+    pub fn snapshotted(self, spec: Option<&'a snapshot::SnapshotSpec>) -> Self {
+        Job {
+            snapshot: spec,
             ..self
         }
     }

@@ -17,6 +17,7 @@
 //!
 //! Writing the files atomically and deciding which ones to trust is [`super::store`]'s job.
 
+use std::mem::size_of;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -459,9 +460,15 @@ pub fn snapshot_rows_per_session(config: &Config, domain: &Domain, spec: &Snapsh
         + (spec.episodes.len() * tables) as u64
 }
 
+/// The bytes the writer holds for one snapshotted session of `config` on `domain`: its rows,
+/// listed before they are cut into row groups (the memory estimate's share of the shell).
+pub fn snapshot_write_bytes(config: &Config, domain: &Domain, spec: &SnapshotSpec) -> u64 {
+    snapshot_rows_per_session(config, domain, spec) * SnapshotRows::ROW_BYTES as u64
+}
+
 /// The snapshots of one configuration as batches of at most `rows_per_batch` rows, in
-/// session order, made one at a time: a session's entries are listed once (about 60 bytes
-/// each), and each batch's configuration columns only for its own rows.
+/// session order, made one at a time: a session's entries are listed once
+/// ([`snapshot_write_bytes`]), and each batch's configuration columns only for its own rows.
 pub fn snapshots_batches<'a>(
     point: &'a Point,
     domain: &'a Domain,
@@ -482,7 +489,6 @@ pub fn snapshots_batches<'a>(
 }
 
 /// The last five columns of a snapshots file, filled row by row.
-#[derive(Default)]
 struct SnapshotRows {
     episode: Vec<Option<u32>>,
     table: Vec<&'static str>,
@@ -492,6 +498,20 @@ struct SnapshotRows {
 }
 
 impl SnapshotRows {
+    /// What one row takes in the five columns.
+    const ROW_BYTES: usize =
+        3 * size_of::<Option<u32>>() + size_of::<&'static str>() + size_of::<Option<f64>>();
+
+    fn with_capacity(rows: usize) -> Self {
+        SnapshotRows {
+            episode: Vec::with_capacity(rows),
+            table: Vec::with_capacity(rows),
+            index: Vec::with_capacity(rows),
+            action: Vec::with_capacity(rows),
+            value: Vec::with_capacity(rows),
+        }
+    }
+
     fn push(
         &mut self,
         episode: Option<u32>,
@@ -538,7 +558,15 @@ impl SnapshotRows {
 /// The rows of one snapshotted session, in [`SNAPSHOT_TABLES`] order.
 fn snapshot_rows(recorded: &Config, domain: &Domain, s: &SessionSnapshot) -> SnapshotRows {
     let n = domain.n_actions;
-    let mut r = SnapshotRows::default();
+    let rows = domain.teacher.len()
+        + s.signal_action.len()
+        + s.im_steps.len()
+        + s.tables
+            .iter()
+            .map(|t| t.p.len() + t.v.len() + t.p_signal.len() + t.v_signal.len())
+            .sum::<usize>();
+    // Exact: a session's rows are the largest thing the writer holds (SPEC §5.1).
+    let mut r = SnapshotRows::with_capacity(rows);
     for (state, &a) in domain.teacher.iter().enumerate() {
         r.push(
             None,

@@ -4,6 +4,7 @@
 use anyhow::Context;
 
 use crate::engine::{memory, EngineKind, Job};
+use crate::shell::dataset;
 
 /// Refuses `jobs` when their estimated peak memory exceeds what the machine has available;
 /// where that cannot be read (no `/proc/meminfo`), nothing is refused.
@@ -11,7 +12,20 @@ pub fn ensure_fits(jobs: &[Job], engine: EngineKind, threads: usize) -> anyhow::
     let Some(available) = available() else {
         return Ok(());
     };
-    memory::estimate(jobs, engine, threads)
+    let mut estimate = memory::estimate(jobs, engine, threads);
+    // The shell's share of a snapshot: one session's rows, listed before they are written.
+    estimate.snapshots += jobs
+        .iter()
+        .filter_map(|j| {
+            Some(dataset::snapshot_write_bytes(
+                j.config,
+                j.domain,
+                j.snapshot?,
+            ))
+        })
+        .max()
+        .unwrap_or(0);
+    estimate
         .check(available)
         .context("checking the memory the run needs against MemAvailable in /proc/meminfo")
 }

@@ -345,7 +345,8 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let job = Job {
         record_episodes: args.episodes_out.is_some(),
         ..Job::new(&config, &domain)
-    };
+    }
+    .snapshotted(snapshot.as_ref());
     super::memory::ensure_fits(&[job], args.engine, threads)?;
     // The directory is claimed once every check has passed, before anything runs, as `tics
     // sweep` claims its own; the claim is held until the episodes are written.

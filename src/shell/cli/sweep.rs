@@ -495,7 +495,7 @@ pub fn simulate(plan: &Plan) -> anyhow::Result<()> {
 /// The jobs of `groups` of `units`, one per group: its first unit's sessions on its
 /// normalised configuration (`configs`, in group order).
 fn jobs_of<'a>(
-    units: &[Work],
+    units: &[Work<'a>],
     groups: &[Vec<usize>],
     configs: &'a [Config],
     domains: &'a HashMap<DomainKey, Domain>,
@@ -511,6 +511,13 @@ fn jobs_of<'a>(
                 record_episodes: g.iter().any(|&i| units[i].point.record_episodes),
                 ..Job::new(config, &domains[&first.point.config.domain_key()])
                     .sessions(first.sessions())
+                    // Points naming the configuration may snapshot it differently: the
+                    // largest is what the memory must hold.
+                    .snapshotted(
+                        g.iter()
+                            .filter_map(|&i| units[i].point.snapshot.as_ref())
+                            .max_by_key(|s| s.episodes.len() as u64 * u64::from(s.sessions)),
+                    )
             }
         })
         .collect()
