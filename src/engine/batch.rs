@@ -74,6 +74,14 @@ unsafe fn transpose_rows<const N: usize>(rows: &[*const f32; HALF]) -> [Half; N]
     let mut out = [Half::splat(0.0); N];
     for block in (0..N).step_by(BLOCK) {
         let width = (N - block).min(BLOCK);
+        #[cfg(target_feature = "avx")]
+        if width == 4 {
+            // SAFETY: the caller's; `block + 4 ≤ N`.
+            out[block..block + 4].copy_from_slice(&unsafe {
+                transpose_four(&rows.map(|row| row.wrapping_add(block)))
+            });
+            continue;
+        }
         let load = |row: *const f32| {
             let mut values = [0.0f32; BLOCK];
             // SAFETY: the caller's; `block + width ≤ N`.
@@ -85,6 +93,50 @@ unsafe fn transpose_rows<const N: usize>(rows: &[*const f32; HALF]) -> [Half; N]
         out[block..block + width].copy_from_slice(&columns[..width]);
     }
     out
+}
+
+/// Four values of each of [`HALF`] rows as one lane vector per value: a register holds
+/// rows `l` and `l + 4`, and one transpose of 4×4 within both halves of the registers gives
+/// all four columns.
+///
+/// PERF: 16 instructions where the 8×8 transpose of rows padded with zeros takes some 28, in
+/// a maze step's every decision (`benches/instructions.sh`, maze RL+PU and maze FB).
+///
+/// # Safety
+/// Each of `rows` points at 4 readable values.
+#[cfg(target_feature = "avx")]
+#[inline(always)]
+unsafe fn transpose_four(rows: &[*const f32; HALF]) -> [Half; 4] {
+    use std::arch::x86_64::{
+        _mm256_castpd_ps, _mm256_castps128_ps256, _mm256_castps_pd, _mm256_insertf128_ps,
+        _mm256_unpackhi_pd, _mm256_unpackhi_ps, _mm256_unpacklo_pd, _mm256_unpacklo_ps,
+        _mm_loadu_ps,
+    };
+    // SAFETY: the caller's; the target has AVX.
+    unsafe {
+        let pair = |l: usize| {
+            let low = _mm256_castps128_ps256(_mm_loadu_ps(rows[l]));
+            _mm256_insertf128_ps::<1>(low, _mm_loadu_ps(rows[l + 4]))
+        };
+        let (r0, r1, r2, r3) = (pair(0), pair(1), pair(2), pair(3));
+        // Values 0 and 1 of rows 0 and 1, interleaved; then values 2 and 3; likewise for
+        // rows 2 and 3.
+        let (t0, t1) = (_mm256_unpacklo_ps(r0, r1), _mm256_unpackhi_ps(r0, r1));
+        let (t2, t3) = (_mm256_unpacklo_ps(r2, r3), _mm256_unpackhi_ps(r2, r3));
+        let low = |a, b| {
+            Half::from(_mm256_castpd_ps(_mm256_unpacklo_pd(
+                _mm256_castps_pd(a),
+                _mm256_castps_pd(b),
+            )))
+        };
+        let high = |a, b| {
+            Half::from(_mm256_castpd_ps(_mm256_unpackhi_pd(
+                _mm256_castps_pd(a),
+                _mm256_castps_pd(b),
+            )))
+        };
+        [low(t0, t2), high(t0, t2), low(t1, t3), high(t1, t3)]
+    }
 }
 
 /// [`transpose_rows`] for `n ≤ N` values a row, read one by one (zeros beyond `n`): the
@@ -265,10 +317,11 @@ impl Lanes {
         }
     }
 
-    /// Phase 1 for lane `l`, whose session stands at the start of a step.
+    /// Phase 1 for lane `l`, whose session stands at the start of a step (`VARIANTS`: as in
+    /// [`Session::observe_in`]).
     #[inline(always)]
-    fn observe<L: Learner>(&mut self, plan: &Plan, l: usize) {
-        self.shown[l] = self.sessions[l].observe::<L>(plan);
+    fn observe<L: Learner, const VARIANTS: bool>(&mut self, plan: &Plan, l: usize) {
+        self.shown[l] = self.sessions[l].observe_in::<L, VARIANTS>(plan);
     }
 
     /// The active lanes whose state shows a signal.
@@ -447,8 +500,8 @@ impl Lanes {
     }
 
     /// One step of every active lane. Finished sessions are handed to `done`, and their lanes
-    /// refilled from `queue`. `VARIANTS` is whether the plan has a learner variant
-    /// (`contingency = weighted`, `feedback-update = coach`): without, its tests fold away.
+    /// refilled from `queue`. `VARIANTS` is [`Plan::variants`]: without, the variants' tests
+    /// fold away.
     ///
     /// PERF: the variants' tests and calls in the lane's pass cost the default's step some
     /// 10 % of its instructions (`benches/instructions.sh`, sorting FB+PU), so it has a copy
@@ -554,7 +607,7 @@ impl Lanes {
             }
             match session.finish_step::<L, R>(plan, shown, &out, curves) {
                 Progress::Finished(_) => finished |= 1 << l,
-                _ => self.observe::<L>(plan, l),
+                _ => self.observe::<L, VARIANTS>(plan, l),
             }
         }
         // A finished lane takes the next session.
@@ -563,7 +616,7 @@ impl Lanes {
             match queue.take() {
                 Some(index) => {
                     self.sessions[l].begin(plan, index);
-                    self.observe::<L>(plan, l);
+                    self.observe::<L, VARIANTS>(plan, l);
                 }
                 None => self.active &= !(1 << l),
             }
@@ -589,7 +642,7 @@ pub(crate) fn work<L: Learner, R: Recording>(
     for (l, index) in pending.take(WIDTH).enumerate() {
         lanes_.sessions[l].begin(plan, index);
         lanes_.active |= 1 << l;
-        lanes_.observe::<L>(plan, l);
+        lanes_.observe::<L, true>(plan, l);
     }
     let mut done = |session: &mut Session| {
         if let Some(report) = progress {
@@ -605,7 +658,7 @@ pub(crate) fn work<L: Learner, R: Recording>(
             lane_steps += lanes_.finish_alone::<L, R>(plan, &mut curves, &mut done);
             break;
         }
-        if plan.weighted || plan.coach {
+        if plan.variants {
             lanes_.step::<L, R, true>(plan, queue, &mut curves, &mut done);
         } else {
             lanes_.step::<L, R, false>(plan, queue, &mut curves, &mut done);

@@ -39,6 +39,7 @@
 use std::mem::size_of;
 
 use super::episodes::SessionEpisodes;
+use super::plan::Transition;
 use super::schedule::IN_FLIGHT;
 use super::snapshot::{n_signals, table_sizes, SessionSnapshot, SnapshotSpec, Tables};
 use super::{EngineKind, Job, Plan, Session};
@@ -259,8 +260,8 @@ fn domain_bytes(d: &Domain) -> u64 {
         + d.optimal.capacity() * size_of::<u16>()
         + d.learner_state.capacity() * size_of::<u32>()
         + d.undesired.capacity()
-        // The plan's successors (`Plan::successors`) and per-start allowances.
-        + pairs * size_of::<u64>()
+        // The plan's transitions (`Plan::transitions`) and per-start allowances.
+        + pairs * size_of::<Transition>()
         + d.n_states * size_of::<u32>();
     heap as u64
 }

@@ -6,7 +6,7 @@ use crate::config::{
     Config, Contingency, Decision, FeedbackUpdate, LearnerKind, Model, Protocol, Switch,
     TeacherPolicy, Ties,
 };
-use crate::domain::{Domain, MAX_ACTIONS};
+use crate::domain::{Domain, Outcome, MAX_ACTIONS};
 use crate::learner::shaping::epsilon_at;
 use crate::learner::task_model::Params;
 use crate::measure::Measure;
@@ -40,6 +40,11 @@ pub struct Plan<'a> {
     /// Feedback changes the actor as in COACH (`feedback-update = coach`, see
     /// [`crate::learner::task_model`]).
     pub coach: bool,
+    /// The plan has a variant of SPEC §9 that the step tests: `contingency = weighted`,
+    /// `feedback-update = coach`, a protocol other than `transparent` or `teacher-policy =
+    /// any-optimal`. The batch engine steps the plans without one in a copy of their own, in
+    /// which those tests fold away.
+    pub variants: bool,
     pub epsilon: f64,
     pub epsilon_decay: f64,
     /// The first session step at which ε is 0 (it stays 0 from there on).
@@ -57,13 +62,8 @@ pub struct Plan<'a> {
     /// Per learner state, whether it is undesired: the domain's undesired environment
     /// states, as the learner sees them; empty when the domain names none.
     pub(crate) undesired: Vec<bool>,
-    /// Per state-action pair, the successor state in the low 32 bits and the learner state
-    /// it shows in the high 32.
-    ///
-    /// PERF: one load gives the step both, where reading `learner_state[next]` after
-    /// `next` costs the domains without a projection a load per step
-    /// (`benches/instructions.sh`, maze FB).
-    pub(crate) successors: Vec<u64>,
+    /// Per state-action pair, what the step reads of the domain's response to it.
+    pub(crate) transitions: Vec<Transition>,
     /// Whether a session may draw from its variants stream ([`crate::rng::Stream::variants`]):
     /// a domain that presents its starts in a drawn order, or a teacher that draws among
     /// optimal actions or among an action's signals (`crate::teacher`'s *Variants*, the
@@ -74,6 +74,20 @@ pub struct Plan<'a> {
     pub(crate) variant_draws: bool,
     /// Per state, the actions the teacher approves of, as bits ([`crate::teacher::approved`]).
     pub(crate) approved: Vec<u16>,
+}
+
+/// A state-action pair's entry of the domain's tables `next`, `reward` and `outcome`, with
+/// the learner state the successor shows.
+///
+/// PERF: the step finds all four behind one table pointer, where the domain's three tables
+/// and the learner state's cost the step a load each for their pointers and one for the
+/// projection (`benches/instructions.sh`).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Transition {
+    pub(crate) next: u32,
+    pub(crate) next_learner: u32,
+    pub(crate) reward: f32,
+    pub(crate) outcome: Outcome,
 }
 
 impl<'a> Plan<'a> {
@@ -123,6 +137,10 @@ impl<'a> Plan<'a> {
             asks: config.model.interprets() && config.protocol == Protocol::Ask,
             weighted: config.model.interprets() && config.contingency == Contingency::Weighted,
             coach: config.model.fb && config.feedback_update == FeedbackUpdate::Coach,
+            variants: (config.model.interprets() && config.contingency == Contingency::Weighted)
+                || (config.model.fb && config.feedback_update == FeedbackUpdate::Coach)
+                || rates.protocol != Protocol::Transparent
+                || rates.any_optimal,
             epsilon: config.epsilon,
             epsilon_decay: config.epsilon_decay,
             explore_steps: explore_steps(config.epsilon, config.epsilon_decay),
@@ -143,10 +161,16 @@ impl<'a> Plan<'a> {
                 .zip(&domain.optimal)
                 .map(|(&preferred, &optimal)| approved(&rates, preferred, optimal))
                 .collect(),
-            successors: domain
-                .next
-                .iter()
-                .map(|&to| u64::from(to) | u64::from(domain.learner_state[to as usize]) << 32)
+            transitions: (0..domain.next.len())
+                .map(|sa| {
+                    let next = domain.next[sa];
+                    Transition {
+                        next,
+                        next_learner: domain.learner_state[next as usize],
+                        reward: domain.reward[sa],
+                        outcome: domain.outcome[sa],
+                    }
+                })
                 .collect(),
         }
     }

@@ -4,6 +4,7 @@
 
 use super::episodes::{Recording, SessionEpisodes};
 use super::plan::{at, at_mut, Plan};
+use crate::config::Protocol;
 use crate::domain::Outcome;
 use crate::domain::MAX_ACTIONS;
 use crate::learner::contingency::{self, perceive, NO_SIGNAL};
@@ -16,7 +17,7 @@ use crate::learner::shaping::{
 use crate::learner::{task_model, Learner};
 use crate::measure::{Behaviour, CurveAccumulator, EpisodeRecord, SessionRecorder, SessionResult};
 use crate::rng::{below, Stream};
-use crate::teacher::{feedback, Teacher};
+use crate::teacher::{feedback, Rates, Teacher};
 
 /// What the environment and the teacher made of an action.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -214,9 +215,31 @@ impl Session {
     /// `s_t`, so in the batch engine it runs after phase 5 has written them.
     #[inline(always)]
     pub(crate) fn observe<L: Learner>(&mut self, plan: &Plan) -> u8 {
+        self.observe_in::<L, true>(plan)
+    }
+
+    /// [`Session::observe`] in a step copy of its own for the plans without a variant of
+    /// SPEC §9 (`VARIANTS` false, [`Plan::variants`]): there the teacher's rates are
+    /// transparency with the preferred action, as constants.
+    ///
+    /// PERF: so that the tests of protocol `ask`, of the protocol and of `any-optimal`, and
+    /// the read of the state's optimal actions, fold away in the default's step
+    /// (`benches/instructions.sh`).
+    #[inline(always)]
+    pub(crate) fn observe_in<L: Learner, const VARIANTS: bool>(&mut self, plan: &Plan) -> u8 {
         if !L::INSTRUCTED {
             return NO_SIGNAL;
         }
+        debug_assert!(VARIANTS || !plan.variants);
+        let rates = if VARIANTS {
+            plan.rates
+        } else {
+            Rates {
+                protocol: Protocol::Transparent,
+                any_optimal: false,
+                ..plan.rates
+            }
+        };
         let k = self.teacher.n_signals();
         let s = self.state as usize;
         let o = self.learner as usize;
@@ -228,10 +251,11 @@ impl Session {
                 at(&self.shown, o),
             )
         };
-        let asked = !plan.asks || self.decision_confidence(plan, shown) < plan.rates.ask_below;
+        let asked = !(VARIANTS && plan.asks)
+            || self.decision_confidence(plan, shown) < plan.rates.ask_below;
         let said = if asked {
             self.teacher.instruct(
-                &plan.rates,
+                &rates,
                 self.learner,
                 // SAFETY: a teacher that instructs has an entry for each learner state.
                 unsafe { at(&self.teacher.instructable, o) },
@@ -250,7 +274,7 @@ impl Session {
                 &mut self.shown[o],
                 signal,
             );
-            if plan.weighted {
+            if VARIANTS && plan.weighted {
                 self.totals[o] += 1;
             }
             self.episode_instructions += 1;
@@ -473,15 +497,7 @@ impl Session {
         let s = self.state as usize;
         let sa = s * d.n_actions + action as usize;
         // SAFETY: `s` is a state and `action` an action of the plan's domain (see `at`).
-        let (successor, reward, outcome, approved) = unsafe {
-            (
-                at(&plan.successors, sa),
-                at(&d.reward, sa),
-                at(&d.outcome, sa),
-                at(&plan.approved, s),
-            )
-        };
-        let (next, next_learner) = (successor as u32, (successor >> 32) as u32);
+        let (transition, approved) = unsafe { (at(&plan.transitions, sa), at(&plan.approved, s)) };
         let feedback = if L::FB {
             // SAFETY: the teacher of a model with FB evaluates, so it has a learner state's
             // evaluated actions for each.
@@ -495,10 +511,10 @@ impl Session {
         self.episode_feedback += u32::from(feedback.is_some());
         StepOutcome {
             action,
-            next,
-            next_learner,
-            reward,
-            outcome,
+            next: transition.next,
+            next_learner: transition.next_learner,
+            reward: transition.reward,
+            outcome: transition.outcome,
             feedback: feedback.unwrap_or(0.0),
             feedback_given: feedback.is_some(),
         }
