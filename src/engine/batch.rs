@@ -385,7 +385,12 @@ impl Lanes {
 
     /// Phase 2 for lanes `h·8..h·8+8`: the task model's candidates, or those of the model
     /// that acts where only one is signalled or both agree; and, where they differ and the
-    /// rule arbitrates, what the arbitration reads.
+    /// rule arbitrates, what the arbitration reads, into `disagreement` (which stays `None`
+    /// otherwise).
+    ///
+    /// PERF: written in place, where an `Option` of the rows returned and moved into the
+    /// halves' array was copied whole, `None` or not: some 70 instructions a lockstep of
+    /// sorting FB+PU (`benches/instructions.sh`).
     #[inline(always)]
     fn decide_half<const N: usize, const EXACT: bool, const INSTRUCTED: bool>(
         &self,
@@ -394,12 +399,13 @@ impl Lanes {
         n: usize,
         signalled: LaneSet,
         keep: u8x16,
-    ) -> (Half, Option<Disagreement<N>>) {
+        disagreement: &mut Option<Disagreement<N>>,
+    ) -> Half {
         let task = self.task_rows::<N, EXACT>(h, n);
         let task_ties = candidates(&task[..n], greedy_value(&task[..n]));
         let here = signalled >> (h * HALF) & 0xff;
         if !INSTRUCTED || here == 0 {
-            return (task_ties, None);
+            return task_ties;
         }
         let signal = self.signal_rows::<N, EXACT>(h, n, keep);
         let signal_ties = candidates(&signal[..n], greedy_value(&signal[..n]));
@@ -410,9 +416,9 @@ impl Lanes {
         // exponentials per lane) are not computed (`tics bench`, sorting FB+PU).
         let disagree = has_signal & !signal_ties.simd_eq(task_ties);
         if disagree.to_bitmask() == 0 {
-            (task_ties, None)
+            task_ties
         } else if plan.im_only {
-            (has_signal.select(signal_ties, task_ties), None)
+            has_signal.select(signal_ties, task_ties)
         } else {
             let mut acts = Half::splat(0.0);
             let mut left = disagree;
@@ -421,10 +427,10 @@ impl Lanes {
                 acts = has_signal & bounded;
                 left = disagree & !known;
                 if left.to_bitmask() == 0 {
-                    return (acts.select(signal_ties, task_ties), None);
+                    return acts.select(signal_ties, task_ties);
                 }
             }
-            let disagreement = Disagreement {
+            *disagreement = Some(Disagreement {
                 task,
                 task_ties,
                 signal,
@@ -432,8 +438,8 @@ impl Lanes {
                 has_signal,
                 acts,
                 left,
-            };
-            (task_ties, Some(disagreement))
+            });
+            task_ties
         }
     }
 
@@ -451,12 +457,19 @@ impl Lanes {
         let keep = mask_bytes(signalled);
         // PERF: the halves spelled out rather than looped over, so that each lane's place in
         // `sessions` is a constant (`benches/instructions.sh`).
-        let (low, low_disagreement) =
-            self.decide_half::<N, EXACT, INSTRUCTED>(plan, 0, n, signalled, keep);
-        let (high, high_disagreement) =
-            self.decide_half::<N, EXACT, INSTRUCTED>(plan, 1, n, signalled, keep);
-        let mut chosen = [low, high];
-        let disagreements = [low_disagreement, high_disagreement];
+        let mut disagreements = [None, None];
+        let [low_disagreement, high_disagreement] = &mut disagreements;
+        let mut chosen = [
+            self.decide_half::<N, EXACT, INSTRUCTED>(plan, 0, n, signalled, keep, low_disagreement),
+            self.decide_half::<N, EXACT, INSTRUCTED>(
+                plan,
+                1,
+                n,
+                signalled,
+                keep,
+                high_disagreement,
+            ),
+        ];
         if disagreements.iter().any(Option::is_some) {
             let acts = arbitrate::<N, EXACT>(&disagreements, n);
             for (h, d) in disagreements.iter().enumerate() {
