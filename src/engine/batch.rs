@@ -561,7 +561,7 @@ impl Lanes {
             let session = &mut self.sessions[l];
             let shown = self.shown[l];
             let action = session.act::<L>(plan, ties[l] as u32);
-            let out = session.outcome::<L>(plan, action);
+            let out = session.outcome::<L>(plan, n, action);
             if has(pu_mixed, l) {
                 // The weights of `s_t` before this lane observes its next state, which may
                 // be `s_t` again with one more count.

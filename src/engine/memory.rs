@@ -260,8 +260,10 @@ fn domain_bytes(d: &Domain) -> u64 {
         + d.optimal.capacity() * size_of::<u16>()
         + d.learner_state.capacity() * size_of::<u32>()
         + d.undesired.capacity()
-        // The plan's transitions (`Plan::transitions`) and per-start allowances.
+        // The plan's transitions (`Plan::transitions`), preferred actions and per-start
+        // allowances.
         + pairs * size_of::<Transition>()
+        + d.n_states
         + d.n_states * size_of::<u32>();
     heap as u64
 }

@@ -74,14 +74,18 @@ pub struct Plan<'a> {
     pub(crate) variant_draws: bool,
     /// Per state, the actions the teacher approves of, as bits ([`crate::teacher::approved`]).
     pub(crate) approved: Vec<u16>,
+    /// Per state, the teacher's preferred action `π_T*(s)`: the domain's `teacher` table.
+    ///
+    /// PERF: the plan's copy stays a load away in the step, where the domain's, behind one
+    /// more reference, took two (`benches/instructions.sh`).
+    pub(crate) preferred: Vec<u8>,
 }
 
 /// A state-action pair's entry of the domain's tables `next`, `reward` and `outcome`, with
 /// the learner state the successor shows.
 ///
-/// PERF: the step finds all four behind one table pointer, where the domain's three tables
-/// and the learner state's cost the step a load each for their pointers and one for the
-/// projection (`benches/instructions.sh`).
+/// PERF: the step finds all four behind one table pointer, where the domain's three
+/// tables cost it a load more each, for their pointers (`benches/instructions.sh`).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Transition {
     pub(crate) next: u32,
@@ -120,6 +124,8 @@ impl<'a> Plan<'a> {
             signal_choice: config.signal_choice,
             any_optimal: config.teacher_policy == TeacherPolicy::AnyOptimal,
         };
+        let weighted = config.model.interprets() && config.contingency == Contingency::Weighted;
+        let coach = config.model.fb && config.feedback_update == FeedbackUpdate::Coach;
         Plan {
             domain,
             params: Params {
@@ -135,10 +141,10 @@ impl<'a> Plan<'a> {
             im_only: config.decision == Decision::ImOnly,
             rates,
             asks: config.model.interprets() && config.protocol == Protocol::Ask,
-            weighted: config.model.interprets() && config.contingency == Contingency::Weighted,
-            coach: config.model.fb && config.feedback_update == FeedbackUpdate::Coach,
-            variants: (config.model.interprets() && config.contingency == Contingency::Weighted)
-                || (config.model.fb && config.feedback_update == FeedbackUpdate::Coach)
+            weighted,
+            coach,
+            variants: weighted
+                || coach
                 || rates.protocol != Protocol::Transparent
                 || rates.any_optimal,
             epsilon: config.epsilon,
@@ -155,6 +161,7 @@ impl<'a> Plan<'a> {
                 || (config.model.interprets()
                     && (config.teacher_policy == TeacherPolicy::AnyOptimal
                         || config.signals_per_action > 1)),
+            preferred: domain.teacher.clone(),
             approved: domain
                 .teacher
                 .iter()

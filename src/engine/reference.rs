@@ -41,7 +41,7 @@ pub(crate) fn step_observed<L: Learner, R: Recording>(
     };
 
     let action = session.act::<L>(plan, ties);
-    let out = session.outcome::<L>(plan, action);
+    let out = session.outcome::<L>(plan, n, action);
     let sa = o * n + action as usize;
 
     if L::Q {

@@ -197,7 +197,8 @@ impl Session {
             } else {
                 0
             };
-            starts[pick]
+            // SAFETY: `below` gives an index below its bound.
+            unsafe { at(starts, pick) }
         } else {
             self.order[self.episode as usize]
         };
@@ -218,9 +219,9 @@ impl Session {
         self.observe_in::<L, true>(plan)
     }
 
-    /// [`Session::observe`] in a step copy of its own for the plans without a variant of
-    /// SPEC §9 (`VARIANTS` false, [`Plan::variants`]): there the teacher's rates are
-    /// transparency with the preferred action, as constants.
+    /// [`Session::observe`] in a step that knows whether the plan has a variant of SPEC §9
+    /// ([`Plan::variants`]): without one (`VARIANTS` false), the teacher's protocol is
+    /// transparency and its policy the preferred action, as constants.
     ///
     /// PERF: so that the tests of protocol `ask`, of the protocol and of `any-optimal`, and
     /// the read of the state's optimal actions, fold away in the default's step
@@ -246,7 +247,7 @@ impl Session {
         // SAFETY: `s` is a state and `o` a learner state of the plan's domain (see `at`).
         let (preferred, optimal, shown) = unsafe {
             (
-                at(&plan.domain.teacher, s),
+                at(&plan.preferred, s),
                 at(&plan.domain.optimal, s),
                 at(&self.shown, o),
             )
@@ -490,12 +491,16 @@ impl Session {
         )
     }
 
-    /// Phase 4: the domain's response to `action` and the teacher's feedback.
+    /// Phase 4: the domain's response to `action` and the teacher's feedback; `n` is the
+    /// domain's number of actions.
+    ///
+    /// PERF: `n` from the caller, who holds it, where reading it from the domain cost the
+    /// step two loads (`benches/instructions.sh`).
     #[inline(always)]
-    pub(crate) fn outcome<L: Learner>(&mut self, plan: &Plan, action: u8) -> StepOutcome {
-        let d = plan.domain;
+    pub(crate) fn outcome<L: Learner>(&mut self, plan: &Plan, n: usize, action: u8) -> StepOutcome {
+        debug_assert_eq!(n, plan.domain.n_actions);
         let s = self.state as usize;
-        let sa = s * d.n_actions + action as usize;
+        let sa = s * n + action as usize;
         // SAFETY: `s` is a state and `action` an action of the plan's domain (see `at`).
         let (transition, approved) = unsafe { (at(&plan.transitions, sa), at(&plan.approved, s)) };
         let feedback = if L::FB {
