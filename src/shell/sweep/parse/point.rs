@@ -115,13 +115,14 @@ impl Parser<'_> {
                 .find(|(a, _)| a.parameter.name == key)
                 .map_or(ctx.at, |(a, &i)| a.values[i].span().start)
         };
-        config.validate().map_err(|e| {
+        let at_value = |e: Error| {
             let at = match &e {
                 Error::Param { name, .. } => value_at(name),
                 _ => ctx.at,
             };
             self.error(Some(at), format!("experiment `{experiment}`: {e}"))
-        })?;
+        };
+        config.validate().map_err(at_value)?;
         if self.load_maps {
             let at_file = |e: Error| {
                 let key = match &e {
@@ -140,13 +141,7 @@ impl Parser<'_> {
                 domains.0.insert(key.clone(), domain);
             }
             let domain = &domains.0[&key];
-            config.check_task(domain).map_err(|e| {
-                let at = match &e {
-                    Error::Param { name, .. } => value_at(name),
-                    _ => ctx.at,
-                };
-                self.error(Some(at), format!("experiment `{experiment}`: {e}"))
-            })?;
+            config.check_task(domain).map_err(at_value)?;
             if let Some(identity) = &domain.identity {
                 recorded_map = Some(identity.clone());
             }
