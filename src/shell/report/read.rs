@@ -82,11 +82,12 @@ pub fn read_sessions(
         }
     }
     let mut warnings = incomplete;
+    // Each bad file as the messages name it: its path, then why.
+    let list: Vec<String> = bad
+        .iter()
+        .map(|(p, why)| format!("{} {why}", p.display()))
+        .collect();
     if !bad.is_empty() {
-        let list = bad
-            .iter()
-            .map(|(p, why)| format!("{} {why}", p.display()))
-            .collect::<Vec<_>>();
         if !options.skip_bad {
             return Err(Error::dataset(
                 dir,
@@ -105,10 +106,7 @@ pub fn read_sessions(
                     && p.starts_with(dir.join("sessions"))
             })
         });
-        warnings.extend(
-            list.into_iter()
-                .map(|l| format!("skipped (--skip-bad): {l}")),
-        );
+        warnings.extend(list.iter().map(|l| format!("skipped (--skip-bad): {l}")));
     }
     let mut distinct: Vec<u32> = versions.iter().map(|(v, _)| *v).collect();
     distinct.sort_unstable();
@@ -142,10 +140,6 @@ pub fn read_sessions(
         let skipped = if bad.is_empty() {
             String::new()
         } else {
-            let list: Vec<String> = bad
-                .iter()
-                .map(|(p, why)| format!("{} {why}", p.display()))
-                .collect();
             format!(" (--skip-bad skipped every file: {})", list.join("; "))
         };
         return Err(Error::dataset(
