@@ -19,7 +19,8 @@ use crate::config::{Parameter, Relevance, PARAMETERS};
 use crate::measure::compare::{compare, Comparison, Figure};
 use crate::measure::{Interval, RESAMPLES};
 use crate::shell::report::{
-    self, by_experiment, grid, interval_cell, swept_name, varying, ConfigRecord, Format,
+    self, also_varying, by_experiment, grid, interval_cell, swept_name, varying, ConfigRecord,
+    Format,
 };
 use crate::Error;
 
@@ -158,17 +159,7 @@ pub fn compare_dirs(a: &Side, b: &Side, options: &Options) -> Result<Compared, E
                         .map_or_else(|| "-".to_string(), |v| v.to_string());
                     (swept_name(i).to_string(), value)
                 });
-                let other = vary
-                    .iter()
-                    .skip(1)
-                    .map(|&i| {
-                        let value = r
-                            .parameter(i)
-                            .map_or_else(|| "-".to_string(), |v| v.to_string());
-                        format!("{}={value}", swept_name(i))
-                    })
-                    .collect::<Vec<_>>()
-                    .join(" ");
+                let other = also_varying(r, vary.get(1..).unwrap_or_default());
                 for comparison in
                     compare(sample_a, &rb.criteria[kb], &options.statistics, confidence)
                 {

@@ -112,6 +112,21 @@ pub(crate) fn varying(configs: &[&ConfigRecord]) -> Vec<usize> {
         .collect()
 }
 
+/// The label of the parameters `extra` (candidate indices, [`swept_name`]) that vary beside
+/// the swept one: `name=value` each, `-` where the model ignores it, space-separated.
+pub(crate) fn also_varying(c: &ConfigRecord, extra: &[usize]) -> String {
+    extra
+        .iter()
+        .map(|&i| {
+            let value = c
+                .parameter(i)
+                .map_or_else(|| "-".to_string(), |v| v.to_string());
+            format!("{}={value}", swept_name(i))
+        })
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
 /// The report of the results in `dir`, `q` being the percentile (the paper's is 99).
 pub fn render(dir: &Path, format: Format, q: f64, options: Options) -> Result<Rendered, Error> {
     let (records, warnings) = read_sessions(dir, options)?;

@@ -7,7 +7,7 @@
 use std::collections::HashMap;
 use std::fmt::Write as _;
 
-use super::{by_experiment, swept_name, varying, ConfigRecord, Format};
+use super::{also_varying, by_experiment, swept_name, varying, ConfigRecord, Format};
 use crate::config::Value;
 use crate::measure::{paper_cell, CriterionIntervals, CriterionSample, Interval};
 
@@ -95,18 +95,7 @@ pub(super) fn tables(
         decisions.sort_unstable();
         decisions.dedup();
         let several_decisions = decisions.len() > 1;
-        let extra_label = |c: &ConfigRecord| {
-            extra
-                .iter()
-                .map(|&i| {
-                    let value = c
-                        .parameter(i)
-                        .map_or_else(|| "-".to_string(), |v| v.to_string());
-                    format!("{}={value}", swept_name(i))
-                })
-                .collect::<Vec<_>>()
-                .join(" ")
-        };
+        let extra_label = |c: &ConfigRecord| also_varying(c, &extra);
         let domain_rank = ranks(&configs, ConfigRecord::domain_label);
         let decision_rank = ranks(&configs, ConfigRecord::decision_label);
         let model_rank = ranks(&configs, |c| c.model().to_string());
