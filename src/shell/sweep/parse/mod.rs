@@ -246,6 +246,14 @@ fn config_keys() -> Vec<String> {
     keys
 }
 
+/// A TOML integer as a count: `None` for another value, or one below 0 or beyond `u32`.
+fn whole_number(value: &DeValue) -> Option<u32> {
+    match value {
+        DeValue::Integer(i) => u32::from_str_radix(i.as_str(), i.radix()).ok(),
+        _ => None,
+    }
+}
+
 /// A table's entries in the order they are written (the table itself is sorted by key).
 fn by_position<'a, 'i>(
     table: &'a DeTable<'i>,
@@ -357,10 +365,7 @@ impl Parser<'_> {
                 let numbers = match value.get_ref() {
                     DeValue::Array(array) => array
                         .iter()
-                        .map(|v| match v.get_ref() {
-                            DeValue::Integer(i) => u32::from_str_radix(i.as_str(), i.radix()).ok(),
-                            _ => None,
-                        })
+                        .map(|v| whole_number(v.get_ref()))
                         .collect::<Option<Vec<u32>>>(),
                     _ => None,
                 };
@@ -374,10 +379,7 @@ impl Parser<'_> {
                 continue;
             }
             if k == SNAPSHOT_SESSIONS {
-                let count = match value.get_ref() {
-                    DeValue::Integer(i) => u32::from_str_radix(i.as_str(), i.radix()).ok(),
-                    _ => None,
-                };
+                let count = whole_number(value.get_ref());
                 let Some(count) = count else {
                     return Err(self.error(
                         at,

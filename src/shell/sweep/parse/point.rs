@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 use toml::de::DeValue;
 
-use super::{Axis, ExperimentContext, Parser};
+use super::{whole_number, Axis, ExperimentContext, Parser};
 use crate::config::{Config, DomainKey, Parameter, Value, ValueKind, TASK};
 use crate::domain::Domain;
 use crate::engine::snapshot::{SnapshotSpec, DEFAULT_SNAPSHOT_SESSIONS};
@@ -26,9 +26,7 @@ fn value_of(p: &Parameter, value: &DeValue) -> Result<Value, String> {
         (ValueKind::Float, DeValue::Integer(i)) => i64::from_str_radix(i.as_str(), i.radix())
             .ok()
             .map(|i| Value::Float(i as f64)),
-        (ValueKind::Int, DeValue::Integer(i)) => u32::from_str_radix(i.as_str(), i.radix())
-            .ok()
-            .map(Value::Int),
+        (ValueKind::Int, value) => whole_number(value).map(Value::Int),
         (ValueKind::Seed, DeValue::Integer(i)) => u64::from_str_radix(i.as_str(), i.radix())
             .ok()
             .map(Value::Seed),
