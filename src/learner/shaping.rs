@@ -298,11 +298,16 @@ mod tests {
         assert!(kappa.is_finite(), "{kappa}");
     }
 
-    /// Rows from a few values, with ties, signed zeros, infinities and NaN: wherever the
-    /// shortcut claims to know the arbitration, it is the rule's outcome through both
-    /// confidences, in `f32` and in 16 lanes alike; and it knows it often.
-    #[test]
-    fn arbitration_at_ties_is_the_rule_bit_for_bit() {
+    type Shortcut<L> = fn(&[L], &[L]) -> (<L as Lane>::Mask, <L as Lane>::Mask);
+
+    /// Rows from a few values, with ties, signed zeros, infinities and NaN: wherever a
+    /// shortcut of the arbitration (`scalar` in `f32`, `lanes_of` in 16 lanes) claims to know
+    /// it, it is the rule's outcome through both confidences, in both alike; and it knows it
+    /// often.
+    fn shortcut_is_the_rule_bit_for_bit(
+        scalar: Shortcut<f32>,
+        lanes_of: Shortcut<crate::lane::Wide>,
+    ) {
         use crate::lane::{Wide, WIDTH};
         const VALUES: [f32; 12] = [
             0.0,
@@ -340,7 +345,7 @@ mod tests {
                 for (l, [task, signal]) in rows.iter().enumerate() {
                     let rule =
                         instruction_model_acts(false, true, confidence(task), confidence(signal));
-                    let (known, acts) = instruction_model_acts_at_ties(task, signal);
+                    let (known, acts) = scalar(task, signal);
                     if known {
                         assert_eq!(acts, rule, "{task:?} {signal:?}");
                         known_lanes += 1;
@@ -354,7 +359,7 @@ mod tests {
                         .map(|a| Wide::new(std::array::from_fn(|l| rows[l][k][a])))
                         .collect()
                 };
-                let (known, acts) = instruction_model_acts_at_ties(&lanes(0), &lanes(1));
+                let (known, acts) = lanes_of(&lanes(0), &lanes(1));
                 assert_eq!(Wide::mask_bits(known), known_bits);
                 assert_eq!(Wide::mask_bits(acts) & known_bits, want_bits);
             }
@@ -367,72 +372,19 @@ mod tests {
         );
     }
 
-    /// Rows from a few values, with ties, signed zeros, infinities and NaN: wherever the
-    /// bounds claim to know the arbitration, it is the rule's outcome through both
-    /// confidences, in `f32` and in 16 lanes alike; and it knows it often.
+    #[test]
+    fn arbitration_at_ties_is_the_rule_bit_for_bit() {
+        shortcut_is_the_rule_bit_for_bit(
+            instruction_model_acts_at_ties,
+            instruction_model_acts_at_ties,
+        );
+    }
+
     #[test]
     fn arbitration_at_ties_by_bounds_is_the_rule_bit_for_bit() {
-        use crate::lane::{Wide, WIDTH};
-        const VALUES: [f32; 12] = [
-            0.0,
-            -0.0,
-            0.1,
-            -0.1,
-            1.0e-8,
-            5.0,
-            -5.0,
-            90.0,
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-            f32::NAN,
-            1.0e30,
-        ];
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut pick = |n: usize| {
-            state = state
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1);
-            (state >> 33) as usize % n
-        };
-        let (mut known_lanes, mut acting) = (0, 0);
-        for n in [2usize, 4, 8, 9] {
-            for _ in 0..2000 {
-                // Mostly small alphabets, so that ties are common.
-                let rows: Vec<[Vec<f32>; 2]> = (0..WIDTH)
-                    .map(|_| {
-                        let alphabet = 2 + pick(VALUES.len() - 1);
-                        std::array::from_fn(|_| (0..n).map(|_| VALUES[pick(alphabet)]).collect())
-                    })
-                    .collect();
-                let mut want_bits = 0u32;
-                let mut known_bits = 0u32;
-                for (l, [task, signal]) in rows.iter().enumerate() {
-                    let rule =
-                        instruction_model_acts(false, true, confidence(task), confidence(signal));
-                    let (known, acts) = instruction_model_acts_bounded(task, signal);
-                    if known {
-                        assert_eq!(acts, rule, "{task:?} {signal:?}");
-                        known_lanes += 1;
-                        acting += usize::from(rule);
-                        known_bits |= 1 << l;
-                        want_bits |= u32::from(rule) << l;
-                    }
-                }
-                let lanes = |k: usize| -> Vec<Wide> {
-                    (0..n)
-                        .map(|a| Wide::new(std::array::from_fn(|l| rows[l][k][a])))
-                        .collect()
-                };
-                let (known, acts) = instruction_model_acts_bounded(&lanes(0), &lanes(1));
-                assert_eq!(Wide::mask_bits(known), known_bits);
-                assert_eq!(Wide::mask_bits(acts) & known_bits, want_bits);
-            }
-        }
-        // 4 × 2000 × 16 lanes: the bounds cover a good share, both ways.
-        assert!(known_lanes > 20_000, "{known_lanes}");
-        assert!(
-            acting > 2_000 && acting < known_lanes - 2_000,
-            "{acting} of {known_lanes}"
+        shortcut_is_the_rule_bit_for_bit(
+            instruction_model_acts_bounded,
+            instruction_model_acts_bounded,
         );
     }
 
