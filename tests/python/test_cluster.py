@@ -62,34 +62,38 @@ def cluster(auth_token):
     `--ship-tics` unpacks the binary, as on two machines without a shared filesystem). Yields
     its address and the nodes' directories. Teardown stops only these nodes' processes. The
     nodes and the tests' drivers share `auth_token` through the environment."""
-    # Ray 2.61 rewrites 127.0.0.1 in a driver's address into the machine's outward IP unless
-    # this is set (`ray_constants.ENABLE_RAY_CLUSTER`), and the nodes listen on loopback only.
-    # The drivers inherit it; ray_sweep.py sets it itself for a loopback address too.
-    saved = os.environ.get("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER")
-    os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
-    from ray.cluster_utils import Cluster
-
     # Short: Ray's socket paths live under it and must fit in 107 bytes.
     root = Path(tempfile.mkdtemp(prefix="tics-ray-"))
     dirs = [root / f"node{n}" for n in (1, 2)]
-    nodes = Cluster(enable_token_auth=True, shutdown_at_exit=True)
-    try:
-        for n, folder in enumerate(dirs):
-            folder.mkdir()
-            # Every port chosen free, none of Ray's fixed defaults (another cluster on the
-            # machine may hold them); Cluster already does so but for the head's agent.
-            nodes.add_node(num_cpus=1, node_ip_address=LOOPBACK, include_dashboard=False,
-                           temp_dir=str(folder),
-                           **({} if n else {"dashboard_agent_listen_port": 0}))
-        nodes.wait_for_nodes()
-        yield SimpleNamespace(address=nodes.address, dirs=dirs)
-    finally:
-        nodes.shutdown()
-        shutil.rmtree(root, ignore_errors=True)
-        if saved is None:
-            os.environ.pop("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", None)
-        else:
-            os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = saved
+    with pytest.MonkeyPatch.context() as env:
+        # Ray 2.61 rewrites 127.0.0.1 in a driver's address into the machine's outward IP
+        # unless this is set (`ray_constants.ENABLE_RAY_CLUSTER`), and the nodes listen on
+        # loopback only. The drivers inherit it; ray_sweep.py sets it itself for a loopback
+        # address too.
+        env.setenv("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
+        # Cluster writes the head's address into RAY_TMPDIR/ray/ray_current_cluster (for
+        # `ray.init("auto")`), whatever the nodes' temp_dir: here in our own directory, since
+        # /tmp/ray is absent on a machine that never ran Ray (the write fails), and another
+        # cluster's address there is not ours to overwrite.
+        (root / "ray").mkdir()
+        env.setenv("RAY_TMPDIR", str(root))
+        from ray.cluster_utils import Cluster
+
+        nodes = Cluster(enable_token_auth=True, shutdown_at_exit=True)
+        try:
+            for n, folder in enumerate(dirs):
+                folder.mkdir()
+                # Every port chosen free, none of Ray's fixed defaults (another cluster on
+                # the machine may hold them); Cluster already does so but for the head's
+                # agent.
+                nodes.add_node(num_cpus=1, node_ip_address=LOOPBACK, include_dashboard=False,
+                               temp_dir=str(folder),
+                               **({} if n else {"dashboard_agent_listen_port": 0}))
+            nodes.wait_for_nodes()
+            yield SimpleNamespace(address=nodes.address, dirs=dirs)
+        finally:
+            nodes.shutdown()
+            shutil.rmtree(root, ignore_errors=True)
 
 
 def ray_sweep(cluster, file, out, *flags, tics):
