@@ -24,7 +24,7 @@ use crate::learner::contingency::NO_SIGNAL;
 use crate::learner::instruction::pu;
 use crate::learner::q_robot::towards;
 use crate::learner::shaping::{
-    candidates, confidence, greedy_value, instruction_model_acts, instruction_model_acts_at_ties,
+    confidence, greedy_value, instruction_model_acts, instruction_model_acts_at_ties,
     instruction_model_acts_bounded,
 };
 use crate::learner::task_model::{actor_change, critic, td_error};
@@ -194,6 +194,33 @@ fn mask_bytes(set: LaneSet) -> u8x16 {
     (halves & bits).simd_eq(bits)
 }
 
+/// The greedy candidates of `prefs`, the actions holding `best`, as action bits per lane:
+/// the set of [`crate::learner::shaping::candidates`], as integers.
+///
+/// PERF: by Horner's rule from the last action, a lane's bits doubled and less its mask (−1
+/// where the action holds `best`): no constant per action, where the sum of each action's bit
+/// as a float broadcast one per action, and those constants spilled the rows' registers
+/// (`benches/instructions.sh`).
+#[inline(always)]
+fn candidate_bits(prefs: &[Half], best: Half) -> i32x8 {
+    prefs.iter().rev().fold(i32x8::splat(0), |bits, &x| {
+        bits + bits - wide::bytemuck::cast::<Half, i32x8>(x.simd_eq(best))
+    })
+}
+
+/// The lanes whose candidates `ties` are tied: more than one bit set.
+#[inline(always)]
+fn tied(ties: i32x8) -> Half {
+    let rest = ties & (ties - i32x8::splat(1));
+    !wide::bytemuck::cast::<i32x8, Half>(rest.simd_eq(i32x8::splat(0)))
+}
+
+/// `if_true`'s lanes where `mask` is set, else `if_false`'s.
+#[inline(always)]
+fn select_bits(mask: Half, if_true: i32x8, if_false: i32x8) -> i32x8 {
+    wide::bytemuck::cast::<Half, i32x8>(mask).select(if_true, if_false)
+}
+
 /// Up to this many actions, the decision tries [`instruction_model_acts_bounded`] in line,
 /// where the two models disagree; wider rows leave it to [`arbitrate`].
 ///
@@ -208,9 +235,9 @@ const BOUNDS_IN_LINE: usize = 4;
 #[derive(Clone, Copy)]
 struct Disagreement<const N: usize> {
     task: [Half; N],
-    task_ties: Half,
+    task_ties: i32x8,
     signal: [Half; N],
-    signal_ties: Half,
+    signal_ties: i32x8,
     has_signal: Half,
     /// Whether the instruction model acts, in the lanes decided so far.
     acts: Half,
@@ -235,12 +262,6 @@ fn arbitrate<const N: usize, const EXACT: bool>(
     n: usize,
 ) -> [Half; WIDTH / HALF] {
     let n = if EXACT { N } else { n };
-    // A lane's candidates are tied when their bits are not a power of two (nor 0): the
-    // mantissa of their sum holds a bit.
-    let tied = |ties: Half| {
-        let mantissa = wide::bytemuck::cast::<Half, i32x8>(ties) & i32x8::splat(0x7f_ffff);
-        !wide::bytemuck::cast::<i32x8, Half>(mantissa.simd_eq(i32x8::splat(0)))
-    };
     let mut acts = [Half::splat(0.0); WIDTH / HALF];
     // Per half, the lanes that need both confidences.
     let mut left = [0u32; WIDTH / HALF];
@@ -400,25 +421,26 @@ impl Lanes {
         signalled: LaneSet,
         keep: u8x16,
         disagreement: &mut Option<Disagreement<N>>,
-    ) -> Half {
+    ) -> i32x8 {
         let task = self.task_rows::<N, EXACT>(h, n);
-        let task_ties = candidates(&task[..n], greedy_value(&task[..n]));
+        let task_ties = candidate_bits(&task[..n], greedy_value(&task[..n]));
         let here = signalled >> (h * HALF) & 0xff;
         if !INSTRUCTED || here == 0 {
             return task_ties;
         }
         let signal = self.signal_rows::<N, EXACT>(h, n, keep);
-        let signal_ties = candidates(&signal[..n], greedy_value(&signal[..n]));
+        let signal_ties = candidate_bits(&signal[..n], greedy_value(&signal[..n]));
         let has_signal = half_mask(here);
         // The choice of model only matters through its candidates: where both models have
         // the same ones, either gives the same action and the same draws.
         // PERF: so when they agree in every signalled lane, the confidences (2·|A|
         // exponentials per lane) are not computed (`tics bench`, sorting FB+PU).
-        let disagree = has_signal & !signal_ties.simd_eq(task_ties);
+        let disagree =
+            has_signal & !wide::bytemuck::cast::<i32x8, Half>(signal_ties.simd_eq(task_ties));
         if disagree.to_bitmask() == 0 {
             task_ties
         } else if plan.im_only {
-            has_signal.select(signal_ties, task_ties)
+            select_bits(has_signal, signal_ties, task_ties)
         } else {
             let mut acts = Half::splat(0.0);
             let mut left = disagree;
@@ -427,7 +449,7 @@ impl Lanes {
                 acts = has_signal & bounded;
                 left = disagree & !known;
                 if left.to_bitmask() == 0 {
-                    return acts.select(signal_ties, task_ties);
+                    return select_bits(acts, signal_ties, task_ties);
                 }
             }
             *disagreement = Some(Disagreement {
@@ -474,14 +496,13 @@ impl Lanes {
             let acts = arbitrate::<N, EXACT>(&disagreements, n);
             for (h, d) in disagreements.iter().enumerate() {
                 if let Some(d) = d {
-                    chosen[h] = acts[h].select(d.signal_ties, d.task_ties);
+                    chosen[h] = select_bits(acts[h], d.signal_ties, d.task_ties);
                 }
             }
         }
         let mut ties = [0i32; WIDTH];
         for (h, half) in chosen.iter().enumerate() {
-            // The candidates are sums of distinct powers of two below 2^16, exact integers.
-            ties[h * HALF..(h + 1) * HALF].copy_from_slice(&half.fast_round_int().to_array());
+            ties[h * HALF..(h + 1) * HALF].copy_from_slice(&half.to_array());
         }
         ties
     }
