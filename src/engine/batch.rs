@@ -535,19 +535,21 @@ impl Lanes {
 
     /// One step of every active lane. Finished sessions are handed to `done`, and their lanes
     /// refilled from `queue`. `VARIANTS` is [`Plan::variants`]: without, the variants' tests
-    /// fold away.
+    /// fold away. `N` is the domain's number of actions, or 0 for the copy that reads it from
+    /// the plan.
     ///
     /// PERF: the variants' tests and calls in the lane's pass cost the default's step some
     /// 10 % of its instructions (`benches/instructions.sh`, sorting FB+PU), so it has a copy
     /// of its own.
-    fn step<L: Learner, R: Recording, const VARIANTS: bool>(
+    fn step<L: Learner, R: Recording, const VARIANTS: bool, const N: usize>(
         &mut self,
         plan: &Plan,
         queue: &Queue,
         curves: &mut CurveAccumulator,
         mut done: impl FnMut(&mut Session),
     ) {
-        let n = plan.domain.n_actions;
+        debug_assert!(N == 0 || N == plan.domain.n_actions);
+        let n = if N == 0 { plan.domain.n_actions } else { N };
         let signalled = if L::INSTRUCTED { self.signalled() } else { 0 };
         // q-robot's Task Model acts alone.
         let mut ties = if L::INSTRUCTED && !L::Q {
@@ -692,10 +694,14 @@ pub(crate) fn work<L: Learner, R: Recording>(
             lane_steps += lanes_.finish_alone::<L, R>(plan, &mut curves, &mut done);
             break;
         }
-        if plan.variants {
-            lanes_.step::<L, R, true>(plan, queue, &mut curves, &mut done);
-        } else {
-            lanes_.step::<L, R, false>(plan, queue, &mut curves, &mut done);
+        // PERF: the default plans of the benchmarked domains' numbers of actions step in a
+        // copy that knows it, where the table indices `s·|A| + a` are shifts and the register
+        // that held `|A|` is free for the lane's pass (`benches/instructions.sh`).
+        match (plan.variants, plan.domain.n_actions) {
+            (true, _) => lanes_.step::<L, R, true, 0>(plan, queue, &mut curves, &mut done),
+            (false, 4) => lanes_.step::<L, R, false, 4>(plan, queue, &mut curves, &mut done),
+            (false, 8) => lanes_.step::<L, R, false, 8>(plan, queue, &mut curves, &mut done),
+            (false, _) => lanes_.step::<L, R, false, 0>(plan, queue, &mut curves, &mut done),
         }
         lane_steps += WIDTH as u64;
     }
