@@ -186,14 +186,6 @@ fn half_mask(set: LaneSet) -> Half {
     wide::bytemuck::cast(on)
 }
 
-/// The lanes of `set` as all-ones/all-zeros bytes.
-#[inline(always)]
-fn mask_bytes(set: LaneSet) -> u8x16 {
-    let bits = u8x16::new(std::array::from_fn(|l| 1 << (l % 8)));
-    let halves = u8x16::new(std::array::from_fn(|l| (set >> (l / 8 * 8)) as u8));
-    (halves & bits).simd_eq(bits)
-}
-
 /// The greedy candidates of `prefs`, the actions holding `best`, as action bits per lane:
 /// the set of [`crate::learner::shaping::candidates`], as integers.
 ///
@@ -382,17 +374,16 @@ impl Lanes {
         unsafe { gather::<N, EXACT>(&rows, n) }
     }
 
-    /// The instruction model's rows `p_I(i*(s_t),·)` of lanes `h·8..h·8+8`; a lane of
-    /// `keep`'s zero bytes reads row 0, whose values are not used.
+    /// The instruction model's rows `p_I(i*(s_t),·)` of lanes `h·8..h·8+8`, from each lane's
+    /// [`Lanes::signal_rows_read`].
     #[inline(always)]
     fn signal_rows<const N: usize, const EXACT: bool>(
         &self,
         h: usize,
         n: usize,
-        keep: u8x16,
+        read: u8x16,
     ) -> [Half; N] {
-        // PERF: the rows are chosen for all lanes at once, without a branch per lane.
-        let shown = (u8x16::new(self.shown) & keep).to_array();
+        let shown = read.to_array();
         let rows = std::array::from_fn(|l| {
             let s = &self.sessions[h * HALF + l];
             s.p_signal
@@ -402,6 +393,19 @@ impl Lanes {
         // SAFETY: a shown signal is below `|I|`, so its row of `p_I` is `n` values of the
         // table, which has `|I|` rows whenever signals are shown (see `super::at`).
         unsafe { gather::<N, EXACT>(&rows, n) }
+    }
+
+    /// The row of `p_I` each lane's decision reads: `i*(s_t)`, or row 0 for a lane that
+    /// shows no signal, whose values are not used. An idle lane shows what its session last
+    /// showed, a signal of the plan or none.
+    ///
+    /// PERF: the rows are chosen for all lanes at once, without a branch per lane; from the
+    /// shown bytes alone, where masking them by the signalled lanes' bits cost a dozen
+    /// instructions a decision (`benches/instructions.sh`).
+    #[inline(always)]
+    fn signal_rows_read(&self) -> u8x16 {
+        let shown = u8x16::new(self.shown);
+        shown & !shown.simd_eq(u8x16::splat(NO_SIGNAL))
     }
 
     /// Phase 2 for lanes `h·8..h·8+8`: the task model's candidates, or those of the model
@@ -419,7 +423,7 @@ impl Lanes {
         h: usize,
         n: usize,
         signalled: LaneSet,
-        keep: u8x16,
+        read: u8x16,
         disagreement: &mut Option<Disagreement<N>>,
     ) -> i32x8 {
         let task = self.task_rows::<N, EXACT>(h, n);
@@ -428,7 +432,7 @@ impl Lanes {
         if !INSTRUCTED || here == 0 {
             return task_ties;
         }
-        let signal = self.signal_rows::<N, EXACT>(h, n, keep);
+        let signal = self.signal_rows::<N, EXACT>(h, n, read);
         let signal_ties = candidate_bits(&signal[..n], greedy_value(&signal[..n]));
         let has_signal = half_mask(here);
         // The choice of model only matters through its candidates: where both models have
@@ -476,19 +480,19 @@ impl Lanes {
         signalled: LaneSet,
     ) -> [i32; WIDTH] {
         let n = if EXACT { N } else { plan.domain.n_actions };
-        let keep = mask_bytes(signalled);
+        let read = self.signal_rows_read();
         // PERF: the halves spelled out rather than looped over, so that each lane's place in
         // `sessions` is a constant (`benches/instructions.sh`).
         let mut disagreements = [None, None];
         let [low_disagreement, high_disagreement] = &mut disagreements;
         let mut chosen = [
-            self.decide_half::<N, EXACT, INSTRUCTED>(plan, 0, n, signalled, keep, low_disagreement),
+            self.decide_half::<N, EXACT, INSTRUCTED>(plan, 0, n, signalled, read, low_disagreement),
             self.decide_half::<N, EXACT, INSTRUCTED>(
                 plan,
                 1,
                 n,
                 signalled,
-                keep,
+                read,
                 high_disagreement,
             ),
         ];
