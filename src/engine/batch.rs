@@ -622,14 +622,16 @@ impl Lanes {
                 } else {
                     let delta = if L::RL {
                         let v_here = at(&session.v, s);
-                        let continues = if out.outcome.is_terminal() { 0.0 } else { 1.0 };
-                        let delta = td_error(
-                            out.reward,
-                            at(&session.v, out.next_learner as usize),
-                            v_here,
-                            continues,
-                            plan.params.gamma,
-                        );
+                        let v_next = at(&session.v, out.next_learner as usize);
+                        let gamma = plan.params.gamma;
+                        // PERF: a copy per outcome, so that the common one's `V(s_{t+1})·1`,
+                        // which is `V(s_{t+1})` exactly, folds away with its constant
+                        // (`benches/instructions.sh`, maze RL+PU).
+                        let delta = if out.outcome.is_terminal() {
+                            td_error(out.reward, v_next, v_here, 0.0, gamma)
+                        } else {
+                            td_error(out.reward, v_next, v_here, 1.0, gamma)
+                        };
                         *at_mut(&mut session.v, s) = critic(v_here, delta, plan.params.alpha);
                         delta
                     } else {
