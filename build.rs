@@ -1,6 +1,6 @@
 //! Records the git commit the binary is built from as `TICS_COMMIT`, for the `tics.commit`
-//! provenance of every Parquet file (issue 3). Outside a git checkout, or without git, the
-//! variable is simply not set and the metadata key is left out.
+//! provenance of every Parquet file (`analysis/README.md`, the files' metadata). Outside a git
+//! checkout, or without git, the variable is simply not set and the metadata key is left out.
 
 use std::process::Command;
 
