@@ -76,15 +76,50 @@ def _label(config, swept):
     return f"{config['model']}{decision}" + (f", {extra}" if extra else "")
 
 
+# The panels' margins and gaps, in inches. They are set by hand rather than by matplotlib's
+# constrained layout, which measures every text of a figure twice before drawing it and so
+# doubles what saving a figure costs, most of the HTML report's time. Each is a little more
+# than constrained layout left there in the report of sweeps/quick.toml.
+SUPTITLE_GAP = 0.05
+MARGIN = {"right": 0.15, "bottom": 0.55, "top": 0.32, "titles": 0.22, "columns": 0.28,
+          "rows": 0.75, "pad": 0.06}
+
+
 def _figure(n_panels, title, sharex=False):
     cols = min(n_panels, PANEL_COLUMNS)
     rows = math.ceil(n_panels / cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4.8 * cols, 3.6 * rows), squeeze=False,
-                             sharex=sharex, sharey=True, layout="constrained")
+                             sharex=sharex, sharey=True)
     for ax in axes.flat[n_panels:]:
         ax.set_visible(False)
-    fig.suptitle(title)
+    fig.suptitle(title, y=1 - SUPTITLE_GAP / (3.6 * rows))
     return fig, axes.flat
+
+
+def _place(fig):
+    """Lay out the panels of `_figure` once the axes are drawn on.
+
+    Only the y axis's labels change width from one figure to the next (a log axis that spans
+    less than a decade labels its minor ticks, `2 × 10^1`), so the left margin is measured on
+    the first panel's y axis, the only one with tick labels and a label in its row.
+    """
+    width, height = fig.get_size_inches()
+    first = fig.axes[0]
+    rows, cols = first.get_subplotspec().get_gridspec().get_geometry()
+    top = MARGIN["top"] + (MARGIN["titles"] if any(ax.get_title() for ax in fig.axes) else 0.0)
+    panel_height = (height - top - MARGIN["bottom"] - (rows - 1) * MARGIN["rows"]) / rows
+
+    def adjust(left):
+        panel_width = (width - left - MARGIN["right"] - (cols - 1) * MARGIN["columns"]) / cols
+        fig.subplots_adjust(left=left / width, right=1 - MARGIN["right"] / width,
+                            bottom=MARGIN["bottom"] / height, top=1 - top / height,
+                            wspace=MARGIN["columns"] / panel_width,
+                            hspace=MARGIN["rows"] / panel_height)
+
+    # The y ticks depend on the panels' height, which the left margin does not change.
+    adjust(MARGIN["pad"])
+    labels = first.yaxis.get_tightbbox(fig.canvas.get_renderer())
+    adjust((first.get_window_extent().x0 - labels.x0) / fig.dpi + MARGIN["pad"])
 
 
 def _wide(low, high):
@@ -135,6 +170,7 @@ def learning_curves(curves, out, window=100, colours=None):
         axes[0].set_ylabel(f"steps: median, min–max\n({window}-episode moving average)")
         if _wide(low, high):
             axes[0].set_yscale("log")
+        _place(fig)
         paths.append(_save(fig, out / f"curves-{_file_part(experiment)}-{_file_part(domain)}.png"))
     return paths
 
@@ -172,6 +208,7 @@ def convergence_cdfs(sessions, out):
             axes[0].set_xscale("symlog", linthresh=1)
         axes[0].set_xlim(left=0)
         axes[0].set_ylabel("fraction of sessions converged")
+        _place(fig)
         name = f"cdf-{_file_part(experiment)}-{_file_part(domain)}-{_file_part(criterion)}.png"
         paths.append(_save(fig, out / name))
     return paths
@@ -285,6 +322,7 @@ def draw_profiles(frame, swept, colours, title, level=95):
     axes[0].set_xscale("symlog", linthresh=1, linscale=0.3)
     axes[0].set_xlim(0, right)
     axes[0].set_ylabel(f"fraction of sessions converged\n({format_value(level)} % bootstrap band)")
+    _place(fig)
     return fig
 
 
