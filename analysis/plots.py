@@ -90,8 +90,12 @@ def _figure(n_panels, title, sharex=False):
     rows = math.ceil(n_panels / cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4.8 * cols, 3.6 * rows), squeeze=False,
                              sharex=sharex, sharey=True)
-    for ax in axes.flat[n_panels:]:
+    for i, ax in enumerate(axes.flat[n_panels:], start=n_panels):
         ax.set_visible(False)
+        # A shared x axis labels its ticks in the bottom row only: the panel above an empty
+        # slot is the bottom of its column.
+        if sharex and i >= cols:
+            axes.flat[i - cols].xaxis.set_tick_params(which="both", labelbottom=True)
     fig.suptitle(title, y=1 - SUPTITLE_GAP / (3.6 * rows))
     return fig, axes.flat
 

@@ -293,3 +293,12 @@ def test_cli_draws_forest_plots_without_a_dataset(compare_csv, tmp_path):
                              "--out", tmp_path], capture_output=True, text=True)
     assert result.returncode == 2
     assert "tics compare A B --format csv" in result.stderr
+
+
+def test_a_panel_above_an_empty_slot_labels_its_shared_x_axis():
+    """Seven panels in rows of four: with a shared x axis, the bottom row and the fourth panel
+    of the top row (nothing below it) label their ticks; the other three of the top row do not."""
+    fig, axes = plots._figure(7, "seven", sharex=True)
+    labelled = [ax.xaxis.get_tick_params(which="major")["labelbottom"] for ax in axes[:7]]
+    assert labelled == [False, False, False, True, True, True, True]
+    plots.plt.close(fig)
