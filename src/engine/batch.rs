@@ -702,12 +702,21 @@ pub(crate) fn work<L: Learner, R: Recording>(
         }
         // PERF: the default plans of the benchmarked domains' numbers of actions step in a
         // copy that knows it, where the table indices `s·|A| + a` are shifts and the register
-        // that held `|A|` is free for the lane's pass (`benches/instructions.sh`).
-        match (plan.variants, plan.domain.n_actions) {
-            (true, _) => lanes_.step::<L, R, true, 0>(plan, queue, &mut curves, &mut done),
-            (false, 4) => lanes_.step::<L, R, false, 4>(plan, queue, &mut curves, &mut done),
-            (false, 8) => lanes_.step::<L, R, false, 8>(plan, queue, &mut curves, &mut done),
-            (false, _) => lanes_.step::<L, R, false, 0>(plan, queue, &mut curves, &mut done),
+        // that held `|A|` is free for the lane's pass (`benches/instructions.sh`). Only runs
+        // that count nothing have those copies: the branch on a constant is resolved when
+        // `work` is instantiated, so counting and recording runs (rare, and slower for their
+        // counts anyway) do not compile two more steps each.
+        if R::COUNTS || plan.variants {
+            match plan.variants {
+                true => lanes_.step::<L, R, true, 0>(plan, queue, &mut curves, &mut done),
+                false => lanes_.step::<L, R, false, 0>(plan, queue, &mut curves, &mut done),
+            }
+        } else {
+            match plan.domain.n_actions {
+                4 => lanes_.step::<L, R, false, 4>(plan, queue, &mut curves, &mut done),
+                8 => lanes_.step::<L, R, false, 8>(plan, queue, &mut curves, &mut done),
+                _ => lanes_.step::<L, R, false, 0>(plan, queue, &mut curves, &mut done),
+            }
         }
         lane_steps += WIDTH as u64;
     }
