@@ -96,7 +96,7 @@ def _figure(n_panels, title, sharex=False):
         # slot is the bottom of its column.
         if sharex and i >= cols:
             axes.flat[i - cols].xaxis.set_tick_params(which="both", labelbottom=True)
-    fig.suptitle(title, y=1 - SUPTITLE_GAP / (3.6 * rows))
+    fig.suptitle(title, y=1 - SUPTITLE_GAP / fig.get_figheight())
     return fig, axes.flat
 
 
