@@ -112,28 +112,31 @@ impl Error {
     }
 
     /// A file the user named could not be read.
-    pub(crate) fn read(path: impl Into<PathBuf>, cause: std::io::Error) -> Self {
+    pub fn read(path: impl Into<PathBuf>, cause: std::io::Error) -> Self {
         Error::Read {
             path: path.into(),
             cause,
         }
     }
 
-    pub(crate) fn io(path: impl Into<PathBuf>, cause: std::io::Error) -> Self {
+    /// Reading or writing a file while running failed.
+    pub fn io(path: impl Into<PathBuf>, cause: std::io::Error) -> Self {
         Error::Io {
             path: path.into(),
             cause,
         }
     }
 
-    pub(crate) fn dataset(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
+    /// A results file or directory is not what the shell expects.
+    pub fn dataset(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
         Error::Dataset {
             path: path.into(),
             message: message.into(),
         }
     }
 
-    pub(crate) fn param(name: &str, message: impl Into<String>) -> Self {
+    /// A parameter's value is not allowed.
+    pub fn param(name: &str, message: impl Into<String>) -> Self {
         Error::Param {
             name: name.to_string(),
             message: message.into(),

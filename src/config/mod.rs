@@ -10,7 +10,7 @@
 //! "configuration" part of a session's random stream (SPEC §6).
 //!
 //! The core reads no files: [`Config::build_domain`] takes a map file's or a task file's text,
-//! which the shell reads ([`crate::shell::maps::load_domain`]).
+//! which the shell reads (`tics::shell::maps::load_domain`).
 //!
 //! **A task file rides on `map`.** [`Config::map`] is the domain's file: a map with domain
 //! `maze`, a task file (SPEC §10) with domain `task`, where `tics run` and sweep files name it
@@ -344,7 +344,7 @@ impl Config {
     }
 
     /// Builds the domain's tables; `map_text` is the text of the file [`Config::map`] names,
-    /// which the shell reads ([`crate::shell::maps::load_domain`]), and `None` for the shipped
+    /// which the shell reads (`tics::shell::maps::load_domain`), and `None` for the shipped
     /// domains.
     pub fn build_domain(&self, map_text: Option<&str>) -> Result<Domain, Error> {
         match (self.domain, &self.map, map_text) {

@@ -394,9 +394,9 @@ impl Parameter {
         Ok(value)
     }
 
-    /// A value other than the default that passes the parameter's check (for a map, a path).
-    #[cfg(test)]
-    pub(crate) fn moved(&self) -> Value {
+    /// A value other than the default that passes the parameter's check (for a map, a path):
+    /// what the tests of code that walks the table (here and in the shell) set each parameter to.
+    pub fn moved(&self) -> Value {
         match self.default_value() {
             Some(Value::Float(v)) => Value::Float(if v == 0.5 { 0.25 } else { 0.5 }),
             Some(Value::Int(v)) => Value::Int(v + 1),

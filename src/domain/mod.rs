@@ -16,7 +16,7 @@
 //! teacher's instructable states and evaluated pairs) per learner state.
 //!
 //! ```
-//! let maze = tics::domain::maze::standard().unwrap();
+//! let maze = tics_core::domain::maze::standard().unwrap();
 //! assert_eq!(maze.n_actions, 4);
 //! assert_eq!(maze.horizon(), 24);
 //! ```

@@ -50,7 +50,7 @@
 //! steps (the optimal presentation), and `robot6`, in at most 6.
 //!
 //! ```
-//! use tics::{config::Representation, domain::robot};
+//! use tics_core::{config::Representation, domain::robot};
 //! let small = robot::build(Representation::Small);
 //! assert_eq!((small.n_states, small.n_learner_states, small.n_actions), (288, 72, 9));
 //! assert_eq!(robot::build(Representation::Large).n_learner_states, 864);

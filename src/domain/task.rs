@@ -32,7 +32,7 @@
 //! reward = [[-0.1, -0.1], [-0.1, -0.1], [-0.1, 1.0]]
 //! outcome = ["cc", "cc", "cs"]
 //! "#;
-//! let corridor = tics::domain::task::parse("corridor.toml", text).unwrap();
+//! let corridor = tics_core::domain::task::parse("corridor.toml", text).unwrap();
 //! assert_eq!((corridor.n_states, corridor.n_actions), (3, 2));
 //! assert_eq!(corridor.teacher, [1, 1, 1]);
 //! assert_eq!(corridor.distance, [3, 2, 1]);

@@ -28,7 +28,7 @@
 //! the shell found available and names the flag that lowers the largest part.
 //!
 //! ```
-//! use tics::{config::Config, engine::{memory, EngineKind, Job}};
+//! use tics_core::{config::Config, engine::{memory, EngineKind, Job}};
 //! let config = Config::default();
 //! let domain = config.build_domain(None).unwrap();
 //! let estimate = memory::estimate(&[Job::new(&config, &domain)], EngineKind::Batch, 2);

@@ -13,8 +13,8 @@
 //! recording of them, bit for bit (`tests/snapshots.rs`).
 //!
 //! ```
-//! use tics::config::Config;
-//! use tics::engine::snapshot::{replay, SnapshotSpec};
+//! use tics_core::config::Config;
+//! use tics_core::engine::snapshot::{replay, SnapshotSpec};
 //! let config = Config { model: "FB+PU".parse().unwrap(), episodes: 20, stable_episodes: 5, ..Config::default() };
 //! let domain = config.build_domain(None).unwrap();
 //! let spec = SnapshotSpec { episodes: vec![1, 20], sessions: 2 };

@@ -7,7 +7,7 @@
 //! (`tics report`):
 //!
 //! ```
-//! use tics::measure::{Converged, SampleBuilder};
+//! use tics_core::measure::{Converged, SampleBuilder};
 //!
 //! let mut sample = SampleBuilder::new("sort4");
 //! sample.push(Some(Converged { steps: 300, feedback: 10 }), 40);
