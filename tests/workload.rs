@@ -73,13 +73,13 @@ fn the_paper_plan_is_deterministic_covers_every_session_and_beats_modulo() {
         first["cost_imbalance"].as_f64().unwrap()
             <= first["modulo_cost_imbalance"].as_f64().unwrap()
     );
-    // Units are listed costliest first, each on a worker; none costs more than the mean
-    // load unless it is a whole configuration of one session. The costs weigh the steps:
-    // units of equal steps but other models cost differently.
+    // Units are listed costliest first, each on a worker; none costs more than a quarter of
+    // the mean load (the paper sweep has no configuration of one session, which could). The
+    // costs weigh the steps: units of equal steps but other models cost differently.
     let units = first["units"].as_array().unwrap();
     let cost = |u: &serde_json::Value| u["estimated_cost"].as_u64().unwrap();
     let mean = units.iter().map(cost).sum::<u64>() as f64 / 8.0;
-    assert!(units.iter().all(|u| cost(u) as f64 <= mean));
+    assert!(units.iter().all(|u| cost(u) as f64 <= mean / 4.0));
     let costs: Vec<u64> = units.iter().map(cost).collect();
     assert!(costs.windows(2).all(|w| w[0] >= w[1]));
     assert!(units

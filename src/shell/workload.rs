@@ -5,12 +5,13 @@
 //! most workers idle while one runs. The plan estimates each configuration's session-steps
 //! from its first [`PILOT_SESSIONS`] sessions (the same sessions every run has, SPEC §6, so
 //! the estimate is deterministic), splits a configuration whose estimate exceeds the mean
-//! worker load into the fewest equal session ranges that each fall at or below it, and
-//! assigns the units longest first, each to the least-loaded worker (LPT). A unit's cost is
-//! its session-steps weighted by its model's CPU time per step on its domain ([`STEP_NS`]):
-//! a step of maze RL+PU costs about twice one of maze FB, so balancing session-steps alone
-//! left one worker of the paper sweep's eight running 30 % past the mean (`sweeps/README.md`,
-//! "Running on a cluster").
+//! worker load, or a quarter of it for a configuration of [`SPLIT_STEPS`] or more
+//! ([`UNIT_SHARE`]), into the fewest equal session ranges that each fall at or below that,
+//! and assigns the units longest first, each to the least-loaded worker (LPT). A unit's cost
+//! is its session-steps weighted by its model's CPU time per step on its domain
+//! ([`STEP_NS`]): a step of maze RL+PU costs about twice one of maze FB, so balancing
+//! session-steps alone left one worker of the paper sweep's eight running 30 % past the mean
+//! (`sweeps/README.md`, "Running on a cluster").
 //!
 //! ```text
 //! tics sweep FILE --plan --workers 8 --plan-out plan.json   # print and keep the plan
@@ -32,6 +33,23 @@ use crate::Error;
 /// the paper sweep takes seconds while averaging over enough sessions that one slow session
 /// does not make a configuration look many times its cost.
 pub const PILOT_SESSIONS: u32 = crate::lane::WIDTH as u32;
+
+/// No unit is estimated above this share of a worker's mean load: a configuration that would
+/// be is split. The pilot estimates session-steps well, but a unit's cost per step can be
+/// twice its model's [`STEP_NS`]: a configuration whose sessions learn slowly or never
+/// converge steps slower than the same model at the defaults (maze FB at feedback-rate 0.1:
+/// 1.7 times; sorting FB+PU at feedback-error 0.5: 2.1 times; `sweeps/README.md`). Assigning
+/// longest first leaves a worker at most the mean plus one unit's error, so at a quarter of
+/// the mean such a unit moves its worker by a quarter, where a whole configuration just
+/// under the mean moved it by all of it. A session costs the same in a part as in the whole,
+/// and the parts together are the same bits (SPEC §6).
+const UNIT_SHARE: f64 = 0.25;
+
+/// A configuration under the mean load is held to [`UNIT_SHARE`] of it only from this many
+/// estimated session-steps on (seconds of one thread): below, a part's fixed costs (a process
+/// and, on a cluster, a task of its own) are no longer small against its work, and a whole
+/// configuration's error is a few seconds. Above the mean, a configuration is always split.
+const SPLIT_STEPS: u64 = 100_000_000;
 
 /// CPU nanoseconds of one session-step, one thread, by domain and model: what the plan
 /// weighs a unit's session-steps by. Measured with `benches/step_costs.py` (each pair's
@@ -256,18 +274,18 @@ fn split(sessions: u32, k: u32) -> Vec<SessionRange> {
 }
 
 /// The units of one configuration costing `ns` per step: whole when its cost is at most
-/// `mean`, else the fewest equal session ranges that each are.
-fn units_of(estimate: &Estimate, ns: f64, mean: f64) -> Vec<SessionRange> {
+/// `cap`, else the fewest equal session ranges that each are.
+fn units_of(estimate: &Estimate, ns: f64, cap: f64) -> Vec<SessionRange> {
     let all = SessionRange::all(estimate.sessions);
     let of = |range| cost(estimate.steps(range), ns) as f64;
     let total = of(all);
-    if total <= mean || estimate.sessions <= 1 {
+    if total <= cap || estimate.sessions <= 1 {
         return vec![all];
     }
-    let mut k = ((total / mean).ceil() as u32).clamp(2, estimate.sessions);
+    let mut k = ((total / cap).ceil() as u32).clamp(2, estimate.sessions);
     loop {
         let ranges = split(estimate.sessions, k);
-        if k == estimate.sessions || ranges.iter().all(|&r| of(r) <= mean) {
+        if k == estimate.sessions || ranges.iter().all(|&r| of(r) <= cap) {
             return ranges;
         }
         k += 1;
@@ -326,7 +344,12 @@ impl Plan {
         let mut units: Vec<PlannedUnit> = Vec::new();
         for (estimate, &ns) in estimates.iter().zip(&ns) {
             let point = &sweep.points[estimate.config_index as usize];
-            let ranges = units_of(estimate, ns, mean);
+            let cap = if estimate.total() >= SPLIT_STEPS {
+                UNIT_SHARE * mean
+            } else {
+                mean
+            };
+            let ranges = units_of(estimate, ns, cap);
             let whole = ranges.len() == 1;
             for range in ranges {
                 let part = (!whole).then_some(range);
@@ -545,16 +568,16 @@ mod tests {
         );
     }
 
-    /// A configuration above the mean is cut into the fewest ranges at or below it.
+    /// A configuration above the cap is cut into the fewest ranges at or below it.
     #[test]
-    fn a_costly_configuration_is_split_into_the_fewest_units_under_the_mean() {
+    fn a_costly_configuration_is_split_into_the_fewest_units_under_the_cap() {
         let big = estimate(0, 100, 50);
         assert_eq!(units_of(&big, 1.0, 5000.0).len(), 1);
         let ranges = units_of(&big, 1.0, 1400.0);
         assert_eq!(ranges.len(), 4, "{ranges:?}");
         assert!(ranges.iter().all(|&r| big.steps(r) as f64 <= 1400.0));
         assert!(units_of(&big, 1.0, 1700.0).len() == 3);
-        // The mean is a cost: at twice the cost per step, twice the parts.
+        // The cap is a cost: at twice the cost per step, twice the parts.
         assert_eq!(units_of(&big, 2.0, 1400.0).len(), 8);
     }
 
@@ -587,11 +610,9 @@ mod tests {
         assert!(of(DomainKind::Maze, "RL+PU") > 1.3 * of(DomainKind::Maze, "FB"));
     }
 
-    /// A configuration of a costlier model against two of a cheaper one with half its cost
-    /// each: the plan gives the costly one a worker and the two cheap ones the other, even
-    /// though that worker then runs more session-steps.
-    #[test]
-    fn the_plan_balances_the_weighted_cost() {
+    /// The sweep of the two tests below: maze RL+PU, then maze FB twice, and the ratio of
+    /// their costs per step.
+    fn costly_and_two_cheap() -> (Sweep, f64, f64) {
         let sweep = Sweep::grid(
             "weighted.toml",
             "name = \"w\"\nseed = 1\n[[experiment]]\nname = \"e\"\ndomain = \"maze\"\nmodel = [\"RL+PU\", \"FB\", \"FB\"]\n",
@@ -601,9 +622,17 @@ mod tests {
             step_ns(&sweep.points[0].config),
             step_ns(&sweep.points[1].config),
         );
-        let ratio = costly / cheap;
-        assert!(ratio > 1.3, "{ratio}");
-        let half = (100.0 * ratio / 2.0).round() as u64;
+        assert!(costly / cheap > 1.3, "{costly} against {cheap}");
+        (sweep, costly, cheap)
+    }
+
+    /// A configuration of a costlier model against two of a cheaper one with half its cost
+    /// each, all small: the plan gives the costly one a worker and the two cheap ones the
+    /// other, even though that worker then runs more session-steps.
+    #[test]
+    fn the_plan_balances_the_weighted_cost() {
+        let (sweep, costly, cheap) = costly_and_two_cheap();
+        let half = (100.0 * costly / cheap / 2.0).round() as u64;
         let estimates = [
             estimate(0, 1000, 100),
             estimate(1, 1000, half),
@@ -625,6 +654,41 @@ mod tests {
         assert!(plan.cost_imbalance < 1.01, "{}", plan.cost_imbalance);
         assert_eq!(plan.makespan_steps, 2 * 1000 * half);
         assert!(plan.imbalance > 1.1, "{}", plan.imbalance);
+    }
+
+    /// The same shape at [`SPLIT_STEPS`] and more per configuration: no unit is above a
+    /// quarter of a worker's mean cost, a unit of the costlier model runs fewer session-steps
+    /// than one of the cheaper for about the same cost, and the workers' costs are level to
+    /// within one unit.
+    #[test]
+    fn large_configurations_are_split_to_a_quarter_of_the_mean() {
+        let (sweep, costly, cheap) = costly_and_two_cheap();
+        let per_session = 2 * SPLIT_STEPS / 1000;
+        let half = (per_session as f64 * costly / cheap / 2.0).round() as u64;
+        let estimates = [
+            estimate(0, 1000, per_session),
+            estimate(1, 1000, half),
+            estimate(2, 1000, half),
+        ];
+        assert!(estimates.iter().all(|e| e.total() >= SPLIT_STEPS));
+        let plan = Plan::new(&sweep, &estimates, 2, &|_, _| false);
+        let total = cost(1000 * per_session, costly) + 2 * cost(1000 * half, cheap);
+        let cap = UNIT_SHARE * total as f64 / 2.0;
+        assert!(plan.units.iter().all(|u| u.estimated_cost as f64 <= cap));
+        let parts = |i: u32| plan.units.iter().filter(move |u| u.config_index == i);
+        // The costly configuration is half the work, so at least four parts; each cheap one
+        // a quarter of it, so at least two.
+        assert!(parts(0).count() >= 4 && parts(1).count() >= 2);
+        let steps = |i: u32| parts(i).next().unwrap().estimated_steps as f64;
+        assert!(
+            steps(1) > 1.3 * steps(0),
+            "{} against {}",
+            steps(1),
+            steps(0)
+        );
+        // Longest first leaves the two workers within one unit of each other: at most a
+        // quarter of the mean apart, an imbalance of at most 1.125.
+        assert!(plan.cost_imbalance <= 1.125, "{}", plan.cost_imbalance);
     }
 
     /// A plan written before the cost weighting (no cost fields) still reads, so a running
