@@ -34,8 +34,8 @@ use crate::Error;
 /// does not make a configuration look many times its cost.
 pub const PILOT_SESSIONS: u32 = crate::lane::WIDTH as u32;
 
-/// No unit is estimated above this share of a worker's mean load: a configuration that would
-/// be is split. The pilot estimates session-steps well, but a unit's cost per step can be
+/// No unit of a configuration of [`SPLIT_STEPS`] or more is estimated above this share of a
+/// worker's mean load: such a configuration that would be is split. The pilot estimates session-steps well, but a unit's cost per step can be
 /// twice its model's [`STEP_NS`]: a configuration whose sessions learn slowly or never
 /// converge steps slower than the same model at the defaults (maze FB at feedback-rate 0.1:
 /// 1.7 times; sorting FB+PU at feedback-error 0.5: 2.1 times; `sweeps/README.md`). Assigning
